@@ -1,0 +1,55 @@
+# One-step set-up, build, test and run of the PHEV discharge-strategy workspace.
+#   make test   create .venv, colcon build, run the whole pytest suite
+#   make run    the main job (for now: import the real trips, summarise each route)
+# Every target re-uses what is already done: a second call with nothing changed is quick.
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+VENV_STAMP := $(VENV)/.requirements-installed
+BUILD_STAMP := install/.colcon-built
+PACKAGES := phev_msgs phev_core phev_planner phev_ecms phev_plant_sim phev_bringup
+PACKAGE_SOURCES := $(shell find $(PACKAGES) -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null)
+
+# The environment a ROS 2 user gets from `source install/setup.bash`, on top of the venv
+# whose prefix holds the ROS 2 Jazzy wheels (share/ament_index, lib/, ...).
+ROS_ENV := source $(VENV)/bin/activate && export AMENT_PREFIX_PATH="$$VIRTUAL_ENV" CMAKE_PREFIX_PATH="$$VIRTUAL_ENV" && \
+	export ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} && \
+	source install/setup.bash
+
+.PHONY: all venv build test run bags bench lock clean
+
+all: build
+
+venv: $(VENV_STAMP)
+
+$(VENV_STAMP): requirements.txt
+	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --disable-pip-version-check -q -r requirements.txt
+	@touch $@
+
+build: $(BUILD_STAMP)
+
+$(BUILD_STAMP): $(VENV_STAMP) $(PACKAGE_SOURCES)
+	source $(VENV)/bin/activate && export AMENT_PREFIX_PATH="$$VIRTUAL_ENV" CMAKE_PREFIX_PATH="$$VIRTUAL_ENV" && \
+	  colcon build --symlink-install --event-handlers console_cohesion- summary+ \
+	  --cmake-args -DBUILD_TESTING=OFF -Wno-dev
+	@touch $@
+
+test: build
+	$(ROS_ENV) && python -m pytest tests $(PYTEST_ARGS)
+
+bags: build
+	$(ROS_ENV) && bash bags/import_motives.sh
+
+run: bags
+	$(ROS_ENV) && python tools/ros2run.py phev_core trip_summary bags
+
+# Re-resolve requirements.txt from requirements.in in a scratch venv.
+lock:
+	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock && .venv-lock/bin/pip install -q -r requirements.in && \
+	  { echo "# Pinned from requirements.in (pip freeze of a fresh venv, $$($(PYTHON) --version), $$(date +%Y-%m-%d))."; \
+	    echo "setuptools==65.5.0"; .venv-lock/bin/python tools/freeze_requirements.py; } > requirements.txt && rm -rf .venv-lock
+
+clean:
+	rm -rf build install log

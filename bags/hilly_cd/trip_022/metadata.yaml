@@ -1,0 +1,75 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    citation: Yuan et al., Patterns 5(4), 2024
+    phev.importer: phev_core/import_trip 1
+    phev.start_time_known: 'true'
+    phev.trip_name: trip_022
+    source: MOTIVES-LAB real-world trip 022 (data/motives/trip_022.csv), MIT 
+      license
+    synthetic: 'false'
+  duration:
+    nanoseconds: 822000000000
+  files:
+  - duration:
+      nanoseconds: 822000000000
+    message_count: 1646
+    path: trip_022.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1683778578120168000
+  message_count: 1646
+  relative_file_paths:
+  - trip_022.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1683778578120168000
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 823
+    topic_metadata:
+      name: /vehicle/twist
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/TwistStamped
+      type_description_hash: 
+        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+  - message_count: 823
+    topic_metadata:
+      name: /gps/fix
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: sensor_msgs/msg/NavSatFix
+      type_description_hash: 
+        RIHS01_62223ab3fe210a15976021da7afddc9e200dc9ec75231c1b6a557fc598a65404
+  version: 9

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>phev_bringup</name>
+  <version>0.1.0</version>
+  <description>Parameter files, launch file, in-process runner composing planner, ECMS and plant nodes, recorder and report.</description>
+  <maintainer email="maintainers@phev-energy.org">PHEV energy-management maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>phev_msgs</exec_depend>
+  <exec_depend>phev_core</exec_depend>
+  <exec_depend>phev_planner</exec_depend>
+  <exec_depend>phev_ecms</exec_depend>
+  <exec_depend>phev_plant_sim</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,22 @@
+from setuptools import find_packages, setup
+
+package_name = 'phev_bringup'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='PHEV energy-management maintainers',
+    maintainer_email='maintainers@phev-energy.org',
+    description='Parameter files, launch file, in-process runner composing planner, ECMS and plant nodes, recorder and report.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [],
+    },
+)

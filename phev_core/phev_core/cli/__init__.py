@@ -1,0 +1,1 @@
+"""Command-line tools of phev_core (installed under lib/phev_core for `ros2 run`)."""

@@ -1,0 +1,94 @@
+"""Scenario files: which trips of a route plan the strategy, which validate it, and the
+SoC window (paper Sec. 5.2: training and validation sets, initial and final SoC).
+
+A scenario is a YAML file beside the route's trip bags::
+
+    route_id: hilly_cd
+    description: ...
+    synthetic: false
+    training: [trip_021, trip_022, trip_023]
+    validation: [trip_024, trip_059]
+    initial_soc: 0.45
+    final_soc: 0.30
+
+Trip entries are bag directories relative to the scenario file.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from phev_core.errors import InputError
+
+REQUIRED_KEYS = ('route_id', 'training', 'validation', 'initial_soc', 'final_soc')
+
+
+@dataclass(frozen=True)
+class Scenario:
+    path: Path
+    route_id: str
+    training: tuple
+    validation: tuple
+    initial_soc: float
+    final_soc: float
+    description: str = ''
+    synthetic: bool = False
+
+    @property
+    def trips(self):
+        """Every trip of the scenario once, training first."""
+        return tuple(dict.fromkeys(self.training + self.validation))
+
+
+def load_scenario(path):
+    """Load and check a scenario file; every error names the file, key and value."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise InputError(path, 'file', str(path), f"cannot be read: {error}") from None
+    except yaml.YAMLError as error:
+        raise InputError(path, 'file', str(path), f"not valid YAML: {error}") from None
+    if not isinstance(data, dict):
+        raise InputError(path, 'file', data, "expected a mapping of scenario keys")
+    for key in REQUIRED_KEYS:
+        if key not in data:
+            raise InputError(path, key, None, "required key missing")
+
+    def trip_list(key):
+        entries = data[key]
+        if not isinstance(entries, list) or not all(isinstance(entry, str) for entry in entries):
+            raise InputError(path, key, entries, "expected a list of trip bag names")
+        bags = []
+        for entry in entries:
+            bag = (path.parent / entry).resolve()
+            if not (bag / 'metadata.yaml').is_file():
+                raise InputError(path, key, entry, f"no trip bag at {bag}")
+            bags.append(bag)
+        return tuple(bags)
+
+    training = trip_list('training')
+    validation = trip_list('validation')
+    if not training:
+        raise InputError(path, 'training', data['training'], "at least one training trip is needed")
+    if not validation:
+        raise InputError(path, 'validation', data['validation'], "at least one validation trip is needed")
+
+    socs = {}
+    for key in ('initial_soc', 'final_soc'):
+        value = data[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < value < 1.0:
+            raise InputError(path, key, value, "expected a state of charge strictly between 0 and 1")
+        socs[key] = float(value)
+    if socs['final_soc'] >= socs['initial_soc']:
+        raise InputError(path, 'final_soc', socs['final_soc'],
+                         f"must be below initial_soc ({socs['initial_soc']}) for a discharge strategy")
+    return Scenario(path=path, route_id=str(data['route_id']), training=training, validation=validation,
+                    initial_soc=socs['initial_soc'], final_soc=socs['final_soc'],
+                    description=str(data.get('description', '')), synthetic=bool(data.get('synthetic', False)))
+
+
+def find_scenarios(root):
+    """Every scenario.yaml under ``root``, sorted."""
+    return sorted(Path(root).glob('**/scenario.yaml'))

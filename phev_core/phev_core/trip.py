@@ -1,0 +1,129 @@
+"""A logged trip: time, speed and GPS position/altitude, with distance from speed.
+
+Trips are the input of everything downstream: the planner fits its route model to
+several of them (paper Sec. 4) and the plant simulator replays one as the driver's
+speed reference (Sec. 5). Distance along the route is integrated from speed
+(trapezoidal rule), not taken from GPS: wheel speed is what a car logs reliably.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from phev_core.errors import InputError
+
+# A passenger car on public roads: anything faster than this is a logging error.
+MAX_PLAUSIBLE_SPEED_MPS = 70.0
+# Lowest and highest land on earth, with margin for GPS altitude error.
+ALTITUDE_RANGE_M = (-500.0, 9000.0)
+
+
+def check_finite(source, field_name, values, where):
+    """Raise InputError at the first NaN or infinite sample; ``where(i)`` names sample i."""
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(source, field_name, float(values[i]), f"not a finite number at {where(i)}")
+
+
+def check_range(source, field_name, values, low, high, where, unit='', scale=1.0):
+    """Raise InputError at the first sample outside [low, high] (given in SI units).
+
+    ``values`` are in the source's unit and ``scale`` converts them to SI, so the
+    message shows the value as the user wrote it and the limit in both units.
+    """
+    si = values * scale
+    bad = np.flatnonzero((si < low) | (si > high))
+    if bad.size:
+        i = int(bad[0])
+        limits = f"[{low / scale:g}, {high / scale:g}] {unit}".rstrip()
+        raise InputError(source, field_name, float(values[i]),
+                         f"outside the plausible range {limits} at {where(i)}")
+
+
+def check_strictly_increasing(source, field_name, values, where):
+    """Raise InputError where time repeats or goes backwards."""
+    steps = np.diff(values)
+    bad = np.flatnonzero(steps <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        what = 'repeats' if steps[i - 1] == 0 else 'goes backwards'
+        raise InputError(source, field_name, float(values[i]),
+                         f"time {what} at {where(i)} (previous sample: {float(values[i - 1])!r})")
+
+
+@dataclass(frozen=True)
+class Trip:
+    """One logged trip, sampled at the logger's times (not necessarily uniform).
+
+    time_s is seconds since the first sample; start_time_ns is the wall-clock time of
+    that sample in ns since the Unix epoch, or None when the log does not say.
+    """
+
+    name: str
+    time_s: np.ndarray
+    speed_mps: np.ndarray
+    latitude_deg: np.ndarray
+    longitude_deg: np.ndarray
+    altitude_m: np.ndarray
+    start_time_ns: int | None = None
+    source: str = ''
+    distance_m: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        arrays = {}
+        for name in ('time_s', 'speed_mps', 'latitude_deg', 'longitude_deg', 'altitude_m'):
+            arrays[name] = np.asarray(getattr(self, name), dtype=float)
+            object.__setattr__(self, name, arrays[name])
+        validate_trip_samples(self.source or self.name, arrays)
+        object.__setattr__(self, 'time_s', arrays['time_s'] - arrays['time_s'][0])
+        for array in arrays.values():
+            array.setflags(write=False)
+        distance = np.concatenate(
+            ([0.0], np.cumsum(0.5 * (self.speed_mps[1:] + self.speed_mps[:-1]) * np.diff(self.time_s))))
+        distance.setflags(write=False)
+        object.__setattr__(self, 'distance_m', distance)
+
+    @property
+    def length_m(self):
+        return float(self.distance_m[-1])
+
+    @property
+    def duration_s(self):
+        return float(self.time_s[-1])
+
+    def stamps_ns(self):
+        """Wall-clock stamps of the samples (from 0 when the start time is unknown)."""
+        start = self.start_time_ns or 0
+        return start + np.round(self.time_s * 1e9).astype(np.int64)
+
+
+SI_UNITS = {'time_s': 's', 'speed_mps': 'm/s', 'latitude_deg': 'deg', 'longitude_deg': 'deg',
+            'altitude_m': 'm'}
+
+
+def validate_trip_samples(source, arrays, labels=None, where=None, units=None):
+    """Check trip sample arrays; raise InputError naming source, field and value.
+
+    ``arrays`` maps the Trip field names to arrays, in SI units (degrees for position)
+    unless ``units`` maps a field to (unit name, factor to SI) for values as written
+    in the source; ``labels`` maps fields to the names the user knows (CSV columns,
+    topic fields) and ``where(i)`` names sample i ("line 12", "message 5").
+    """
+    labels = labels or {}
+    units = units or {}
+    where = where or (lambda i: f"sample {i}")
+    lengths = {name: len(values) for name, values in arrays.items()}
+    if len(set(lengths.values())) != 1:
+        raise InputError(source, 'samples', lengths, 'fields have different numbers of samples')
+    count = next(iter(lengths.values()))
+    if count < 2:
+        raise InputError(source, 'samples', count, 'a trip needs at least two samples')
+    for name, values in arrays.items():
+        check_finite(source, labels.get(name, name), values, where)
+    check_strictly_increasing(source, labels.get('time_s', 'time_s'), arrays['time_s'], where)
+    limits = {'speed_mps': (0.0, MAX_PLAUSIBLE_SPEED_MPS), 'latitude_deg': (-90.0, 90.0),
+              'longitude_deg': (-180.0, 180.0), 'altitude_m': ALTITUDE_RANGE_M}
+    for name, (low, high) in limits.items():
+        unit, scale = units.get(name, (SI_UNITS[name], 1.0))
+        check_range(source, labels.get(name, name), arrays[name], low, high, where, unit, scale)

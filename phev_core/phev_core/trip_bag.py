@@ -1,0 +1,159 @@
+"""Trip bags: a logged trip as a rosbag2 MCAP directory, as a car's logger records it.
+
+Speed on /vehicle/twist (geometry_msgs/TwistStamped, twist.linear.x in m/s) and GPS
+fixes with altitude on /gps/fix (sensor_msgs/NavSatFix), both stamped with the log's
+time. Bags are written to a temporary directory beside the target and moved into
+place only when complete, so a failed write leaves nothing behind.
+"""
+
+import os
+import shutil
+import struct
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2.errors import ReaderError
+
+from phev_core.bag_types import qos, typestore
+from phev_core.errors import InputError
+from phev_core.trip import Trip, validate_trip_samples
+
+TWIST_TOPIC = '/vehicle/twist'
+GPS_TOPIC = '/gps/fix'
+TWIST_TYPE = 'geometry_msgs/msg/TwistStamped'
+GPS_TYPE = 'sensor_msgs/msg/NavSatFix'
+# custom_data keys in metadata.yaml
+KEY_TRIP_NAME = 'phev.trip_name'
+KEY_START_TIME_KNOWN = 'phev.start_time_known'
+
+
+def write_trip_bag(trip, path, *, custom_data=None, force=False):
+    """Write ``trip`` as a rosbag2 MCAP directory at ``path``; returns the path.
+
+    An existing bag is replaced only with ``force``; either way nothing is half-written.
+    ``custom_data`` (str -> str) goes into metadata.yaml, e.g. provenance.
+    """
+    path = Path(path)
+    if path.exists() and not force:
+        raise InputError(path, 'output', str(path), "exists already; use --force to replace it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f'.{path.name}.', dir=path.parent))
+    try:
+        staged = scratch / path.name
+        _write(trip, staged, custom_data or {})
+        if path.exists():
+            os.replace(path, scratch / 'replaced')
+        os.replace(staged, path)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return path
+
+
+def _write(trip, bag_dir, custom_data):
+    store = typestore()
+    Twist, Vector3 = store.types['geometry_msgs/msg/Twist'], store.types['geometry_msgs/msg/Vector3']
+    TwistStamped = store.types[TWIST_TYPE]
+    NavSatFix, NavSatStatus = store.types[GPS_TYPE], store.types['sensor_msgs/msg/NavSatStatus']
+    Header, Time = store.types['std_msgs/msg/Header'], store.types['builtin_interfaces/msg/Time']
+    zero = Vector3(x=0.0, y=0.0, z=0.0)
+    no_covariance = np.zeros(9)
+    fix_status = NavSatStatus(status=NavSatStatus.STATUS_FIX, service=NavSatStatus.SERVICE_GPS)
+
+    with Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        writer.set_custom_data(KEY_TRIP_NAME, trip.name)
+        writer.set_custom_data(KEY_START_TIME_KNOWN, 'true' if trip.start_time_ns is not None else 'false')
+        for key, value in custom_data.items():
+            writer.set_custom_data(str(key), str(value))
+        twist_conn = writer.add_connection(TWIST_TOPIC, TWIST_TYPE, typestore=store,
+                                           offered_qos_profiles=[qos()])
+        gps_conn = writer.add_connection(GPS_TOPIC, GPS_TYPE, typestore=store,
+                                         offered_qos_profiles=[qos()])
+        for stamp, speed, lat, lon, alt in zip(trip.stamps_ns().tolist(), trip.speed_mps.tolist(),
+                                               trip.latitude_deg.tolist(), trip.longitude_deg.tolist(),
+                                               trip.altitude_m.tolist()):
+            time = Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000)
+            twist = TwistStamped(
+                header=Header(stamp=time, frame_id='base_link'),
+                twist=Twist(linear=Vector3(x=speed, y=0.0, z=0.0), angular=zero))
+            fix = NavSatFix(
+                header=Header(stamp=time, frame_id='gps'), status=fix_status,
+                latitude=lat, longitude=lon, altitude=alt, position_covariance=no_covariance,
+                position_covariance_type=NavSatFix.COVARIANCE_TYPE_UNKNOWN)
+            writer.write(twist_conn, stamp, store.serialize_cdr(twist, TWIST_TYPE))
+            writer.write(gps_conn, stamp, store.serialize_cdr(fix, GPS_TYPE))
+
+
+def read_trip_bag(path, name=None):
+    """Read a trip bag (rosbag2 directory, or a bare .mcap file) into a Trip.
+
+    Speed comes from /vehicle/twist; GPS position and altitude from /gps/fix, fixes
+    without a valid fix dropped, interpolated onto the speed samples' stamps.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, 'bag', str(path), "does not exist")
+    store = typestore()
+    try:
+        with Reader(path) as reader:
+            topics = {conn.topic: conn for conn in reader.connections}
+            if TWIST_TOPIC not in topics:
+                raise InputError(path, TWIST_TOPIC, sorted(topics), "topic missing from the bag")
+            if GPS_TOPIC not in topics:
+                raise InputError(path, GPS_TOPIC, sorted(topics), "topic missing from the bag")
+            for topic, expected in ((TWIST_TOPIC, TWIST_TYPE), (GPS_TOPIC, GPS_TYPE)):
+                if topics[topic].msgtype != expected:
+                    raise InputError(path, topic, topics[topic].msgtype, f"expected type {expected}")
+            twist_stamps, speeds, fix_stamps, fixes = [], [], [], []
+            for conn, _, raw in reader.messages(connections=[topics[TWIST_TOPIC], topics[GPS_TOPIC]]):
+                msg = store.deserialize_cdr(raw, conn.msgtype)
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                if conn.topic == TWIST_TOPIC:
+                    twist_stamps.append(stamp)
+                    speeds.append(msg.twist.linear.x)
+                elif msg.status.status >= msg.status.STATUS_FIX:
+                    fix_stamps.append(stamp)
+                    fixes.append((msg.latitude, msg.longitude, msg.altitude))
+    except InputError:
+        raise
+    except (ReaderError, OSError, struct.error, EOFError, ValueError, KeyError, IndexError) as error:
+        raise InputError(path, 'bag', str(path),
+                         f"not a readable rosbag2 MCAP bag ({type(error).__name__}: {error})") from None
+
+    if not twist_stamps:
+        raise InputError(path, TWIST_TOPIC, 0, "no messages")
+    if not fixes:
+        raise InputError(path, GPS_TOPIC, 0, "no messages with a valid fix")
+    twist_order = np.argsort(twist_stamps, kind='stable')
+    stamps = np.asarray(twist_stamps, dtype=np.int64)[twist_order]
+    fix_order = np.argsort(fix_stamps, kind='stable')
+    fix_times = np.asarray(fix_stamps, dtype=np.int64)[fix_order]
+    fix_values = np.asarray(fixes)[fix_order]
+    start = int(stamps[0])
+    time_s = (stamps - start) * 1e-9
+    fix_time_s = (fix_times - start) * 1e-9
+    arrays = {'time_s': time_s, 'speed_mps': np.asarray(speeds)[twist_order]}
+    for column, field in enumerate(('latitude_deg', 'longitude_deg', 'altitude_m')):
+        arrays[field] = np.interp(time_s, fix_time_s, fix_values[:, column])
+    validate_trip_samples(path, arrays,
+                          labels={'time_s': f'{TWIST_TOPIC} header.stamp',
+                                  'speed_mps': f'{TWIST_TOPIC} twist.linear.x',
+                                  'latitude_deg': f'{GPS_TOPIC} latitude',
+                                  'longitude_deg': f'{GPS_TOPIC} longitude',
+                                  'altitude_m': f'{GPS_TOPIC} altitude'},
+                          where=lambda i: f"{TWIST_TOPIC} message {i} (t = {time_s[i]:.3f} s)")
+    custom = bag_custom_data(path)
+    known = custom.get(KEY_START_TIME_KNOWN, 'true') != 'false'
+    return Trip(name=name or custom.get(KEY_TRIP_NAME) or path.stem, start_time_ns=start if known else None,
+                source=str(path), **arrays)
+
+
+def bag_custom_data(path):
+    """The custom_data of a bag directory's metadata.yaml (empty for a bare .mcap)."""
+    metadata_path = Path(path) / 'metadata.yaml'
+    if not metadata_path.is_file():
+        return {}
+    info = yaml.safe_load(metadata_path.read_text()).get('rosbag2_bagfile_information', {})
+    return {str(key): str(value) for key, value in (info.get('custom_data') or {}).items()}

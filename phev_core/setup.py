@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'phev_core'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='PHEV energy-management maintainers',
+    maintainer_email='maintainers@phev-energy.org',
+    description='Trips, trip bags, scenarios and bag type support of the PHEV stack.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'import_trip = phev_core.cli.import_trip:main',
+            'trip_summary = phev_core.cli.trip_summary:main',
+        ],
+    },
+)

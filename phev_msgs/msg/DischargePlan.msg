@@ -1,0 +1,37 @@
+# A precomputed discharge strategy for one route (paper Sec. 3), as shipped to the car.
+# The route model has N segments between N+1 boundaries along the distance z.
+# Arrays a method does not produce are empty.
+
+std_msgs/Header header
+string route_id
+
+uint8 METHOD_CONVEX_DETAILED = 0    # SoC reference, detailed convex model (Eqs. 14-15, SOCP)
+uint8 METHOD_CONVEX_SIMPLIFIED = 1  # SoC reference, simplified convex model (Eq. 16, QCLP)
+uint8 METHOD_DYNAMIC_PROGRAMMING = 2  # cost-to-go J(z, x) by dynamic programming (Eq. 17)
+uint8 method
+
+# Route model (Sec. 4)
+float64[] segment_boundaries_m    # N+1 positions z_k
+float64[] boundary_altitude_m     # N+1 fitted altitudes
+float64[] segment_speed_mps       # N speeds v_k
+float64[] segment_grade_rad       # N road slopes theta_k
+float64[] segment_time_s          # N travel times t_k
+
+# SoC limits the plan was computed for
+float64 initial_soc
+float64 final_soc
+
+# Approach A: SoC reference at each boundary (N+1) and the initial equivalence factor
+float64[] soc_reference
+float64 lambda0                   # EUR per unit SoC
+
+# Approach B: SoC grid (M points) and cost-to-go J, row-major (N+1) x M, in EUR
+float32[] soc_grid
+float32[] cost_to_go
+
+# Prediction and provenance
+float64 predicted_fuel_kg
+float64 predicted_cost_eur
+string solver
+string status
+float64 solve_time_s

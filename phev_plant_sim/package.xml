@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>phev_plant_sim</name>
+  <version>0.1.0</version>
+  <description>Forward-looking plant simulator: driver, powertrain, battery and trip replay; plant node in lockstep and realtime modes.</description>
+  <maintainer email="maintainers@phev-energy.org">PHEV energy-management maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <depend>phev_msgs</depend>
+  <exec_depend>phev_core</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

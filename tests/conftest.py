@@ -1,0 +1,36 @@
+"""Shared fixtures: project paths and short real trip segments."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / 'data' / 'motives'
+BAGS = ROOT / 'bags'
+
+# Tests talk over DDS only on this machine.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+
+def write_csv(path, rows, header='t_s,speed_kmh,latitude_deg,longitude_deg,altitude_m',
+              comment='# test trip; logged start 2023-05-10 14:14:22.340281; 1 Hz'):
+    lines = ([comment] if comment else []) + ([header] if header is not None else [])
+    lines += [','.join(str(cell) for cell in row) for row in rows]
+    path.write_text('\n'.join(lines) + '\n')
+    return path
+
+
+def real_rows(count=120, start=200):
+    """``count`` rows of the real trip 021 from row ``start`` (a short segment)."""
+    lines = (DATA / 'trip_021.csv').read_text().splitlines()[2:]
+    return [line.split(',') for line in lines[start:start + count]]
+
+
+@pytest.fixture
+def segment_csv(tmp_path):
+    """A 2-minute segment of real trip 021, times starting at 0."""
+    rows = real_rows()
+    t0 = float(rows[0][0])
+    rows = [[f"{float(row[0]) - t0:g}"] + row[1:] for row in rows]
+    return write_csv(tmp_path / 'segment.csv', rows)
