@@ -1,11 +1,23 @@
 #!/usr/bin/env bash
 # Import the real MOTIVES-LAB trips (data/motives/*.csv) into the trip bags of bags/,
-# one folder per route and direction. Run by `make bags` with the workspace sourced;
-# existing bags are kept (pass --force to re-import them all).
+# one folder per route and direction. Run by `make bags` with the workspace sourced.
+# Usage: bags/import_motives.sh [--force] [--out DIR] [TRIP_NUMBER ...]
+#   --force   re-import existing bags (default: keep them)
+#   --out     root folder for the route folders (default: bags/)
+#   numbers   only these trips, e.g. 021 059 (default: all sixteen)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 force=()
-[[ "${1:-}" == "--force" ]] && force=(--force)
+out=bags
+numbers=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --force) force=(--force); shift ;;
+    --out) out="$2"; shift 2 ;;
+    -h|--help) sed -n 2,8p "$0"; exit 0 ;;
+    *) numbers+=("$1"); shift ;;
+  esac
+done
 
 import_trip() { python tools/ros2run.py phev_core import_trip "$@"; }
 
@@ -19,8 +31,13 @@ declare -A ROUTE=(
 # first line (e.g. "57:55.8"): the date and hour are lost, so their stamps start at 0.
 declare -A START=([026]=none [027]=none [028]=none)
 
-for number in $(printf '%s\n' "${!ROUTE[@]}" | sort); do
-  bag="bags/${ROUTE[$number]}/trip_$number"
+[[ ${#numbers[@]} -gt 0 ]] || mapfile -t numbers < <(printf '%s\n' "${!ROUTE[@]}" | sort)
+for number in "${numbers[@]}"; do
+  if [[ -z "${ROUTE[$number]:-}" ]]; then
+    echo "import_motives: error: no MOTIVES trip '$number' (known: $(printf '%s\n' "${!ROUTE[@]}" | sort | tr '\n' ' '))" >&2
+    exit 2
+  fi
+  bag="$out/${ROUTE[$number]}/trip_$number"
   if [[ -e "$bag" && ${#force[@]} -eq 0 ]]; then
     echo "$bag: exists, kept"
     continue

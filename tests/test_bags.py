@@ -74,3 +74,19 @@ def test_bad_scenario_names_file_key_and_value(tmp_path, changes, key, value, wo
         load_scenario(path)
     assert (caught.value.source, caught.value.field, caught.value.value) == (str(path), key, value)
     assert words in str(caught.value)
+
+
+def test_shipped_bags_are_exactly_what_the_import_script_makes(tmp_path):
+    import subprocess
+
+    from conftest import ROOT
+
+    # one trip with a logged start time, one without (stamps from 0)
+    result = subprocess.run(['bash', str(ROOT / 'bags' / 'import_motives.sh'), '--out', str(tmp_path), '021', '026'],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    for route, trip in (('hilly_cd', 'trip_021'), ('expressway_ab', 'trip_026')):
+        for name in (f'{trip}.mcap', 'metadata.yaml'):
+            assert (tmp_path / route / trip / name).read_bytes() == (BAGS / route / trip / name).read_bytes()
+    assert read_trip_bag(BAGS / 'expressway_ab' / 'trip_026').start_time_ns is None
+    assert read_trip_bag(BAGS / 'hilly_cd' / 'trip_021').start_time_ns == 1683699262340281000
