@@ -20,7 +20,14 @@ def build_parser():
 
 
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    try:
+        return summarise(build_parser().parse_args(argv))
+    except BrokenPipeError:  # output piped into head & co.: stop quietly
+        sys.stderr.close()
+        return 0
+
+
+def summarise(args):
     scenarios = find_scenarios(args.bags_dir)
     if not scenarios:
         print(f"trip_summary: error: {args.bags_dir}: no scenario.yaml found in any route folder",
