@@ -9,7 +9,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', ['config/vehicle_table1.yaml']),
     ],
+    package_data={package_name: ['maps/*.csv', 'maps/README.md', 'maps/licenses/*']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='PHEV energy-management maintainers',
