@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'import_trip = phev_core.cli.import_trip:main',
             'trip_summary = phev_core.cli.trip_summary:main',
+            'model_fit = phev_core.cli.model_fit:main',
         ],
     },
 )

@@ -35,11 +35,16 @@ engine:
   max_power_speed: 520 rad/s
   max_torque: 137 Nm
   max_torque_speed: 393 rad/s
+  idle_speed: 800 rpm            # not in Table 1: a usual idle for a 1.9 l four-cylinder
+  torque_time_constant: 0.1 s    # not in Table 1: first-order lag of the torque response
   fuel_map: engine_FC_SI95_fuel_map_gps.csv
   max_torque_map: engine_FC_SI95_max_torque.csv
 motor:
   max_power: 70 kW
   max_torque: 458 Nm
   base_speed: 130 rad/s
+  # not in Table 1: top speed of the motor. The map ends at 392.7 rad/s (~103 km/h on
+  # the 4.4 final drive); beyond it the torque limit continues at constant power.
+  max_speed: 750 rad/s
   efficiency_map: motor_MC_PM58_eff_map.csv
   max_torque_map: motor_MC_PM58_max_torque.csv

@@ -32,6 +32,7 @@ _UNITS = {
     'kg/m^3': ('kg/m^3', 1.0), 'W': ('W', 1.0), 'kW': ('W', 1e3), 'Ah': ('C', 3600.0),
     'Ohm': ('Ohm', 1.0), 'mOhm': ('Ohm', 1e-3), 'V': ('V', 1.0), 'A': ('A', 1.0),
     'Nm': ('N m', 1.0), 'N m': ('N m', 1.0), 'rad/s': ('rad/s', 1.0), 'rpm': ('rad/s', np.pi / 30),
+    's': ('s', 1.0), 'ms': ('s', 1e-3),
 }
 
 
@@ -84,11 +85,14 @@ class Vehicle:
     engine_max_power: float
     engine_fuel_rate: Map2D         # kg/s over (rad/s, N m)
     engine_max_torque: Curve        # N m over rad/s
+    engine_idle_speed: float        # rad/s
+    engine_torque_lag: float        # s, first-order time constant of the torque response
     # motor, scaled to the ratings
     motor_max_power: float
     motor_efficiency: Map2D         # motoring efficiency over (rad/s, N m)
     motor_max_torque: Curve         # N m over rad/s (motoring)
     motor_min_torque: Curve         # N m over rad/s (generating, negative)
+    motor_max_speed: float          # rad/s; constant power beyond the map's last row
 
     @property
     def equivalent_mass(self):
@@ -269,10 +273,13 @@ def load_vehicle(path, maps_dir=MAPS_DIR):
         engine_fuel_rate=Map2D(fuel_map.speed * k_speed, fuel_map.torque * k_torque,
                                fuel_map.values * k_speed * k_torque * 1e-3),  # g/s -> kg/s
         engine_max_torque=Curve(engine_curve.x * k_speed, engine_curve.y * k_torque),
+        engine_idle_speed=r.quantity('engine.idle_speed', 'rad/s', engine_curve.x[0] * k_speed, engine_power_speed),
+        engine_torque_lag=r.quantity('engine.torque_time_constant', 's', 0.0, 5.0),
         motor_max_power=r.quantity('motor.max_power', 'W', 0.0, 1e6, open_low=True),
         motor_efficiency=Map2D(efficiency_map.speed, efficiency_map.torque * k_motor, efficiency_map.values),
         motor_max_torque=Curve(motor_curve.x, motor_curve.y * k_motor),
         motor_min_torque=Curve(motor_gen.x, motor_gen.y * k_motor),
+        motor_max_speed=r.quantity('motor.max_speed', 'rad/s', float(motor_curve.x[motor_curve.y > 0][-1]), 5000.0),
     )
 
 
