@@ -1,0 +1,131 @@
+"""The forward plant (phev_plant_sim.plant): energy balance, consumption, grade, driver
+tracking on real trips, and physical limits under adversarial commands."""
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from conftest import BAGS
+from phev_core.components import Motor
+from phev_core.trip import Trip
+from phev_core.trip_bag import read_trip_bag
+from phev_core.vehicle import default_vehicle_path, load_vehicle
+from phev_plant_sim.plant import GRAVITY, Command, Plant, PlantConfig, simulate
+from phev_plant_sim.rule_controller import RuleController
+
+
+@pytest.fixture(scope='module')
+def vehicle():
+    return load_vehicle(default_vehicle_path())
+
+
+def synthetic_trip(speed, altitude=None, dt=1.0, name='synthetic'):
+    speed = np.asarray(speed, float)
+    time = np.arange(len(speed)) * dt
+    altitude = np.full(len(speed), 100.0) if altitude is None else np.asarray(altitude, float)
+    return Trip(name, time, speed, np.full(len(speed), 57.7), np.full(len(speed), 11.97), altitude)
+
+
+def segment(trip, start_s, end_s):
+    keep = (trip.time_s >= start_s) & (trip.time_s <= end_s)
+    return Trip(trip.name, trip.time_s[keep], trip.speed_mps[keep], trip.latitude_deg[keep],
+                trip.longitude_deg[keep], trip.altitude_m[keep])
+
+
+def test_energy_closes_on_a_real_trip_segment(vehicle):
+    trip = segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_021'), 100, 400)
+    result = simulate(vehicle, trip, RuleController(vehicle, charge_sustain_soc=0.45), PlantConfig(initial_soc=0.47))
+    e = result.energy
+    assert e.fuel_chemical > 0 and e.battery_chemical > 0      # both sources were used
+    assert abs(e.supplied - e.accounted) <= 0.005 * e.supplied
+
+
+def test_electric_consumption_at_constant_speed_follows_from_the_parameters(vehicle):
+    v = 15.0
+    trip = synthetic_trip(np.full(121, v))
+    plant = Plant(vehicle, trip, PlantConfig(initial_soc=0.8))
+    controller = RuleController(vehicle)
+    energy_start, time_start = None, 30.0
+    while not plant.finished:
+        state = plant.observe()
+        if state.time_s >= time_start and energy_start is None:
+            energy_start = plant.electric_energy
+        plant.step(controller(state))
+    measured = (plant.electric_energy - energy_start) / (trip.duration_s - time_start)
+    # steady state from Table 1: road load, final drive, motor loss map, aux through the converter
+    force = 0.5 * vehicle.air_density * vehicle.drag_coefficient * vehicle.frontal_area * v ** 2 \
+        + vehicle.mass * GRAVITY * vehicle.rolling_resistance
+    shaft_torque = force * vehicle.wheel_radius / (vehicle.final_drive_efficiency * vehicle.final_drive_ratio)
+    motor_speed = v / vehicle.wheel_radius * vehicle.final_drive_ratio
+    motor = Motor(vehicle, vehicle.motor_max_speed)
+    expected = motor.electric_power(motor_speed, shaft_torque) + vehicle.aux_power * (2 - vehicle.converter_efficiency)
+    assert measured == pytest.approx(expected, rel=0.01)
+    assert 4.5e3 < expected < 7.5e3       # ~ 90-140 Wh/km at 54 km/h: a plausible compact PHEV
+
+
+def test_a_climb_costs_the_climbing_energy(vehicle):
+    n = 241
+    speed = np.full(n, 15.0)
+    flat = simulate(vehicle, synthetic_trip(speed), RuleController(vehicle), PlantConfig(initial_soc=0.8))
+    dh = 30.0
+    distance = np.arange(n) * 15.0
+    altitude = 100.0 + np.clip((distance - 1000.0) / 1500.0, 0.0, 1.0) * dh   # 2 % over 1.5 km
+    hill = simulate(vehicle, synthetic_trip(speed, altitude), RuleController(vehicle), PlantConfig(initial_soc=0.8))
+    climb = vehicle.mass * GRAVITY * dh
+    assert hill.energy.climbing_work == pytest.approx(climb, rel=0.01)
+    extra = hill.electric_energy_j - flat.electric_energy_j
+    # the battery pays the climb through the final drive and the motor: more than m g dh, not wildly more
+    assert climb / 1.0 < extra < climb / (0.97 * 0.80)
+
+
+@pytest.mark.parametrize('route, trip, start, end', [
+    ('hilly_cd', 'trip_021', 0, 240),          # stops and hills
+    ('expressway_ab', 'trip_026', 400, 640),   # motorway speeds
+])
+def test_driver_follows_real_trips(vehicle, route, trip, start, end):
+    real = segment(read_trip_bag(BAGS / route / trip), start, end)
+    result = simulate(vehicle, real, RuleController(vehicle), PlantConfig(initial_soc=0.6))
+    assert result.speed_rms_error_mps * 3.6 < 1.0
+    assert result.distance_m == pytest.approx(real.length_m, rel=0.01)
+
+
+def test_limits_hold_under_adversarial_commands(vehicle):
+    rng = random.Random(7)
+    real = segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_021'), 0, 200)
+    plant = Plant(vehicle, real, PlantConfig(initial_soc=vehicle.soc_min + 0.003))
+    motor = Motor(vehicle, vehicle.motor_max_speed)
+    choices = [float('nan'), float('inf'), -float('inf'), 1e6, -1e6, 0.0]
+    standstill_s = 0.0
+    faults = 0
+    while not plant.finished:
+        state = plant.observe()
+        if rng.random() < 0.3:
+            command = Command(rng.random() < 0.5, rng.choice(choices), rng.choice(choices))
+        else:
+            command = Command(rng.random() < 0.5, rng.uniform(-500, 500), rng.uniform(-3000, 3000))
+        flags = plant.step(command)
+        faults += bool(flags)
+        after = plant.observe()
+        assert all(math.isfinite(getattr(after, name)) for name in (
+            'speed_mps', 'soc', 'battery_current_a', 'motor_torque_nm', 'engine_torque_nm', 'position_m'))
+        assert vehicle.cell_current_min - 1e-9 <= after.battery_current_a <= vehicle.cell_current_max + 1e-9
+        assert motor.min_torque(state.motor_speed_radps) - 1e-6 <= after.motor_torque_nm \
+            <= motor.max_torque(state.motor_speed_radps) + 1e-6
+        assert 0.0 <= after.engine_torque_nm <= plant.engine.max_torque(max(after.engine_speed_radps, 1e-3)) + 1e-6
+        if after.speed_mps == 0.0:
+            standstill_s += plant.config.dt
+        # SoC: below soc_min only by the aux drain (the aux load is always supplied)
+        aux_drain = vehicle.aux_power * 2 * (plant.k * plant.config.dt) / (vehicle.pack_energy_wh * 3600)
+        assert vehicle.soc_min - aux_drain - 1e-6 <= after.soc <= vehicle.soc_max
+    assert faults > 0.3 * plant.steps
+    assert plant.fault_count >= faults
+
+
+def test_invalid_command_holds_the_last_valid_one(vehicle):
+    plant = Plant(vehicle, synthetic_trip(np.full(20, 10.0)), PlantConfig(initial_soc=0.6))
+    plant.step(Command(False, 0.0, 50.0))
+    flags = plant.step(Command(True, float('nan'), 10.0))
+    assert flags & 1
+    assert plant.observe().motor_torque_nm == pytest.approx(50.0) and not plant.engine_on
