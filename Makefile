@@ -45,6 +45,9 @@ bags: build
 run: bags
 	$(ROS_ENV) && python tools/ros2run.py phev_core trip_summary bags
 
+bench: build
+	$(ROS_ENV) && for b in bench/bench_*.py; do echo "== $$b"; python $$b || exit 1; done
+
 # Re-resolve requirements.txt from requirements.in in a scratch venv.
 lock:
 	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock && .venv-lock/bin/pip install -q -r requirements.in && \

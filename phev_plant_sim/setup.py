@@ -9,6 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', ['config/plant.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -17,6 +18,8 @@ setup(
     description='Forward-looking plant simulator: driver, powertrain, battery and trip replay; plant node in lockstep and realtime modes.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'plant_node = phev_plant_sim.plant_node:main',
+        ],
     },
 )

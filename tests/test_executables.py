@@ -15,7 +15,8 @@ from ament_index_python.packages import get_package_prefix, get_packages_with_pr
 from conftest import ROOT
 
 PACKAGES = ['phev_msgs', 'phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_bringup']
-EXECUTABLES = [('phev_core', 'import_trip'), ('phev_core', 'trip_summary')]
+EXECUTABLES = [('phev_core', 'import_trip'), ('phev_core', 'trip_summary'), ('phev_core', 'model_fit'),
+               ('phev_plant_sim', 'plant_node')]
 
 
 def test_every_package_is_in_the_ament_index():

@@ -1,0 +1,124 @@
+"""Plant benchmarks (issue: the vehicle and the forward plant).
+
+1. Library simulation speed as a multiple of real time on one core, whole real trips,
+   rule controller (budget >= 2000x). Baseline in the same run: the same plant with its
+   map look-ups done by numpy calls per step (np.interp) instead of plain-float bisection,
+   the variant the "plain floats at 100 Hz" rule avoids.
+2. plant_node in lockstep against a minimal responder node (answers each state with a
+   zero-torque command), as a multiple of real time (budget: enough to keep the full
+   stack >= 100x, so the plant alone needs well above 100x). Baseline: the same with
+   rclpy's SingleThreadedExecutor instead of the EventsExecutor.
+
+Usage: python bench/bench_plant.py [--quick]   (workspace sourced)
+"""
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def library_speed(trips, use_numpy_lookups=False):
+    from phev_core import components
+    from phev_core.trip_bag import read_trip_bag
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
+    from phev_plant_sim.plant import PlantConfig, simulate
+    from phev_plant_sim.rule_controller import RuleController
+
+    saved = components.Table1D.__call__, components.Table2D.__call__
+    if use_numpy_lookups:
+        components.Table1D.__call__ = lambda self, x: float(np.interp(x, self.x_array, self.y_array))
+        components.Table2D.__call__ = lambda self, u, v: float(self.many(u, v))
+    try:
+        vehicle = load_vehicle(default_vehicle_path())
+        simulated, wall = 0.0, 0.0
+        for bag in trips:
+            trip = read_trip_bag(bag)
+            controller = RuleController(vehicle)
+            start = time.perf_counter()
+            result = simulate(vehicle, trip, controller, PlantConfig(initial_soc=0.6))
+            wall += time.perf_counter() - start
+            simulated += result.duration_s
+        return simulated / wall, simulated, wall
+    finally:
+        components.Table1D.__call__, components.Table2D.__call__ = saved
+
+
+def node_speed(bag, duration_s, executor_kind):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from phev_msgs.msg import PlantState, PowertrainCommand
+    from phev_plant_sim.plant_node import COMMAND_TOPIC, STATE_QOS, STATE_TOPIC, PlantNode
+
+    class Responder(Node):
+        def __init__(self, context):
+            super().__init__('responder', context=context)
+            self.pub = self.create_publisher(PowertrainCommand, COMMAND_TOPIC, STATE_QOS)
+            self.create_subscription(PlantState, STATE_TOPIC, self.answer, STATE_QOS)
+            self.command = PowertrainCommand()
+
+        def answer(self, msg):
+            self.command.header = msg.header
+            self.command.step = msg.step
+            self.pub.publish(self.command)
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        plant = PlantNode(context=context, parameter_overrides=[
+            Parameter('trip_bag', value=str(bag)), Parameter('max_duration_s', value=float(duration_s)),
+            Parameter('initial_soc', value=0.6)])
+        responder = Responder(context)
+        executor = (EventsExecutor if executor_kind == 'events' else SingleThreadedExecutor)(context=context)
+        executor.add_node(plant)
+        executor.add_node(responder)
+        while not plant.started:
+            executor.spin_once(timeout_sec=0.05)
+        start = time.perf_counter()
+        while not plant.done:
+            executor.spin_once(timeout_sec=0.1)
+        wall = time.perf_counter() - start
+        simulated = plant.plant.k * plant.plant.config.dt
+        executor.shutdown()
+        plant.destroy_node()
+        responder.destroy_node()
+        return simulated / wall, simulated, wall
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='one trip and 60 s of node replay')
+    args = parser.parse_args()
+    trips = [ROOT / 'bags' / 'hilly_cd' / 'trip_021', ROOT / 'bags' / 'expressway_ab' / 'trip_026']
+    if args.quick:
+        trips = trips[:1]
+    rows = []
+    speed, sim, wall = library_speed(trips)
+    base, _, _ = library_speed(trips[:1], use_numpy_lookups=True)
+    rows.append(('plant library, rule controller, real trips', f'{speed:.0f}x real time ({sim:.0f} s in {wall:.1f} s)',
+                 '>= 2000x', f'numpy look-ups: {base:.0f}x'))
+    duration = 60.0 if args.quick else 300.0
+    bag = ROOT / 'bags' / 'hilly_cd' / 'trip_021'
+    events, sim, wall = node_speed(bag, duration, 'events')
+    single, _, _ = node_speed(bag, duration, 'single')
+    rows.append(('plant_node lockstep + responder, EventsExecutor', f'{events:.0f}x real time ({sim:.0f} s in {wall:.1f} s)',
+                 '>> 100x (full stack >= 100x)', f'SingleThreadedExecutor: {single:.0f}x'))
+    width = max(len(r[0]) for r in rows)
+    print(f"{'figure':<{width}}  {'value':<38}  {'budget':<28}  baseline (same run)")
+    for name, value, budget, baseline in rows:
+        print(f"{name:<{width}}  {value:<38}  {budget:<28}  {baseline}")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,9 @@
+# Parameters of plant_node (ros2 run phev_plant_sim plant_node --ros-args --params-file ...)
+plant:
+  ros__parameters:
+    trip_bag: ""                 # trip bag to replay (required)
+    vehicle: ""                  # "" = phev_core's Table 1 vehicle
+    mode: lockstep               # lockstep | realtime
+    initial_soc: 0.85
+    max_duration_s: 0.0          # 0 = whole trip
+    command_timeout_s: 1.0

@@ -1,0 +1,240 @@
+"""plant_node: replays a trip bag through the forward plant and serves it over ROS 2.
+
+Publishes phev_msgs/PlantState on /phev/plant/state at 100 Hz and consumes
+phev_msgs/PowertrainCommand on /phev/ecms/command, in one of two modes:
+
+- lockstep: sim time. The node publishes /clock and the state of step k, waits for the
+  command answering step k (same ``step``), integrates to k+1 and publishes again. A
+  command for an older step is stale (ignored, flagged); no answer within
+  ``command_timeout_s`` of wall time makes the plant go on with its limp-home rule
+  (flagged). Deterministic: the same inputs give the same states, bit for bit.
+- realtime: wall clock. A 100 Hz timer publishes the state and integrates with the
+  latest command held (zero-order hold); a command older than ``command_timeout_s``,
+  or none yet, is a fault (flagged, limp-home rule).
+
+The last state has trip_finished = true; then the node stops spinning and exits.
+"""
+
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.clock import Clock as SteadyClock, ClockType
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from phev_core.errors import InputError
+from phev_core.node_support import declare_parameters, help_requested, print_node_help
+from phev_core.trip import Trip
+from phev_core.trip_bag import read_trip_bag
+from phev_core.vehicle import default_vehicle_path, load_vehicle
+from phev_msgs.msg import PlantState, PowertrainCommand
+from phev_plant_sim.plant import FAULT_COMMAND_STALE, FAULT_COMMAND_TIMEOUT, Command, Plant, PlantConfig
+
+STATE_TOPIC = '/phev/plant/state'
+COMMAND_TOPIC = '/phev/ecms/command'
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+_SNAPSHOT_FIELDS = ('position_m', 'speed_mps', 'speed_reference_mps', 'acceleration_mps2', 'grade_rad',
+                    'wheel_torque_demand_nm', 'soc', 'battery_current_a', 'battery_voltage_v', 'battery_power_w',
+                    'engine_speed_radps', 'engine_torque_nm', 'motor_speed_radps', 'motor_torque_nm',
+                    'brake_torque_nm', 'fuel_rate_kgps', 'fuel_used_kg', 'ah_throughput_ah')
+
+
+def snapshot_to_msg(snapshot, stamp_ns, msg=None):
+    msg = msg or PlantState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.header.frame_id = 'base_link'
+    msg.step = snapshot.step
+    for name in _SNAPSHOT_FIELDS:
+        setattr(msg, name, float(getattr(snapshot, name)))
+    msg.engine_on = bool(snapshot.engine_on)
+    msg.gear = snapshot.gear
+    msg.engine_starts = snapshot.engine_starts
+    msg.fault_flags = snapshot.fault_flags
+    msg.fault_count = snapshot.fault_count
+    msg.trip_finished = bool(snapshot.trip_finished)
+    return msg
+
+
+def command_from_msg(msg):
+    return Command(bool(msg.engine_on), msg.engine_torque_reference_nm, msg.motor_torque_reference_nm)
+
+
+def trip_segment(trip, duration_s):
+    """The first ``duration_s`` seconds of a trip (the whole trip for 0)."""
+    if duration_s <= 0 or duration_s >= trip.duration_s:
+        return trip
+    keep = trip.time_s <= duration_s
+    return Trip(trip.name, trip.time_s[keep], trip.speed_mps[keep], trip.latitude_deg[keep],
+                trip.longitude_deg[keep], trip.altitude_m[keep], trip.start_time_ns, trip.source)
+
+
+# name, default, description, (low, high) or None, read-only
+PARAMETERS = (
+    ('trip_bag', '', 'trip bag (rosbag2 MCAP directory) to replay', None, True),
+    ('vehicle', '', "vehicle YAML ('' = phev_core's Table 1 vehicle)", None, True),
+    ('mode', 'lockstep', 'lockstep (sim time, waits for each command) or realtime (100 Hz timer, ZOH)', None, True),
+    ('initial_soc', 0.85, 'SoC at the start of the trip', (0.0, 1.0), True),
+    ('max_duration_s', 0.0, 'replay only the first seconds of the trip (0 = all)', (0.0, 1e6), True),
+    ('command_timeout_s', 1.0, 'lockstep: wall time to wait for a command; realtime: oldest usable command',
+     (0.001, 60.0), False),
+)
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('plant', **kwargs)
+        declare_parameters(self, PARAMETERS)
+        get = lambda name: self.get_parameter(name).value
+        self.mode = get('mode')
+        if self.mode not in ('lockstep', 'realtime'):
+            raise InputError('parameter', 'mode', self.mode, "expected 'lockstep' or 'realtime'")
+        if not get('trip_bag'):
+            raise InputError('parameter', 'trip_bag', '', 'no trip bag given')
+        vehicle = load_vehicle(get('vehicle') or default_vehicle_path())
+        trip = trip_segment(read_trip_bag(get('trip_bag')), get('max_duration_s'))
+        self.plant = Plant(vehicle, trip, PlantConfig(initial_soc=get('initial_soc')))
+        self.dt_ns = int(round(self.plant.config.dt * 1e9))
+        self.done = False
+        self.pending_faults = 0
+        self.stale_commands = 0
+        self.timeouts = 0
+
+        self.state_pub = self.create_publisher(PlantState, STATE_TOPIC, STATE_QOS)
+        self.create_subscription(PowertrainCommand, COMMAND_TOPIC, self.on_command, STATE_QOS)
+        self.get_logger().info(
+            f"replaying {trip.name} ({trip.length_m / 1000:.2f} km, {trip.duration_s:.0f} s, "
+            f"{self.plant.steps} steps) in {self.mode} mode from SoC {get('initial_soc'):.3f}")
+        self.state_msg, self.clock_msg = PlantState(), Clock()   # re-used: message __init__ is costly
+        if self.mode == 'lockstep':
+            # The plant is the sim-time source: it stamps from its step count and does not
+            # subscribe to its own /clock (use_sim_time stays off for this node).
+            self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+            self.started = False
+            self.waiting_since = time.monotonic()
+            # on the steady clock: sim time only moves when this node publishes /clock
+            self.timeout_timer = self.create_timer(0.05, self.check_timeout,
+                                                   clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self.latest = None
+            self.latest_time = None
+            self.timer = self.create_timer(self.plant.config.dt, self.on_realtime_tick)
+
+    # --- both modes -----------------------------------------------------------------
+    def publish_state(self):
+        snapshot = self.plant.observe()
+        if self.mode == 'lockstep':
+            stamp = snapshot.step * self.dt_ns
+            self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = divmod(stamp, 1_000_000_000)
+            self.clock_pub.publish(self.clock_msg)
+        else:
+            stamp = self.get_clock().now().nanoseconds
+        self.state_pub.publish(snapshot_to_msg(snapshot, stamp, self.state_msg))
+        if snapshot.trip_finished:
+            self.finish()
+
+    def finish(self):
+        if not self.done:
+            result = self.plant.result()
+            self.get_logger().info(
+                f"trip finished: {result.distance_m / 1000:.2f} km, fuel {result.fuel_kg:.3f} kg, "
+                f"final SoC {result.final_soc:.3f}, {result.ah_throughput:.2f} Ah, speed RMS error "
+                f"{result.speed_rms_error_mps * 3.6:.2f} km/h, {result.fault_steps} steps with faults "
+                f"({self.stale_commands} stale commands, {self.timeouts} timeouts)")
+        self.done = True
+
+    def integrate(self, command, faults=0):
+        self.plant.step(command, faults | self.pending_faults)
+        self.pending_faults = 0
+
+    # --- lockstep -------------------------------------------------------------------
+    def on_command(self, msg):
+        if self.done or (self.mode == 'lockstep' and not self.started):
+            return
+        if self.mode == 'realtime':
+            self.latest, self.latest_time = msg, time.monotonic()
+            return
+        if msg.step != self.plant.k:
+            self.stale_commands += 1
+            self.pending_faults |= FAULT_COMMAND_STALE
+            return
+        self.integrate(command_from_msg(msg))
+        self.waiting_since = time.monotonic()
+        self.publish_state()
+
+    def check_timeout(self):
+        if self.done:
+            return
+        if not self.started:
+            # start once a controller listens and answers: a first state sent before the
+            # subscriber is matched would be lost (volatile QoS)
+            if self.state_pub.get_subscription_count() and self.count_publishers(COMMAND_TOPIC):
+                self.started = True
+                self.waiting_since = time.monotonic()
+                self.publish_state()
+            else:
+                self.get_logger().info('waiting for a controller on ' + COMMAND_TOPIC, throttle_duration_sec=5.0)
+            return
+        timeout = self.get_parameter('command_timeout_s').value
+        if time.monotonic() - self.waiting_since > timeout:
+            self.timeouts += 1
+            self.get_logger().warn(f"no command for step {self.plant.k} within {timeout} s: limp-home",
+                                   throttle_duration_sec=5.0)
+            self.integrate(None, FAULT_COMMAND_TIMEOUT)
+            self.waiting_since = time.monotonic()
+            self.publish_state()
+
+    # --- realtime -------------------------------------------------------------------
+    def on_realtime_tick(self):
+        if self.done:
+            return
+        self.publish_state()
+        if self.done:
+            return
+        timeout = self.get_parameter('command_timeout_s').value
+        if self.latest is None or time.monotonic() - self.latest_time > timeout:
+            self.timeouts += 1
+            self.integrate(None, FAULT_COMMAND_TIMEOUT)
+        else:
+            self.integrate(command_from_msg(self.latest))
+
+
+def make_executor(context=None):
+    """EventsExecutor where this rclpy has it (a publish/reply round trip ~8x faster)."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+
+
+def main(args=None):
+    if help_requested(sys.argv if args is None else args):
+        print_node_help('plant_node', __doc__, PARAMETERS)
+        return 0
+    rclpy.init(args=args)
+    try:
+        node = PlantNode()
+    except InputError as error:
+        print(f"plant_node: error: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not node.done:
+            executor.spin_once(timeout_sec=0.1)
+    except KeyboardInterrupt:
+        node.get_logger().info('interrupted')
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,99 @@
+"""plant_node in lockstep, in-process, against a trivial rule controller node."""
+
+import time
+
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+
+from conftest import BAGS
+from phev_core.trip_bag import read_trip_bag, write_trip_bag
+from phev_core.vehicle import default_vehicle_path, load_vehicle
+from phev_msgs.msg import PlantState, PowertrainCommand
+from phev_plant_sim.plant_node import COMMAND_TOPIC, STATE_QOS, STATE_TOPIC, PlantNode, make_executor, trip_segment
+from phev_plant_sim.rule_controller import RuleController
+
+
+class RuleControllerNode(Node):
+    """Answers every state with the rule controller's command, same stamp and step."""
+
+    def __init__(self, context, skip_steps=()):
+        super().__init__('rule_controller', context=context)
+        vehicle = load_vehicle(default_vehicle_path())
+        self.controller = RuleController(vehicle)
+        self.skip_steps = set(skip_steps)
+        self.states = []
+        self.publisher = self.create_publisher(PowertrainCommand, COMMAND_TOPIC, STATE_QOS)
+        self.create_subscription(PlantState, STATE_TOPIC, self.on_state, STATE_QOS)
+
+    def on_state(self, msg):
+        self.states.append(serialize_message(msg))
+        if msg.trip_finished or msg.step in self.skip_steps:
+            return
+        command = self.controller(msg)
+        out = PowertrainCommand()
+        out.header = msg.header
+        out.step = msg.step
+        out.engine_on = command.engine_on
+        out.engine_torque_reference_nm = float(command.engine_torque_nm)
+        out.motor_torque_reference_nm = float(command.motor_torque_nm)
+        out.strategy = PowertrainCommand.STRATEGY_CDCS
+        out.fallback_reason = 'test rule controller'
+        self.publisher.publish(out)
+
+
+@pytest.fixture(scope='module')
+def short_bag(tmp_path_factory):
+    trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_021'), 20.0)
+    return write_trip_bag(trip, tmp_path_factory.mktemp('bags') / 'short')
+
+
+def run_lockstep(bag, skip_steps=(), timeout_s=1.0):
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        plant = PlantNode(context=context, parameter_overrides=[
+            Parameter('trip_bag', value=str(bag)), Parameter('initial_soc', value=0.6),
+            Parameter('command_timeout_s', value=timeout_s)])
+        controller = RuleControllerNode(context, skip_steps)
+        executor = make_executor(context)
+        executor.add_node(controller)
+        executor.add_node(plant)
+        deadline = time.monotonic() + 120.0
+        while not plant.done and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        for _ in range(20):  # deliver the last state
+            executor.spin_once(timeout_sec=0.01)
+        assert plant.done, 'trip did not finish within 120 s'
+        result = plant.plant.result()
+        executor.shutdown()
+        plant.destroy_node()
+        controller.destroy_node()
+        return controller.states, result, plant
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_lockstep_is_deterministic_and_complete(short_bag):
+    first, result, plant = run_lockstep(short_bag)
+    second, _, _ = run_lockstep(short_bag)
+    assert len(first) == plant.plant.steps == 2001
+    assert first == second                                  # bit for bit
+    from rclpy.serialization import deserialize_message
+    states = [deserialize_message(raw, PlantState) for raw in first]
+    assert [s.step for s in states] == list(range(len(states)))
+    assert states[-1].trip_finished and not any(s.trip_finished for s in states[:-1])
+    assert states[-1].header.stamp.sec == 20 and states[-1].header.stamp.nanosec == 0   # sim time
+    assert states[-1].position_m == pytest.approx(read_trip_bag(short_bag).length_m, rel=0.01)
+    assert result.fault_steps < 50
+
+
+def test_lockstep_timeout_applies_limp_home_and_flags_it(short_bag):
+    states, result, plant = run_lockstep(short_bag, skip_steps={100}, timeout_s=0.05)
+    from rclpy.serialization import deserialize_message
+    decoded = [deserialize_message(raw, PlantState) for raw in states]
+    assert plant.timeouts == 1
+    assert decoded[101].fault_flags & PlantState.FAULT_COMMAND_TIMEOUT
+    assert decoded[-1].trip_finished
