@@ -35,7 +35,7 @@ def library_speed(trips, use_numpy_lookups=False):
         components.Table2D.__call__ = lambda self, u, v: float(self.many(u, v))
     try:
         vehicle = load_vehicle(default_vehicle_path())
-        simulated, wall = 0.0, 0.0
+        simulated, wall, errors = 0.0, 0.0, []
         for bag in trips:
             trip = read_trip_bag(bag)
             controller = RuleController(vehicle)
@@ -43,7 +43,8 @@ def library_speed(trips, use_numpy_lookups=False):
             result = simulate(vehicle, trip, controller, PlantConfig(initial_soc=0.6))
             wall += time.perf_counter() - start
             simulated += result.duration_s
-        return simulated / wall, simulated, wall
+            errors.append((result.speed_rms_error_mps * 3.6, bag.name))
+        return simulated / wall, simulated, wall, max(errors)
     finally:
         components.Table1D.__call__, components.Table2D.__call__ = saved
 
@@ -99,14 +100,15 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='one trip and 60 s of node replay')
     args = parser.parse_args()
-    trips = [ROOT / 'bags' / 'hilly_cd' / 'trip_021', ROOT / 'bags' / 'expressway_ab' / 'trip_026']
+    trips = sorted((ROOT / 'bags').glob('*/trip_*'))
     if args.quick:
-        trips = trips[:1]
+        trips = [ROOT / 'bags' / 'hilly_cd' / 'trip_021']
     rows = []
-    speed, sim, wall = library_speed(trips)
-    base, _, _ = library_speed(trips[:1], use_numpy_lookups=True)
-    rows.append(('plant library, rule controller, real trips', f'{speed:.0f}x real time ({sim:.0f} s in {wall:.1f} s)',
-                 '>= 2000x', f'numpy look-ups: {base:.0f}x'))
+    speed, sim, wall, (worst, worst_trip) = library_speed(trips)
+    base, *_ = library_speed(trips[:1], use_numpy_lookups=True)
+    rows.append((f'plant library, rule controller, {len(trips)} real trips',
+                 f'{speed:.0f}x real time ({sim:.0f} s in {wall:.1f} s)', '>= 2000x', f'numpy look-ups: {base:.0f}x'))
+    rows.append(('driver speed RMS error, worst whole trip', f'{worst:.2f} km/h ({worst_trip})', '< 1 km/h', '-'))
     duration = 60.0 if args.quick else 300.0
     bag = ROOT / 'bags' / 'hilly_cd' / 'trip_021'
     events, sim, wall = node_speed(bag, duration, 'events')

@@ -129,3 +129,28 @@ def test_invalid_command_holds_the_last_valid_one(vehicle):
     flags = plant.step(Command(True, float('nan'), 10.0))
     assert flags & 1
     assert plant.observe().motor_torque_nm == pytest.approx(50.0) and not plant.engine_on
+
+
+def test_a_trip_beyond_the_cars_power_is_followed_as_closely_as_limits_allow(vehicle):
+    # 0 -> 40 m/s in 8 s (5 m/s^2): beyond 65 kW + 66 kW for this 1.7 t car
+    speed = np.concatenate((np.zeros(3), np.linspace(0, 40, 9), np.full(10, 40.0)))
+    result = simulate(vehicle, synthetic_trip(speed), RuleController(vehicle), PlantConfig(initial_soc=0.8))
+    assert result.shortfall_steps > 300
+    assert result.speed_rms_error_mps > 2.0
+    assert result.distance_m < synthetic_trip(speed).length_m
+
+
+@pytest.mark.parametrize('route, trip', [('hilly_cd', 'trip_024'), ('expressway_ab', 'trip_029')])
+def test_validation_trips_exceed_the_electric_range_of_their_scenario(vehicle, route, trip):
+    from phev_core.scenario import load_scenario
+
+    scenario = load_scenario(BAGS / route / 'scenario.yaml')
+    real = read_trip_bag(BAGS / route / trip)
+    config = PlantConfig(initial_soc=scenario.initial_soc)
+    result = simulate(vehicle, real, RuleController(vehicle, charge_sustain_soc=scenario.final_soc),
+                      config, trace_every=100)
+    soc = np.array(result.trace['soc'])
+    position = np.array(result.trace['position_m'])
+    depleted_at = position[np.argmax(soc <= scenario.final_soc)]
+    assert soc.min() <= scenario.final_soc             # the battery reaches x_f before the end
+    assert 0.2 < depleted_at / result.distance_m < 0.8  # electric range: a fair part of the trip

@@ -70,6 +70,7 @@ class PlantConfig:
     # Shift schedule with hysteresis (engine speed in the current / next gear)
     upshift_speed: float = 230.0              # rad/s (~2200 rpm)
     downshift_speed: float = 110.0            # rad/s (~1050 rpm)
+    kickdown_speed: float = 450.0             # rad/s: highest engine speed a kick-down may give
     grade_smoothing_m: float = 300.0
     shortfall_tolerance_nm: float = 5.0
 
@@ -198,18 +199,30 @@ class Plant:
         self.last = dict(current=0.0, voltage=self.battery.cells * self.battery.ocv(self.soc), power=0.0,
                          motor_torque=0.0, brake=0.0, fuel_rate=0.0, acceleration=0.0)
         self.demand = 0.0
+        self._kicked_down = False
         self._update_gear()
         self._update_demand()
 
     # --- driver and gearbox: evaluated for the state at step k ----------------------
     def _update_gear(self):
+        """Shift schedule on engine speed with hysteresis, plus kick-down: shift down when
+        the demand exceeds what engine and motor can give in this gear and the lower gear
+        keeps the engine below ``kickdown_speed`` (the controller does not choose gears)."""
         c = self.config
-        wheel_speed = self.speed / self._rw
+        motor_speed = self.speed / self._rw * self._rf
         gear = self.gear
-        if gear < 5 and wheel_speed * self._rf * self._gear_ratio[gear - 1] > c.upshift_speed:
-            gear += 1
-        elif gear > 1 and wheel_speed * self._rf * self._gear_ratio[gear - 1] < c.downshift_speed:
+        engine_speed = motor_speed * self._gear_ratio[gear - 1]
+        kickdown = False
+        if gear > 1 and self.demand > 0.0 and motor_speed * self._gear_ratio[gear - 2] < c.kickdown_speed:
+            motor_max = self.motor.max_torque(motor_speed) if self.soc > self.battery.soc_min else 0.0
+            capability = self._eta_f * self._rf * (
+                motor_max + self._gear_eff[gear - 1] * self._gear_ratio[gear - 1] * self.engine.max_torque(engine_speed))
+            kickdown = self.demand > capability
+        if kickdown or (gear > 1 and engine_speed < c.downshift_speed):
             gear -= 1
+        elif gear < 5 and engine_speed > c.upshift_speed and not self._kicked_down:
+            gear += 1
+        self._kicked_down = kickdown
         self.gear = gear
 
     def _update_demand(self):
