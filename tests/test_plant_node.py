@@ -97,3 +97,82 @@ def test_lockstep_timeout_applies_limp_home_and_flags_it(short_bag):
     assert plant.timeouts == 1
     assert decoded[101].fault_flags & PlantState.FAULT_COMMAND_TIMEOUT
     assert decoded[-1].trip_finished
+
+
+def test_stale_command_is_ignored_and_flagged(short_bag):
+    class StaleFirst(RuleControllerNode):
+        def on_state(self, msg):
+            if msg.step == 50:
+                stale = PowertrainCommand()
+                stale.step = 49
+                stale.motor_torque_reference_nm = 1e4
+                self.publisher.publish(stale)
+            super().on_state(msg)
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        plant = PlantNode(context=context, parameter_overrides=[
+            Parameter('trip_bag', value=str(short_bag)), Parameter('initial_soc', value=0.6),
+            Parameter('max_duration_s', value=2.0)])
+        controller = StaleFirst(context)
+        executor = make_executor(context)
+        for node in (controller, plant):
+            executor.add_node(node)
+        deadline = time.monotonic() + 60.0
+        while not plant.done and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.01)
+        from rclpy.serialization import deserialize_message
+        states = [deserialize_message(raw, PlantState) for raw in controller.states]
+        assert plant.stale_commands == 1
+        assert states[51].fault_flags & PlantState.FAULT_COMMAND_STALE
+        assert abs(states[51].motor_torque_nm) < 1000          # the stale 1e4 N m was not applied
+        executor.shutdown()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_realtime_mode_runs_on_the_wall_clock(short_bag):
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        plant = PlantNode(context=context, parameter_overrides=[
+            Parameter('trip_bag', value=str(short_bag)), Parameter('mode', value='realtime'),
+            Parameter('max_duration_s', value=1.0), Parameter('command_timeout_s', value=0.2)])
+        controller = RuleControllerNode(context)
+        executor = make_executor(context)
+        for node in (controller, plant):
+            executor.add_node(node)
+        start = time.time()
+        deadline = time.monotonic() + 30.0
+        while not plant.done and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        elapsed = time.time() - start
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.01)
+        from rclpy.serialization import deserialize_message
+        states = [deserialize_message(raw, PlantState) for raw in controller.states]
+        assert plant.done and states[-1].trip_finished and len(states) == 101
+        assert elapsed >= 0.9                                    # paced by the 100 Hz timer
+        stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
+        assert abs(stamps[0] - start) < 5.0 and stamps[-1] - stamps[0] >= 0.9   # wall-clock stamps
+        # the controller answered: most steps ran on its commands, not on the timeout rule
+        assert plant.timeouts < 20
+        executor.shutdown()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_bad_trip_bag_parameter_is_a_clear_error(tmp_path):
+    import subprocess
+
+    from ament_index_python.packages import get_package_prefix
+
+    exe = f"{get_package_prefix('phev_plant_sim')}/lib/phev_plant_sim/plant_node"
+    result = subprocess.run([exe, '--ros-args', '-p', f'trip_bag:={tmp_path}/missing'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert f"{tmp_path}/missing: bag" in result.stderr and 'does not exist' in result.stderr
+    assert 'Traceback' not in result.stderr
