@@ -51,6 +51,7 @@ def sample_plan():
     msg.route_id, msg.method = 'hilly_cd', DischargePlan.METHOD_DYNAMIC_PROGRAMMING
     msg.segment_boundaries_m = [0.0, 100.0, 200.0, 300.0]
     msg.boundary_altitude_m = [211.0, 212.5, 214.0, 213.0]
+    msg.boundary_speed_mps = [0.0, 10.0, 14.0, 13.0]
     msg.segment_speed_mps = [8.0, 12.0, 13.5]
     msg.segment_grade_rad = [0.015, 0.015, -0.01]
     msg.segment_time_s = [12.5, 8.3, 7.4]

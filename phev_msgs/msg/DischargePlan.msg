@@ -13,6 +13,7 @@ uint8 method
 # Route model (Sec. 4)
 float64[] segment_boundaries_m    # N+1 positions z_k
 float64[] boundary_altitude_m     # N+1 fitted altitudes
+float64[] boundary_speed_mps      # N+1 fitted speeds (the PWL speed profile)
 float64[] segment_speed_mps       # N speeds v_k
 float64[] segment_grade_rad       # N road slopes theta_k
 float64[] segment_time_s          # N travel times t_k

@@ -1,0 +1,219 @@
+"""Approach B: the cost-to-go J(z, x) by dynamic programming (Sec. 3.2, Eq. 17).
+
+Backward recursion over the route's N segments on a uniform SoC grid of M points:
+
+    J_k(x) = min_u  t_k Pi(u) + Gamma(x_k+1) + J_k+1(x_k+1),   x_k+1 = x - t_k I(x, u) / Q
+
+with controls u = gear x engine state x torque split: engine off (the motor meets the
+demand), or engine on in any gear whose engine speed is within [idle, max] at one of
+``torque_levels`` engine torques between 0 and full load, the motor taking the rest.
+Integer decisions are part of the control, unlike the convex program. Transitions use
+the quasi-static model with the affine OCV in Eq. 10 (so the SoC dependence of the
+current is kept). J_k+1 is interpolated linearly between grid points.
+
+- Gamma: smooth soft constraint on SoC, kappa * (max(0, x_l - x)^2 + max(0, x - x_h)^2),
+  on a grid that extends ``margin`` beyond [x_l, x_h]; beyond the grid a state is infeasible.
+- Final cost: the price to recharge to the initial SoC, c_e (W(x_0) - W(x)) with
+  W(x) = n Q (a0 x^2 / 2 + a1 x) (a credit above x_0); hard x_N >= x_f (infinite below).
+- Result: J as float32, (N+1) x M; infinite entries (states from which x_f cannot be
+  reached) are stored as the largest finite value plus ``infeasible_cost`` so that the
+  array stays usable for interpolation and its SoC derivative.
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR_PER_KG
+from phev_planner.segments import check_feasible, segment_inputs
+
+
+@dataclass
+class DPSolution:
+    soc_grid: np.ndarray          # M
+    cost_to_go: np.ndarray        # (N+1) x M float32
+    soc: np.ndarray               # N+1, optimal trajectory from the initial SoC
+    engine_on: np.ndarray         # N
+    gear: np.ndarray              # N
+    engine_torque: np.ndarray     # N
+    motor_torque: np.ndarray      # N
+    cost_eur: float               # J_0(x_0) (interpolated) = optimal cost
+    forward_cost_eur: float       # cost of the forward pass along the optimal policy
+    fuel_kg: float
+    solve_time_s: float
+    controls_per_stage: int
+
+
+class DPProblem:
+    def __init__(self, model, route, initial_soc, final_soc, soc_points=400, torque_levels=32, margin=0.02,
+                 kappa=1e4, infeasible_cost=100.0):
+        self.model, self.route = model, route
+        self.initial_soc, self.final_soc = initial_soc, final_soc
+        v = model.vehicle
+        self.vehicle = v
+        self.inputs = inputs = segment_inputs(route, model)
+        check_feasible(model, inputs)
+        self.grid = np.linspace(v.soc_min - margin, v.soc_max + margin, soc_points)
+        self.kappa, self.infeasible_cost = kappa, infeasible_cost
+        self.controls = self._controls(torque_levels)
+
+    def _controls(self, torque_levels):
+        """Per segment: engine on/off, gear, engine and motor torque, fuel cost, motor power."""
+        model, v, inp = self.model, self.vehicle, self.inputs
+        n = inp.count
+        ratios, efficiencies = np.asarray(v.gear_ratios), np.asarray(v.gear_efficiencies)
+        eta_f = model.final_drive_efficiency(inp.wheel_torque)
+        shaft = inp.wheel_torque / (eta_f * v.final_drive_ratio)
+        motor_min, motor_max = model.motor_torque_limits(inp.motor_speed)
+        levels = np.linspace(0.0, 1.0, torque_levels)
+        on, gear, t_ice, t_em, feasible = [], [], [], [], []
+        # engine off: the motor meets the demand; braking beyond its limit goes to the brakes
+        off_em = np.maximum(shaft, motor_min)
+        on.append(np.zeros(n)); gear.append(inp.gear.astype(float)); t_ice.append(np.zeros(n)); t_em.append(off_em)
+        feasible.append(off_em <= motor_max)
+        engine_speeds = []
+        engine_speeds.append(np.zeros(n))
+        for g in range(len(ratios)):
+            speed = inp.motor_speed * ratios[g]
+            usable = (speed >= v.engine_idle_speed) & (speed <= v.engine_max_torque.x[-1])
+            full = np.where(usable, model.engine_max_torque(speed), 0.0)
+            for level in levels:
+                engine_torque = level * full
+                motor_torque = shaft - efficiencies[g] * ratios[g] * engine_torque
+                braking = inp.wheel_torque < 0
+                motor_torque = np.where(braking, np.maximum(motor_torque, motor_min), motor_torque)
+                ok = usable & (motor_torque >= motor_min - 1e-9) & (motor_torque <= motor_max + 1e-9)
+                on.append(np.ones(n)); gear.append(np.full(n, g + 1.0)); t_ice.append(engine_torque)
+                t_em.append(motor_torque); feasible.append(ok); engine_speeds.append(speed)
+        on, gear, t_ice, t_em = (np.array(a).T for a in (on, gear, t_ice, t_em))     # N x C
+        feasible = np.array(feasible).T
+        engine_speed = np.array(engine_speeds).T
+        fuel_rate = np.where(on > 0, model.fuel_rate(engine_speed, t_ice), 0.0)
+        motor_power = model.motor_power(inp.motor_speed[:, None], t_em)
+        battery_power = model.battery_power(motor_power)
+        return dict(on=on, gear=gear.astype(int), engine_torque=t_ice, motor_torque=t_em, feasible=feasible,
+                    fuel_cost=FUEL_PRICE_EUR_PER_KG * inp.time[:, None] * fuel_rate, fuel_rate=fuel_rate,
+                    battery_power=battery_power)
+
+    @property
+    def controls_per_stage(self):
+        return self.controls['on'].shape[1]
+
+    def recharge_cost(self, soc):
+        v, a0, a1 = self.vehicle, self.model.a0, self.model.a1
+        charge = v.cells_in_series * v.cell_capacity_c
+        energy = lambda x: charge * (0.5 * a0 * x * x + a1 * x)
+        return ELECTRICITY_PRICE_EUR_PER_KWH / 3.6e6 * (energy(self.initial_soc) - energy(soc))
+
+    def penalty(self, soc):
+        v = self.vehicle
+        return self.kappa * (np.maximum(0.0, v.soc_min - soc) ** 2 + np.maximum(0.0, soc - v.soc_max) ** 2)
+
+    def next_soc(self, k, soc):
+        """x_k+1 for states ``soc`` (shape (..., 1)) and every control of stage k; NaN if infeasible."""
+        v, model = self.vehicle, self.model
+        power = self.controls['battery_power'][k]
+        ocv = model.a0 * soc + model.a1
+        disc = ocv * ocv - 4.0 * v.cell_resistance * power / v.cells_in_series
+        current = (ocv - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * v.cell_resistance)
+        ok = (disc >= 0) & (current <= v.cell_current_max) & (current >= v.cell_current_min) \
+            & self.controls['feasible'][k]
+        return np.where(ok, soc - self.inputs.time[k] * current / v.cell_capacity_c, np.nan)
+
+    def interpolate(self, values, soc):
+        """Linear interpolation of ``values`` (on the grid) at ``soc``; inf outside the grid or at NaN."""
+        grid = self.grid
+        step = grid[1] - grid[0]
+        position = (soc - grid[0]) / step
+        inside = (position >= 0.0) & (position <= len(grid) - 1)
+        position = np.where(inside, position, 0.0)
+        index = np.minimum(position.astype(int), len(grid) - 2)
+        w = position - index
+        result = values[index] * (1.0 - w) + values[index + 1] * w
+        # an infinite neighbour with zero weight must not poison the result
+        result = np.where(w == 0.0, values[index], np.where(w == 1.0, values[index + 1], result))
+        return np.where(inside, result, np.inf)
+
+    def stage_costs(self, k, soc, next_values):
+        """Cost of every control from states ``soc`` (column vector) at stage k."""
+        x_next = self.next_soc(k, soc)
+        return self.controls['fuel_cost'][k] + self.penalty(np.nan_to_num(x_next)) + \
+            self.interpolate(next_values, x_next), x_next
+
+    def solve(self):
+        start = time.perf_counter()
+        n, grid = self.inputs.count, self.grid
+        values = np.where(grid >= self.final_soc - 1e-12, self.recharge_cost(grid), np.inf)
+        cost_to_go = np.empty((n + 1, len(grid)))
+        cost_to_go[n] = values
+        column = grid[:, None]
+        for k in range(n - 1, -1, -1):
+            costs, _ = self.stage_costs(k, column, values)
+            values = costs.min(axis=1)
+            cost_to_go[k] = values
+        elapsed = time.perf_counter() - start
+        return self._finish(cost_to_go, elapsed)
+
+    def forward(self, cost_to_go):
+        """Follow the optimal policy from the initial SoC (exact states, no grid snapping)."""
+        n = self.inputs.count
+        soc = np.empty(n + 1)
+        soc[0] = self.initial_soc
+        chosen = np.empty(n, dtype=int)
+        total = 0.0
+        for k in range(n):
+            costs, x_next = self.stage_costs(k, np.array([[soc[k]]]), cost_to_go[k + 1])
+            best = int(np.argmin(costs[0]))
+            if not np.isfinite(costs[0, best]):
+                raise ValueError(f'no feasible control at segment {k} ({self.inputs.positions_m[k]:.0f} m) '
+                                 f'from SoC {soc[k]:.4f}')
+            chosen[k] = best
+            soc[k + 1] = x_next[0, best]
+            total += self.controls['fuel_cost'][k, best] + float(self.penalty(soc[k + 1]))
+        total += float(self.recharge_cost(soc[-1]))
+        return soc, chosen, total
+
+    def _finish(self, cost_to_go, elapsed):
+        n = self.inputs.count
+        soc, chosen, forward_cost = self.forward(cost_to_go)
+        rows = np.arange(n)
+        pick = lambda name: self.controls[name][rows, chosen]
+        fuel = float(np.sum(self.inputs.time * pick('fuel_rate')))
+        finite = np.isfinite(cost_to_go)
+        stored = np.where(finite, cost_to_go, cost_to_go[finite].max() + self.infeasible_cost).astype(np.float32)
+        return DPSolution(
+            soc_grid=self.grid.astype(np.float32), cost_to_go=stored, soc=soc, engine_on=pick('on') > 0,
+            gear=pick('gear'), engine_torque=pick('engine_torque'), motor_torque=pick('motor_torque'),
+            cost_eur=float(self.interpolate(cost_to_go[0], np.array(self.initial_soc))),
+            forward_cost_eur=forward_cost, fuel_kg=fuel, solve_time_s=elapsed,
+            controls_per_stage=self.controls_per_stage)
+
+    def evaluate(self, engine_on, gear, engine_torque, motor_torque):
+        """Cost of a given control sequence under this DP's model (exact states, same costs).
+
+        Returns (cost, soc trajectory); inf if a step is infeasible or x_N < x_f.
+        """
+        v, model, inp = self.vehicle, self.model, self.inputs
+        n = inp.count
+        speed = inp.motor_speed * np.asarray(v.gear_ratios)[np.asarray(gear) - 1]
+        fuel = np.where(engine_on, model.fuel_rate(speed, engine_torque), 0.0)
+        power = model.battery_power(model.motor_power(inp.motor_speed, motor_torque))
+        soc = np.empty(n + 1)
+        soc[0] = self.initial_soc
+        total = 0.0
+        for k in range(n):
+            ocv = model.a0 * soc[k] + model.a1
+            disc = ocv * ocv - 4.0 * v.cell_resistance * power[k] / v.cells_in_series
+            if disc < 0:
+                return np.inf, soc
+            current = (ocv - np.sqrt(disc)) / (2.0 * v.cell_resistance)
+            soc[k + 1] = soc[k] - inp.time[k] * current / v.cell_capacity_c
+            total += FUEL_PRICE_EUR_PER_KG * inp.time[k] * fuel[k] + float(self.penalty(soc[k + 1]))
+        if soc[-1] < self.final_soc - 1e-9:
+            return np.inf, soc
+        return total + float(self.recharge_cost(soc[-1])), soc
+
+
+def solve_dp(model, route, initial_soc, final_soc, **options):
+    return DPProblem(model, route, initial_soc, final_soc, **options).solve()

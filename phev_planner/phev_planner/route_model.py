@@ -1,0 +1,171 @@
+"""Route model from logged trips: the piecewise-linear (PWL) drive cycle of Sec. 4, Eq. 18.
+
+Alignment: the trips of a route differ in length by tens of metres (odometer error, lane
+and parking differences). Each trip's distance axis is stretched to the median length of
+the training trips, so that all start and end together, and speed and altitude are
+resampled on a common grid (default 10 m) over that distance.
+
+Fit (Eq. 18): for speed and for altitude separately,
+
+    minimise   sum_q || u_hat - u_q ||_2  +  eps * || alpha ||_1
+    subject to u_hat_j = alpha_k (z_j - z_k) + beta_k   on segment k (p grid points)
+               continuity at every breakpoint,
+
+with beta_k the value at the segment's start (the paper writes alpha_k z_j + beta_k; the
+shifted intercept is the same program, better scaled). Slopes are in units per km.
+
+Per segment k (length dz): speed v_k = (v(z_k) + v(z_k+1)) / 2 (the paper's approximation
+on accelerating segments, exact on constant ones), acceleration from the kinematics
+(v_k+1^2 - v_k^2) / (2 dz), grade atan of the altitude slope, and travel time
+t_k = dz / max(v_k, stop_speed): near a stop the average speed of the fitted profile tends
+to zero and the time would blow up, so it is clamped at ``stop_speed`` (default 2 m/s,
+i.e. at most 50 s per 100 m).
+"""
+
+import math
+import time
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+
+from phev_core.errors import InputError
+
+EARTH_RADIUS_M = 6371e3
+
+
+@dataclass(frozen=True)
+class RouteModel:
+    route_id: str
+    boundaries_m: np.ndarray      # N+1
+    boundary_speed: np.ndarray    # N+1, m/s
+    boundary_altitude: np.ndarray  # N+1, m
+    stop_speed: float = 2.0
+
+    @property
+    def segments(self):
+        return len(self.boundaries_m) - 1
+
+    @property
+    def segment_length(self):
+        return np.diff(self.boundaries_m)
+
+    @property
+    def speed(self):
+        return 0.5 * (self.boundary_speed[1:] + self.boundary_speed[:-1])
+
+    @property
+    def acceleration(self):
+        return (self.boundary_speed[1:] ** 2 - self.boundary_speed[:-1] ** 2) / (2.0 * self.segment_length)
+
+    @property
+    def grade(self):
+        return np.arctan(np.diff(self.boundary_altitude) / self.segment_length)
+
+    @property
+    def travel_time(self):
+        return self.segment_length / np.maximum(self.speed, self.stop_speed)
+
+    def remaining(self, position_m):
+        """The route from the boundary at or just before ``position_m`` to the end."""
+        start = int(np.clip(np.searchsorted(self.boundaries_m, position_m, side='right') - 1, 0, self.segments - 1))
+        return start, RouteModel(self.route_id, self.boundaries_m[start:], self.boundary_speed[start:],
+                                 self.boundary_altitude[start:], self.stop_speed)
+
+
+@dataclass(frozen=True)
+class RouteFit:
+    model: RouteModel
+    grid_m: np.ndarray
+    speed_samples: np.ndarray     # Q x (D+1), aligned trips on the grid
+    altitude_samples: np.ndarray
+    speed_fit: np.ndarray         # D+1
+    altitude_fit: np.ndarray
+    speed_rms: float
+    altitude_rms: float
+    solve_time_s: float
+    trip_names: tuple
+
+
+def haversine_m(lat1, lon1, lat2, lon2):
+    p1, p2 = math.radians(lat1), math.radians(lat2)
+    dp, dl = p2 - p1, math.radians(lon2 - lon1)
+    a = math.sin(dp / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(dl / 2) ** 2
+    return 2 * EARTH_RADIUS_M * math.asin(math.sqrt(a))
+
+
+def check_same_route(trips, tolerance_m=1000.0):
+    """Trips of one route start and end at the same places (within ``tolerance_m``)."""
+    if not trips:
+        raise InputError('training trips', 'trips', 0, 'at least one usable trip is needed')
+    first = trips[0]
+    for trip in trips[1:]:
+        for label, i in (('start', 0), ('end', -1)):
+            gap = haversine_m(first.latitude_deg[i], first.longitude_deg[i], trip.latitude_deg[i], trip.longitude_deg[i])
+            if gap > tolerance_m:
+                raise InputError(trip.source or trip.name, f'{label} position', round(gap),
+                                 f"m from the {label} of {first.name}: trips of different routes "
+                                 f"(more than {tolerance_m:.0f} m apart)")
+
+
+def align(trips, grid_step_m, segment_m):
+    """Stretch every trip to the median length; sample speed and altitude on the grid."""
+    length = float(np.median([trip.length_m for trip in trips]))
+    points_per_segment = max(1, int(round(segment_m / grid_step_m)))
+    segments = max(1, int(round(length / (points_per_segment * grid_step_m))))
+    grid = np.linspace(0.0, length, segments * points_per_segment + 1)
+    speeds, altitudes = [], []
+    for trip in trips:
+        distance = trip.distance_m * (length / trip.length_m)
+        unique, first = np.unique(distance, return_index=True)
+        speeds.append(np.interp(grid, unique, trip.speed_mps[first]))
+        altitudes.append(np.interp(grid, unique, trip.altitude_m[first]))
+    return grid, points_per_segment, segments, np.array(speeds), np.array(altitudes)
+
+
+def fit_pwl(grid, points_per_segment, segments, samples, eps):
+    """Eq. 18 for one quantity; returns the breakpoint values (N+1) and u_hat on the grid."""
+    d = len(grid)
+    z_km = grid / 1000.0
+    segment_of = np.minimum(np.arange(d) // points_per_segment, segments - 1)
+    start_km = z_km[segment_of * points_per_segment]
+    rows = np.arange(d)
+    slope_map = sp.csr_matrix((z_km - start_km, (rows, segment_of)), shape=(d, segments))
+    offset_map = sp.csr_matrix((np.ones(d), (rows, segment_of)), shape=(d, segments))
+    breaks = np.arange(1, segments) * points_per_segment
+    segment_km = z_km[breaks] - z_km[breaks - points_per_segment] if segments > 1 else np.zeros(0)
+
+    alpha = cp.Variable(segments, name='slope_per_km')
+    beta = cp.Variable(segments, name='value_at_segment_start')
+    u_hat = slope_map @ alpha + offset_map @ beta
+    objective = cp.Minimize(sum(cp.norm(u_hat - u_q, 2) for u_q in samples) + eps * cp.norm(alpha, 1))
+    constraints = []
+    if segments > 1:
+        constraints.append(cp.multiply(alpha[:-1], segment_km) + beta[:-1] == beta[1:])   # continuity
+    problem = cp.Problem(objective, constraints)
+    problem.solve(solver=cp.CLARABEL)
+    if problem.status not in (cp.OPTIMAL,):
+        raise RuntimeError(f"route fit: solver status {problem.status}")
+    values = np.concatenate((beta.value, [alpha.value[-1] * (z_km[-1] - z_km[-1 - points_per_segment])
+                                          + beta.value[-1]]))
+    return values, np.asarray(u_hat.value).ravel()
+
+
+def fit_route(trips, route_id='route', grid_step_m=10.0, segment_m=100.0, eps_speed=1.0, eps_altitude=1.0,
+              stop_speed=2.0):
+    """Fit the PWL route model of Eq. 18 to training trips (phev_core Trip objects)."""
+    check_same_route(trips)
+    start = time.perf_counter()
+    grid, p, n, speeds, altitudes = align(trips, grid_step_m, segment_m)
+    speed_values, speed_fit = fit_pwl(grid, p, n, speeds, eps_speed)
+    altitude_values, altitude_fit = fit_pwl(grid, p, n, altitudes, eps_altitude)
+    elapsed = time.perf_counter() - start
+    boundaries = grid[::p]
+    model = RouteModel(route_id, boundaries, np.maximum(speed_values, 0.0), altitude_values, stop_speed)
+    return RouteFit(
+        model=model, grid_m=grid, speed_samples=speeds, altitude_samples=altitudes,
+        speed_fit=speed_fit, altitude_fit=altitude_fit,
+        speed_rms=float(np.sqrt(np.mean((speeds - speed_fit) ** 2))),
+        altitude_rms=float(np.sqrt(np.mean((altitudes - altitude_fit) ** 2))),
+        solve_time_s=elapsed, trip_names=tuple(trip.name for trip in trips))
