@@ -17,6 +17,10 @@ setup(
     description='Server-side precomputation of discharge strategies: route model from logged trips (Sec. 4), convex SoC reference (Sec. 3.1), DP cost-to-go (Sec. 3.2), planner node.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'route_fit = phev_planner.cli.route_fit:main',
+            'plan = phev_planner.cli.plan:main',
+            'planner_node = phev_planner.planner_node:main',
+        ],
     },
 )

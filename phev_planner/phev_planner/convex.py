@@ -30,6 +30,7 @@ Eq. 9 is used as written (P_bat = P_em + P_aux (2 - eta_pc)); Table 2 i) prints 
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import cvxpy as cp
@@ -179,7 +180,9 @@ class ConvexPlanner:
         self.engine_gain.value = self.gear_gain * on
         start = time.perf_counter()
         try:
-            self.problem.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():   # an inaccurate solution is reported by its status
+                warnings.simplefilter('ignore', UserWarning)
+                self.problem.solve(solver=cp.CLARABEL)
             status = self.problem.status
         except cp.error.SolverError as error:
             status = f'solver error: {error}'

@@ -28,6 +28,11 @@ import numpy as np
 from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR_PER_KG
 from phev_planner.segments import check_feasible, segment_inputs
 
+# Cost of a state from which x_f cannot be reached. A large finite number rather than
+# inf keeps the recursion free of inf - inf and 0 * inf; anything at or above half of it
+# is treated as unreachable.
+UNREACHABLE = 1e9
+
 
 @dataclass
 class DPSolution:
@@ -56,6 +61,7 @@ class DPProblem:
         check_feasible(model, inputs)
         self.grid = np.linspace(v.soc_min - margin, v.soc_max + margin, soc_points)
         self.kappa, self.infeasible_cost = kappa, infeasible_cost
+        self.grid_penalty = self.penalty(self.grid)
         self.controls = self._controls(torque_levels)
 
     def _controls(self, torque_levels):
@@ -122,29 +128,31 @@ class DPProblem:
         return np.where(ok, soc - self.inputs.time[k] * current / v.cell_capacity_c, np.nan)
 
     def interpolate(self, values, soc):
-        """Linear interpolation of ``values`` (on the grid) at ``soc``; inf outside the grid or at NaN."""
+        """Linear interpolation of ``values`` (on the grid) at ``soc``; UNREACHABLE outside
+        the grid or at NaN (an infeasible transition)."""
         grid = self.grid
-        step = grid[1] - grid[0]
-        position = (soc - grid[0]) / step
-        inside = (position >= 0.0) & (position <= len(grid) - 1)
+        position = (soc - grid[0]) * (1.0 / (grid[1] - grid[0]))
+        inside = (position >= 0.0) & (position <= len(grid) - 1)        # False at NaN
         position = np.where(inside, position, 0.0)
-        index = np.minimum(position.astype(int), len(grid) - 2)
+        index = np.minimum(position.astype(np.intp), len(grid) - 2)
         w = position - index
-        result = values[index] * (1.0 - w) + values[index + 1] * w
-        # an infinite neighbour with zero weight must not poison the result
-        result = np.where(w == 0.0, values[index], np.where(w == 1.0, values[index + 1], result))
-        return np.where(inside, result, np.inf)
+        low = values[index]
+        result = low + w * (values[index + 1] - low)
+        return np.where(inside, result, UNREACHABLE)
 
     def stage_costs(self, k, soc, next_values):
-        """Cost of every control from states ``soc`` (column vector) at stage k."""
+        """Cost of every control from states ``soc`` (column vector) at stage k.
+
+        Gamma(x_k+1) + J_k+1(x_k+1) is interpolated as one function on the grid (the
+        penalty is quadratic, so this costs at most kappa dx^2 / 8 = 3e-5 EUR per stage
+        at M = 400, and saves a pass over the M x C array)."""
         x_next = self.next_soc(k, soc)
-        return self.controls['fuel_cost'][k] + self.penalty(np.nan_to_num(x_next)) + \
-            self.interpolate(next_values, x_next), x_next
+        return self.controls['fuel_cost'][k] + self.interpolate(next_values + self.grid_penalty, x_next), x_next
 
     def solve(self):
         start = time.perf_counter()
         n, grid = self.inputs.count, self.grid
-        values = np.where(grid >= self.final_soc - 1e-12, self.recharge_cost(grid), np.inf)
+        values = np.where(grid >= self.final_soc - 1e-12, self.recharge_cost(grid), UNREACHABLE)
         cost_to_go = np.empty((n + 1, len(grid)))
         cost_to_go[n] = values
         column = grid[:, None]
@@ -165,7 +173,7 @@ class DPProblem:
         for k in range(n):
             costs, x_next = self.stage_costs(k, np.array([[soc[k]]]), cost_to_go[k + 1])
             best = int(np.argmin(costs[0]))
-            if not np.isfinite(costs[0, best]):
+            if costs[0, best] >= 0.5 * UNREACHABLE:
                 raise ValueError(f'no feasible control at segment {k} ({self.inputs.positions_m[k]:.0f} m) '
                                  f'from SoC {soc[k]:.4f}')
             chosen[k] = best
@@ -180,12 +188,12 @@ class DPProblem:
         rows = np.arange(n)
         pick = lambda name: self.controls[name][rows, chosen]
         fuel = float(np.sum(self.inputs.time * pick('fuel_rate')))
-        finite = np.isfinite(cost_to_go)
+        finite = cost_to_go < 0.5 * UNREACHABLE
         stored = np.where(finite, cost_to_go, cost_to_go[finite].max() + self.infeasible_cost).astype(np.float32)
         return DPSolution(
             soc_grid=self.grid.astype(np.float32), cost_to_go=stored, soc=soc, engine_on=pick('on') > 0,
             gear=pick('gear'), engine_torque=pick('engine_torque'), motor_torque=pick('motor_torque'),
-            cost_eur=float(self.interpolate(cost_to_go[0], np.array(self.initial_soc))),
+            cost_eur=float(self.interpolate(cost_to_go[0], np.array(self.initial_soc))),  # < UNREACHABLE: forward ok
             forward_cost_eur=forward_cost, fuel_kg=fuel, solve_time_s=elapsed,
             controls_per_stage=self.controls_per_stage)
 

@@ -1,0 +1,122 @@
+"""planner_node: computes (or loads) a discharge plan at start-up and serves it.
+
+Publishes phev_msgs/DischargePlan on /phev/plan with reliable, transient_local QoS
+(depth 1), so an ECMS that starts later still receives it, and serves
+/phev/planner/compute_plan (phev_msgs/srv/ComputePlan) to re-plan the rest of the route
+from a given position and SoC (approach A after a disturbance, paper Sec. 6). A re-plan
+that fails is answered with success = false and the reason; the last good plan stays
+published.
+"""
+
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from phev_core.errors import InputError
+from phev_core.node_support import declare_parameters, help_requested, print_node_help
+from phev_core.quasi_static import fit_quasi_static_model
+from phev_core.vehicle import default_vehicle_path, load_vehicle
+from phev_msgs.msg import DischargePlan
+from phev_msgs.srv import ComputePlan
+from phev_planner.plan import METHOD_NAMES, METHODS, compute_plan, load_plan
+from phev_planner.scenario_route import fit_scenario_route
+
+PLAN_TOPIC = '/phev/plan'
+SERVICE = '/phev/planner/compute_plan'
+PLAN_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+PARAMETERS = (
+    ('scenario', '', 'scenario YAML: fit the route to its training trips and plan its SoC window', None, True),
+    ('plan_file', '', 'plan bag to load and serve instead of computing one at start-up', None, True),
+    ('method', 'detailed', 'detailed | simplified | dp: the method computed at start-up', None, True),
+    ('vehicle', '', "vehicle YAML ('' = phev_core's Table 1 vehicle)", None, True),
+    ('segment_m', 100.0, 'route model segment length', (10.0, 10000.0), True),
+    ('soc_points', 400, 'DP SoC grid points M', (10, 5000), True),
+)
+
+
+class PlannerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('planner', **kwargs)
+        declare_parameters(self, PARAMETERS)
+        get = lambda name: self.get_parameter(name).value
+        self.model = fit_quasi_static_model(load_vehicle(get('vehicle') or default_vehicle_path()))
+        self.soc_points = get('soc_points')
+        self.publisher = self.create_publisher(DischargePlan, PLAN_TOPIC, PLAN_QOS)
+        if get('plan_file'):
+            self.plan = load_plan(get('plan_file'))
+            self.route = self.plan.route
+            self.get_logger().info(f"loaded {self.plan.method} plan for {self.plan.route_id} from {get('plan_file')}")
+        elif get('scenario'):
+            method = get('method')
+            if method not in METHODS:
+                raise InputError('parameter', 'method', method, f"expected one of {sorted(METHODS)}")
+            scenario, fit = fit_scenario_route(get('scenario'), get('segment_m'))
+            self.route = fit.model
+            self.get_logger().info(f"route {scenario.route_id}: {fit.model.segments} segments; planning {method}")
+            self.plan = compute_plan(self.model, self.route, scenario.initial_soc, scenario.final_soc, method,
+                                     soc_points=self.soc_points, log=self.get_logger().info)
+        else:
+            raise InputError('parameter', 'scenario', '', 'give a scenario or a plan_file')
+        self.publish(self.plan)
+        self.create_service(ComputePlan, SERVICE, self.on_compute_plan)
+
+    def publish(self, plan):
+        plan.stamp_ns = self.get_clock().now().nanoseconds
+        self.publisher.publish(plan.to_msg(DischargePlan))
+        self.get_logger().info(
+            f"published {plan.method} plan for {plan.route_id}: {plan.route.segments} segments, "
+            f"predicted cost {plan.predicted_cost_eur:.4f} EUR, {plan.size_bytes} bytes")
+
+    def on_compute_plan(self, request, response):
+        method = METHOD_NAMES.get(request.method)
+        route_id = request.route_id or self.route.route_id
+        try:
+            if method is None:
+                raise InputError('request', 'method', request.method, f"expected one of {sorted(METHOD_NAMES)}")
+            if route_id != self.route.route_id:
+                raise InputError('request', 'route_id', route_id, f"this planner serves {self.route.route_id!r}")
+            start = time.perf_counter()
+            plan = compute_plan(self.model, self.route, request.soc, request.final_soc, method,
+                                soc_points=self.soc_points, log=self.get_logger().info,
+                                start_position_m=request.position_m)
+        except InputError as error:
+            self.get_logger().error(f"re-plan failed, keeping the last plan: {error}")
+            response.success, response.message = False, str(error)
+            response.plan = self.plan.to_msg(DischargePlan)
+            return response
+        self.plan = plan
+        self.publish(plan)
+        response.success = True
+        response.message = (f"re-planned {method} from {plan.route.boundaries_m[0]:.0f} m at SoC {request.soc:.3f} "
+                            f"in {time.perf_counter() - start:.2f} s")
+        response.plan = plan.to_msg(DischargePlan)
+        return response
+
+
+def main(args=None):
+    if help_requested(sys.argv if args is None else args):
+        print_node_help('planner_node', __doc__, PARAMETERS)
+        return 0
+    rclpy.init(args=args)
+    try:
+        node = PlannerNode()
+    except InputError as error:
+        print(f"planner_node: error: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
