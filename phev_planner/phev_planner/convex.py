@@ -38,7 +38,7 @@ import numpy as np
 
 from phev_core.errors import InputError
 from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR_PER_KG
-from phev_planner.segments import check_feasible, segment_inputs
+from phev_planner.segments import segment_inputs
 
 TORQUE_UNIT = 100.0      # N m per variable unit
 POWER_UNIT = 1e3         # W per kW
@@ -74,7 +74,6 @@ class ConvexPlanner:
         v = model.vehicle
         self.vehicle = v
         self.inputs = inputs = segment_inputs(route, model)
-        check_feasible(model, inputs)
         n = inputs.count
         g = inputs.gear - 1
         self.gear_gain = np.asarray(v.gear_efficiencies)[g] * np.asarray(v.gear_ratios)[g]   # eta_gb r_gb

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR_PER_KG
-from phev_planner.segments import check_feasible, segment_inputs
+from phev_planner.segments import segment_inputs
 
 # Cost of a state from which x_f cannot be reached. A large finite number rather than
 # inf keeps the recursion free of inf - inf and 0 * inf; anything at or above half of it
@@ -58,7 +58,6 @@ class DPProblem:
         v = model.vehicle
         self.vehicle = v
         self.inputs = inputs = segment_inputs(route, model)
-        check_feasible(model, inputs)
         self.grid = np.linspace(v.soc_min - margin, v.soc_max + margin, soc_points)
         self.kappa, self.infeasible_cost = kappa, infeasible_cost
         self.grid_penalty = self.penalty(self.grid)
@@ -184,6 +183,9 @@ class DPProblem:
 
     def _finish(self, cost_to_go, elapsed):
         n = self.inputs.count
+        if self.interpolate(cost_to_go[0], np.array(self.initial_soc)) >= 0.5 * UNREACHABLE:
+            raise ValueError(f'final SoC {self.final_soc} cannot be reached from {self.initial_soc} on this route '
+                             f'({self.inputs.positions_m[-1] / 1000:.2f} km)')
         soc, chosen, forward_cost = self.forward(cost_to_go)
         rows = np.arange(n)
         pick = lambda name: self.controls[name][rows, chosen]
