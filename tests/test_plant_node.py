@@ -1,5 +1,6 @@
 """plant_node in lockstep, in-process, against a trivial rule controller node."""
 
+import struct
 import time
 
 import pytest
@@ -80,9 +81,14 @@ def test_lockstep_is_deterministic_and_complete(short_bag):
     first, result, plant = run_lockstep(short_bag)
     second, _, _ = run_lockstep(short_bag)
     assert len(first) == plant.plant.steps == 2001
-    assert first == second                                  # bit for bit
     from rclpy.serialization import deserialize_message
     states = [deserialize_message(raw, PlantState) for raw in first]
+    again = [deserialize_message(raw, PlantState) for raw in second]
+    # bit for bit in every field (the CDR bytes themselves carry uninitialised padding)
+    values = lambda msg: [msg.header.stamp.sec, msg.header.stamp.nanosec] + [
+        struct.pack('<d', v) if isinstance(v, float) else v
+        for v in (getattr(msg, name) for name in msg.get_fields_and_field_types() if name != 'header')]
+    assert [values(s) for s in states] == [values(s) for s in again]
     assert [s.step for s in states] == list(range(len(states)))
     assert states[-1].trip_finished and not any(s.trip_finished for s in states[:-1])
     assert states[-1].header.stamp.sec == 20 and states[-1].header.stamp.nanosec == 0   # sim time

@@ -164,6 +164,7 @@ def compute_plan(model, route, initial_soc, final_soc, method, soc_points=400, l
     if method == 'dp':
         log(f"dp: {remaining.segments} segments x {soc_points} SoC points")
         problem = DPProblem(model, remaining, initial_soc, final_soc, soc_points=soc_points)
+        _log_clipped(problem.inputs, log)
         try:
             solution = problem.solve()
         except ValueError as error:
@@ -177,6 +178,7 @@ def compute_plan(model, route, initial_soc, final_soc, method, soc_points=400, l
                     solve_time_s=solution.solve_time_s)
     else:
         planner = ConvexPlanner(model, remaining, initial_soc, final_soc, method)
+        _log_clipped(planner.inputs, log)
         solution = planner.optimise_threshold(log=lambda text: (log(text), solve_log.append(text)))
         plan = Plan(route.route_id, method, remaining, initial_soc, final_soc, soc_reference=solution.soc,
                     lambda0=solution.lambda0, predicted_fuel_kg=solution.fuel_kg,
@@ -189,3 +191,8 @@ def compute_plan(model, route, initial_soc, final_soc, method, soc_points=400, l
         f"{time.perf_counter() - started:.2f} s")
     return plan
 
+
+
+def _log_clipped(inputs, log):
+    for k in inputs.clipped:
+        log(f"segment {k} at {inputs.positions_m[k]:.0f} m: demand clipped to the powertrain's capability")
