@@ -29,9 +29,11 @@ from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR
 from phev_planner.segments import segment_inputs
 
 # Cost of a state from which x_f cannot be reached. A large finite number rather than
-# inf keeps the recursion free of inf - inf and 0 * inf; anything at or above half of it
-# is treated as unreachable.
+# inf keeps the recursion free of inf - inf and 0 * inf; so is anything above REACHABLE_LIMIT.
 UNREACHABLE = 1e9
+# Interpolating next to an unreachable grid point gives large finite values: any cost
+# above this (far above the price of any trip) counts as unreachable too.
+REACHABLE_LIMIT = 1e6
 
 
 @dataclass
@@ -172,7 +174,7 @@ class DPProblem:
         for k in range(n):
             costs, x_next = self.stage_costs(k, np.array([[soc[k]]]), cost_to_go[k + 1])
             best = int(np.argmin(costs[0]))
-            if costs[0, best] >= 0.5 * UNREACHABLE:
+            if costs[0, best] >= REACHABLE_LIMIT:
                 raise ValueError(f'no feasible control at segment {k} ({self.inputs.positions_m[k]:.0f} m) '
                                  f'from SoC {soc[k]:.4f}')
             chosen[k] = best
@@ -183,14 +185,14 @@ class DPProblem:
 
     def _finish(self, cost_to_go, elapsed):
         n = self.inputs.count
-        if self.interpolate(cost_to_go[0], np.array(self.initial_soc)) >= 0.5 * UNREACHABLE:
+        if self.interpolate(cost_to_go[0], np.array(self.initial_soc)) >= REACHABLE_LIMIT:
             raise ValueError(f'final SoC {self.final_soc} cannot be reached from {self.initial_soc} on this route '
                              f'({self.inputs.positions_m[-1] / 1000:.2f} km)')
         soc, chosen, forward_cost = self.forward(cost_to_go)
         rows = np.arange(n)
         pick = lambda name: self.controls[name][rows, chosen]
         fuel = float(np.sum(self.inputs.time * pick('fuel_rate')))
-        finite = cost_to_go < 0.5 * UNREACHABLE
+        finite = cost_to_go < REACHABLE_LIMIT
         stored = np.where(finite, cost_to_go, cost_to_go[finite].max() + self.infeasible_cost).astype(np.float32)
         return DPSolution(
             soc_grid=self.grid.astype(np.float32), cost_to_go=stored, soc=soc, engine_on=pick('on') > 0,
