@@ -15,9 +15,10 @@ current is kept). J_k+1 is interpolated linearly between grid points.
   on a grid that extends ``margin`` beyond [x_l, x_h]; beyond the grid a state is infeasible.
 - Final cost: the price to recharge to the initial SoC, c_e (W(x_0) - W(x)) with
   W(x) = n Q (a0 x^2 / 2 + a1 x) (a credit above x_0); hard x_N >= x_f (infinite below).
-- Result: J as float32, (N+1) x M; infinite entries (states from which x_f cannot be
-  reached) are stored as the largest finite value plus ``infeasible_cost`` so that the
-  array stays usable for interpolation and its SoC derivative.
+- Result: J as float32, (N+1) x M. States from which x_f cannot be reached (low SoC
+  late on the route) are stored as a linear ramp of ``unreachable_slope`` (50 EUR per
+  unit SoC) below the lowest reachable state, so the array stays finite and its SoC
+  derivative keeps telling the ECMS to save charge there.
 """
 
 import time
@@ -54,14 +55,14 @@ class DPSolution:
 
 class DPProblem:
     def __init__(self, model, route, initial_soc, final_soc, soc_points=400, torque_levels=32, margin=0.02,
-                 kappa=1e4, infeasible_cost=100.0):
+                 kappa=1e4, infeasible_cost=100.0, unreachable_slope=50.0):
         self.model, self.route = model, route
         self.initial_soc, self.final_soc = initial_soc, final_soc
         v = model.vehicle
         self.vehicle = v
         self.inputs = inputs = segment_inputs(route, model)
         self.grid = np.linspace(v.soc_min - margin, v.soc_max + margin, soc_points)
-        self.kappa, self.infeasible_cost = kappa, infeasible_cost
+        self.kappa, self.infeasible_cost, self.unreachable_slope = kappa, infeasible_cost, unreachable_slope
         self.grid_penalty = self.penalty(self.grid)
         self.controls = self._controls(torque_levels)
 
@@ -192,14 +193,33 @@ class DPProblem:
         rows = np.arange(n)
         pick = lambda name: self.controls[name][rows, chosen]
         fuel = float(np.sum(self.inputs.time * pick('fuel_rate')))
-        finite = cost_to_go < REACHABLE_LIMIT
-        stored = np.where(finite, cost_to_go, cost_to_go[finite].max() + self.infeasible_cost).astype(np.float32)
+        stored = self._store(cost_to_go)
         return DPSolution(
             soc_grid=self.grid.astype(np.float32), cost_to_go=stored, soc=soc, engine_on=pick('on') > 0,
             gear=pick('gear'), engine_torque=pick('engine_torque'), motor_torque=pick('motor_torque'),
             cost_eur=float(self.interpolate(cost_to_go[0], np.array(self.initial_soc))),  # < UNREACHABLE: forward ok
             forward_cost_eur=forward_cost, fuel_kg=fuel, solve_time_s=elapsed,
             controls_per_stage=self.controls_per_stage)
+
+    def _store(self, cost_to_go):
+        """float32 J with unreachable states (below the reachable SoC of each row) continued as
+        a steep linear ramp, ``unreachable_slope`` EUR per unit SoC, from the lowest reachable
+        state: the array stays finite and its SoC derivative tells an ECMS to save charge."""
+        stored = cost_to_go.copy()
+        reachable = cost_to_go < REACHABLE_LIMIT
+        fallback = cost_to_go[reachable].max() + self.infeasible_cost if reachable.any() else self.infeasible_cost
+        for k in range(stored.shape[0]):
+            row = reachable[k]
+            if not row.any():
+                stored[k] = fallback
+                continue
+            first = int(np.argmax(row))
+            below = np.arange(first)
+            stored[k, below] = cost_to_go[k, first] + self.unreachable_slope * (self.grid[first] - self.grid[below])
+            above = ~row
+            above[:first] = False
+            stored[k, above] = fallback      # unreachable above (rare: cannot shed charge)
+        return stored.astype(np.float32)
 
     def evaluate(self, engine_on, gear, engine_torque, motor_torque):
         """Cost of a given control sequence under this DP's model (exact states, same costs).

@@ -12,8 +12,9 @@ Time-stepped at 100 Hz (explicit Euler; the fastest dynamics, the engine torque 
    it had to correct (PlantState FAULT_* bits), and integrates to k+1.
 
 Physics and rules (all limits hold in every step):
-- engine: clutch closed only when on and the gear's engine speed is at or above idle;
-  otherwise the engine idles unloaded (fuel at idle, no torque to the wheels). Torque
+- engine: clutch closed when on and the gear's engine speed is at or above idle; in first
+  gear below idle it slips (a launch: the engine holds idle speed and transmits its
+  torque, the slip power is lost in the clutch); off, no torque and no fuel. Torque
   follows the reference with a first-order lag, within [0, full load]. Fuel from the
   scaled 2-D map.
 - motor: torque within its speed-dependent limits; electric power from the loss map.
@@ -117,6 +118,7 @@ class EnergyLedger:
     battery_resistive_loss: float = 0.0
     aux_and_converter: float = 0.0
     motor_loss: float = 0.0
+    clutch_loss: float = 0.0
     gearbox_loss: float = 0.0
     final_drive_loss: float = 0.0
     brake_dissipation: float = 0.0
@@ -132,7 +134,7 @@ class EnergyLedger:
     @property
     def accounted(self):
         return (self.engine_loss + self.battery_resistive_loss + self.aux_and_converter + self.motor_loss
-                + self.gearbox_loss + self.final_drive_loss + self.brake_dissipation + self.aero_loss
+                + self.clutch_loss + self.gearbox_loss + self.final_drive_loss + self.brake_dissipation + self.aero_loss
                 + self.rolling_loss + self.climbing_work + self.kinetic_change)
 
 
@@ -288,9 +290,11 @@ class Plant:
             self.engine_starts += 1
         self.engine_on = bool(command.engine_on)
         gear_engine_speed = motor_speed * ratio
-        clutch_closed = self.engine_on and gear_engine_speed >= self.engine.idle_speed
+        # the clutch transmits when the engine runs: closed at or above idle in gear, slipping
+        # in first gear below it (a launch: the engine holds idle speed, the slip is lost as heat)
+        clutch_closed = self.engine_on and (gear_engine_speed >= self.engine.idle_speed or self.gear == 1)
         if clutch_closed:
-            engine_speed = gear_engine_speed
+            engine_speed = max(gear_engine_speed, self.engine.idle_speed)
             limit = self.engine.max_torque(engine_speed)
             target = command.engine_torque_nm
             if target < 0.0 or target > limit:
@@ -372,7 +376,8 @@ class Plant:
         led.aux_and_converter += self._aux * dt
         led.motor_loss += (p_motor - motor_torque * motor_speed) * dt
         if clutch_closed:
-            led.gearbox_loss += (1.0 - eta_gb) * engine_torque * engine_speed * dt
+            led.clutch_loss += engine_torque * (engine_speed - gear_engine_speed) * dt
+            led.gearbox_loss += (1.0 - eta_gb) * engine_torque * gear_engine_speed * dt
         shaft_power = shaft_torque * motor_speed
         led.final_drive_loss += (shaft_power - powertrain_torque * wheel_speed) * dt
         led.brake_dissipation += brake * wheel_speed * dt

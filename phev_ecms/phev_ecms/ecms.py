@@ -1,0 +1,210 @@
+"""The ECMS torque split of the paper's Sec. 5.1 (Eq. 19).
+
+At each 100 Hz step, for the driver's wheel-torque demand and the gear the plant
+reports, minimise
+
+    h_s Pi(u) + lambda (x_i+1(u) - x_i) + delta max(0, e_on - e_on,prev)
+
+over the feasible set of the quasi-static model (engine and motor torque limits, battery
+current limits through Eq. 10, SoC limits). u = engine on/off and the engine/motor split;
+the gear is not a decision (the plant's gearbox chooses it, as in the paper).
+
+The split is exact: with the engine on, T_em = T_shaft - g T_ice (g = eta_gb r_gb), the
+fuel cost is affine in T_ice and lambda (x_i+1 - x_i) = |lambda| h_s I / Q (lambda <= 0)
+is convex in T_ice (I convex increasing in P_bat, P_bat convex quadratic in T_em). The
+stationary point follows from d/dT_ice = 0 by a few fixed-point steps on dI/dP (Newton on
+a smooth monotone derivative), then it is clipped to the feasible interval, which for a
+convex function on an interval is the exact constrained minimiser.
+
+Engine on/off is decided every ``decision_period`` (2 s, 0.5 Hz, as in the paper) by
+comparing the best "on" and "off" costs over that period, the start penalty delta added
+to "on" when the engine is off; the decision is held until the next one, except that the
+engine is switched on at once when the motor alone cannot meet the demand (and off when
+the engine cannot run in the reported gear).
+
+Plain floats throughout: this runs at 100 Hz.
+"""
+
+import math
+from dataclasses import dataclass
+
+from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG
+
+
+@dataclass(frozen=True)
+class Split:
+    engine_on: bool
+    engine_torque: float
+    motor_torque: float
+    cost: float          # Eq. 19 without the start penalty, EUR for one step
+    feasible: bool
+
+
+class ECMS:
+    def __init__(self, model, step_s=0.01, start_penalty_eur=0.002, decision_period_s=2.0):
+        self.scalar = scalar = model.scalar()
+        self.step_s = step_s
+        self.start_penalty = start_penalty_eur
+        self.decision_period = decision_period_s
+        v = model.vehicle
+        self.fuel_price = FUEL_PRICE_EUR_PER_KG
+        self.final_drive_ratio, self.final_drive_efficiency = v.final_drive_ratio, v.final_drive_efficiency
+        self.gear_ratios, self.gear_efficiencies = list(v.gear_ratios), list(v.gear_efficiencies)
+        self.idle_speed, self.engine_top_speed = v.engine_idle_speed, float(v.engine_max_torque.x[-1])
+        self.cells, self.resistance, self.capacity = v.cells_in_series, v.cell_resistance, v.cell_capacity_c
+        self.current_min, self.current_max = v.cell_current_min, v.cell_current_max
+        self.soc_min, self.soc_max = v.soc_min, v.soc_max
+        self.aux = scalar.aux_battery_power
+        self.a0, self.a1 = scalar.a0, scalar.a1
+        self.engine_on = False
+        self.next_decision = 0.0
+
+    def reset(self):
+        self.engine_on = False
+        self.next_decision = 0.0
+
+    # --- pieces of Eq. 19 ----------------------------------------------------------
+    def _battery(self, motor_power, ocv):
+        """Cell current for a motor electric power; None beyond the cells' maximum power."""
+        power = motor_power + self.aux
+        disc = ocv * ocv - 4.0 * self.resistance * power / self.cells
+        if disc < 0.0:
+            return None
+        return 2.0 * power / self.cells / (ocv + math.sqrt(disc))
+
+    def _motor_range(self, motor_speed, soc, ocv, d0, d1, d2):
+        """Motor torque range from its map limits and the battery's current and SoC limits
+        (as the plant enforces them: no motor discharge at soc_min, no charging at soc_max)."""
+        t_min = self.scalar.motor_min_torque(motor_speed)
+        t_max = self.scalar.motor_max_torque(motor_speed)
+        i_peak = min(self.current_max, ocv / (2.0 * self.resistance))
+        p_high = self.cells * (ocv * i_peak - self.resistance * i_peak * i_peak) - self.aux
+        p_low = self.cells * (ocv * self.current_min - self.resistance * self.current_min ** 2) - self.aux
+        if soc <= self.soc_min:
+            p_high = min(p_high, 0.0)
+        if soc >= self.soc_max:
+            p_low = max(p_low, -self.aux)
+        # P(T) = d0 T^2 + d1 T + d2 rises with T over the motor's range (its vertex lies far
+        # on the generating side), so each power limit bounds T by the right-hand root
+        for power, is_upper in ((p_high, True), (p_low, False)):
+            disc = d1 * d1 - 4.0 * d0 * (d2 - power)
+            if disc < 0.0:
+                if is_upper:            # even the least-power torque exceeds the limit
+                    t_max = min(t_max, -d1 / (2.0 * d0))
+                continue
+            root = (-d1 + math.sqrt(disc)) / (2.0 * d0)
+            if is_upper:
+                t_max = min(t_max, root)
+            else:
+                t_min = max(t_min, root)
+        return t_min, t_max
+
+    def best_split(self, demand, motor_speed, gear, soc, lam, engine_on):
+        """Minimise Eq. 19 (without the start penalty) for a fixed engine state."""
+        h = self.step_s
+        eta_f = self.final_drive_efficiency if demand >= 0.0 else 1.0 / self.final_drive_efficiency
+        shaft = demand / (eta_f * self.final_drive_ratio)
+        d0, d1, d2 = (d(motor_speed) for d in self.scalar.d)
+        ocv = self.a0 * soc + self.a1
+        t_min, t_max = self._motor_range(motor_speed, soc, ocv, d0, d1, d2)
+        weight = -lam * h / self.capacity           # EUR per A of cell current (>= 0 for lam <= 0)
+        if not engine_on:
+            # beyond the regen limit the friction brakes take the rest of a braking demand
+            motor = t_max if shaft > t_max else t_min if shaft < t_min else shaft
+            feasible = shaft <= t_max + 1e-9
+            current = self._battery((d0 * motor + d1) * motor + d2, ocv)
+            if current is None:
+                return Split(False, 0.0, motor, math.inf, False)
+            return Split(False, 0.0, motor, weight * current, feasible)
+
+        ratio = self.gear_ratios[gear - 1]
+        engine_speed = motor_speed * ratio
+        if engine_speed < self.idle_speed and gear == 1:
+            engine_speed = self.idle_speed          # launch with a slipping clutch (as the plant does)
+        if not self.idle_speed <= engine_speed <= self.engine_top_speed:
+            return Split(True, 0.0, 0.0, math.inf, False)
+        gain = self.gear_efficiencies[gear - 1] * ratio
+        e_max = self.scalar.engine_max_torque(engine_speed)
+        # feasible engine torques: [0, e_max] and motor torque within [t_min, t_max]
+        low = max(0.0, (shaft - t_max) / gain)
+        high = min(e_max, (shaft - t_min) / gain)
+        c0, c1 = self.scalar.c0(engine_speed), self.scalar.c1(engine_speed)
+        if low > high + 1e-9:
+            # beyond the powertrain: full engine and motor torque, the rest is a shortfall; or,
+            # braking beyond the regen limit with the engine on: idle engine, the brakes help
+            engine, motor = (e_max, t_max) if shaft > 0.0 else (0.0, t_min)
+            current = self._battery((d0 * motor + d1) * motor + d2, ocv)
+            if current is None:
+                return Split(True, engine, motor, math.inf, False)
+            cost = self.fuel_price * h * (c0 * engine + c1) + weight * current
+            return Split(True, engine, motor, cost, shaft <= 0.0)
+        fuel_slope = self.fuel_price * h * c0
+        if weight <= 0.0:
+            engine = low                            # charge is free: least fuel
+        else:
+            engine = self._minimise(shaft, gain, fuel_slope, weight, low, high, ocv, d0, d1, d2)
+        motor = shaft - gain * engine
+        current = self._battery((d0 * motor + d1) * motor + d2, ocv)
+        if current is None:
+            return Split(True, engine, motor, math.inf, False)
+        fuel = self.fuel_price * h * (c0 * engine + c1)
+        return Split(True, engine, motor, fuel + weight * current, True)
+
+    def _slope(self, engine, shaft, gain, fuel_slope, weight, ocv, d0, d1, d2):
+        """d(cost)/d(T_ice): fuel_slope - weight g dI/dP dP/dT_em; increasing in T_ice."""
+        motor = shaft - gain * engine
+        power = (d0 * motor + d1) * motor + d2 + self.aux
+        disc = ocv * ocv - 4.0 * self.resistance * power / self.cells
+        if disc <= 0.0:
+            return -math.inf                        # beyond the cells' power: more engine helps
+        di_dp = 1.0 / (self.cells * math.sqrt(disc))          # = 1 / (n (V - 2 R I))
+        return fuel_slope - weight * gain * di_dp * (2.0 * d0 * motor + d1)
+
+    def _minimise(self, shaft, gain, fuel_slope, weight, low, high, ocv, d0, d1, d2, tolerance=0.01):
+        """Root of the increasing derivative on [low, high] (or the end where it has no root),
+        by the Illinois variant of regula falsi: exact to ``tolerance`` N m."""
+        args = (shaft, gain, fuel_slope, weight, ocv, d0, d1, d2)
+        f_low = self._slope(low, *args)
+        if f_low >= 0.0:
+            return low
+        f_high = self._slope(high, *args)
+        if f_high <= 0.0:
+            return high
+        a, b, fa, fb, side = low, high, f_low, f_high, 0
+        if not math.isfinite(fa):
+            fa = -abs(fb) * 1e3
+        for _ in range(60):
+            c = (a * fb - b * fa) / (fb - fa)
+            fc = self._slope(c, *args)
+            if not math.isfinite(fc):
+                fc = -abs(fb) * 1e3
+            if fc > 0.0:
+                b, fb = c, fc
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            else:
+                a, fa = c, fc
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+            if b - a < tolerance:
+                break
+        return 0.5 * (a + b)
+
+    def step(self, time_s, demand, motor_speed, gear, soc, lam):
+        """The command for one step: (engine_on, engine torque, motor torque)."""
+        off = self.best_split(demand, motor_speed, gear, soc, lam, False)
+        on = self.best_split(demand, motor_speed, gear, soc, lam, True)
+        runnable = math.isfinite(on.cost)           # the engine can run in the reported gear
+        if not runnable:
+            self.engine_on = False
+        elif not off.feasible:
+            self.engine_on = True                   # the motor alone cannot meet the demand
+        elif time_s >= self.next_decision:
+            steps = self.decision_period / self.step_s
+            start = 0.0 if self.engine_on else self.start_penalty
+            self.engine_on = on.feasible and on.cost * steps + start < off.cost * steps
+            self.next_decision = time_s + self.decision_period
+        chosen = on if self.engine_on else off
+        return chosen.engine_on, chosen.engine_torque, chosen.motor_torque

@@ -1,0 +1,119 @@
+"""Equivalence-factor laws of Sec. 5.1 (Eqs. 20-23), in EUR per unit SoC (negative).
+
+Sign convention: in Eq. 19 a discharge (x_i+1 < x_i) costs -lambda per unit SoC, so a
+more negative lambda makes the battery dearer. The feedback therefore makes lambda
+more negative when the SoC is below its target:
+
+    lambda = lambda0 - Kp e - Ki integral(e dt),   e = x_target - x.
+
+(The paper writes lambda0 + F_PI(e) with Kp = 250, Ki = 0.5, lambda0 = -36.3 in its own,
+unstated units; with Eq. 19 as printed, positive gains there would push the SoC away from
+the reference, so the paper's gains must carry the opposite sign convention. Ours are
+tuned on the training trips, see config/ecms.yaml.)
+
+- SoCReferenceLaw (Eqs. 20-21): target = the plan's SoC reference interpolated in
+  distance (held beyond the plan's end); lambda0 from the plan's duals.
+- CostToGoLaw (Eq. 22): lambda = dJ/dx at (z, x), from the plan's cost-to-go. The
+  derivative is taken by central differences on the SoC grid and smoothed with a centred
+  moving average over ``smoothing_points`` grid points (0.8 % SoC at M = 400) so that the
+  piecewise-linear interpolation of J does not make lambda jump at every grid line; it
+  is then interpolated bilinearly in (z, x) and clamped to [lambda_floor, 0].
+- CDCSLaw (Eq. 23): 0 above x_s = x_f + 0.025, else the PI on x_f.
+
+The integrators have anti-windup: the integral is clamped to +-``integral_limit``
+(in units of SoC x s).
+"""
+
+import math
+from bisect import bisect_right
+
+import numpy as np
+
+
+class PI:
+    def __init__(self, kp, ki, integral_limit):
+        self.kp, self.ki, self.limit = kp, ki, integral_limit
+        self.integral = 0.0
+        self.last_time = None
+
+    def reset(self):
+        self.integral, self.last_time = 0.0, None
+
+    def __call__(self, time_s, error):
+        if self.last_time is not None and time_s > self.last_time:
+            integral = self.integral + error * (time_s - self.last_time)
+            self.integral = min(max(integral, -self.limit), self.limit)
+        self.last_time = time_s
+        return self.kp * error + self.ki * self.integral
+
+
+class SoCReferenceLaw:
+    name = 'soc_reference'
+
+    def __init__(self, plan, kp, ki, integral_limit=50.0):
+        self.positions = [float(z) for z in plan.route.boundaries_m]
+        self.reference = [float(x) for x in plan.soc_reference]
+        self.lambda0 = float(plan.lambda0)
+        self.pi = PI(kp, ki, integral_limit)
+
+    def reference_at(self, position):
+        z = self.positions
+        if position <= z[0]:
+            return self.reference[0]
+        if position >= z[-1]:
+            return self.reference[-1]
+        i = bisect_right(z, position) - 1
+        w = (position - z[i]) / (z[i + 1] - z[i])
+        return self.reference[i] + w * (self.reference[i + 1] - self.reference[i])
+
+    def __call__(self, time_s, position, soc):
+        return min(self.lambda0 - self.pi(time_s, self.reference_at(position) - soc), 0.0)
+
+
+class CDCSLaw:
+    name = 'cdcs'
+
+    def __init__(self, final_soc, lambda0, kp, ki, integral_limit=50.0, margin=0.025):
+        self.final_soc, self.switch_soc = final_soc, final_soc + margin
+        self.lambda0 = lambda0
+        self.pi = PI(kp, ki, integral_limit)
+
+    def __call__(self, time_s, position, soc):
+        if soc > self.switch_soc:
+            self.pi.last_time = time_s          # no integration while depleting
+            return 0.0
+        return min(self.lambda0 - self.pi(time_s, self.final_soc - soc), 0.0)
+
+
+class CostToGoLaw:
+    name = 'cost_to_go'
+
+    def __init__(self, plan, smoothing_points=5, lambda_floor=-50.0):
+        grid = np.asarray(plan.soc_grid, float)
+        cost = np.asarray(plan.cost_to_go, float)
+        slope = np.gradient(cost, grid, axis=1)
+        if smoothing_points > 1:
+            kernel = np.ones(smoothing_points) / smoothing_points
+            pad = smoothing_points // 2
+            padded = np.pad(slope, ((0, 0), (pad, pad)), mode='edge')
+            slope = np.apply_along_axis(lambda row: np.convolve(row, kernel, mode='valid'), 1, padded)
+        self.slope = np.clip(slope, lambda_floor, 0.0).tolist()
+        self.positions = [float(z) for z in plan.route.boundaries_m]
+        self.grid0, self.grid_step, self.points = float(grid[0]), float(grid[1] - grid[0]), len(grid)
+
+    def __call__(self, time_s, position, soc):
+        z = self.positions
+        if position <= z[0]:
+            i, w = 0, 0.0
+        elif position >= z[-1]:
+            i, w = len(z) - 2, 1.0
+        else:
+            i = bisect_right(z, position) - 1
+            w = (position - z[i]) / (z[i + 1] - z[i])
+        u = (soc - self.grid0) / self.grid_step
+        j = min(max(int(math.floor(u)), 0), self.points - 2)
+        b = min(max(u - j, 0.0), 1.0)
+        row0, row1 = self.slope[i], self.slope[i + 1]
+        low = row0[j] + b * (row0[j + 1] - row0[j])
+        high = row1[j] + b * (row1[j + 1] - row1[j])
+        return low + w * (high - low)
