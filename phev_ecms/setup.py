@@ -9,6 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', ['config/ecms.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -17,6 +18,8 @@ setup(
     description='On-line ECMS controller at 100 Hz (Sec. 5.1, Eq. 19) with the SoC-reference, cost-to-go and CDCS equivalence-factor laws (Eqs. 20-23).',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'ecms_node = phev_ecms.ecms_node:main',
+        ],
     },
 )

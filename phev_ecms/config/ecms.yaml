@@ -1,0 +1,15 @@
+# Parameters of ecms_node (ros2 run phev_ecms ecms_node --ros-args --params-file ...)
+# PI gains in our units (EUR per unit SoC per unit SoC error, and per unit SoC x s), the
+# same for the SoC-reference and CDCS laws as in the paper; tuned on the hilly_cd training
+# trips with tools/tune_ecms.py (see docs/architecture.md "ECMS").
+ecms:
+  ros__parameters:
+    strategy: soc_reference      # soc_reference | cost_to_go | cdcs
+    route_id: ""                 # "" accepts any route's plan
+    vehicle: ""
+    kp: 150.0
+    ki: 1.0
+    start_penalty_eur: 0.002     # about the fuel of one engine start (1 g at 2.35 EUR/kg)
+    decision_period_s: 2.0
+    cdcs_lambda0: -4.6           # lambda0 of the detailed plans on the real routes (-4.4..-4.7)
+    final_soc: 0.30

@@ -1,0 +1,201 @@
+"""ecms_node: the on-line controller at 100 Hz (paper Sec. 5.1).
+
+Subscribes /phev/plan (reliable, transient_local: a plan published before this node
+started still arrives) and /phev/plant/state; answers every state on /phev/ecms/command
+with the same stamp and step, the equivalence factor used, the strategy and a fallback
+flag. Time is the state's stamp, so the node works alike in lockstep (sim time) and
+realtime.
+
+Faults: without a valid plan for the configured strategy (none yet, another route, the
+wrong method) it runs CDCS, flags every command and logs once, and switches to the plan
+when a valid one arrives. A state with NaN or out-of-range fields, or older than the last
+one, is answered with a safe command (the last valid one, or the engine alone meeting the
+demand within its limits) and flagged. It never stops answering states.
+"""
+
+import math
+import sys
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from phev_core.errors import InputError
+from phev_core.node_support import declare_parameters, help_requested, print_node_help
+from phev_core.quasi_static import fit_quasi_static_model
+from phev_core.vehicle import default_vehicle_path, load_vehicle
+from phev_ecms.controller import EcmsController
+from phev_ecms.ecms import ECMS
+from phev_ecms.equivalence import CDCSLaw, CostToGoLaw, SoCReferenceLaw
+from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand
+from phev_planner.plan import plan_from_msg
+
+PLAN_TOPIC = '/phev/plan'
+STATE_TOPIC = '/phev/plant/state'
+COMMAND_TOPIC = '/phev/ecms/command'
+STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STRATEGIES = {'soc_reference': PowertrainCommand.STRATEGY_SOC_REFERENCE,
+              'cost_to_go': PowertrainCommand.STRATEGY_COST_TO_GO,
+              'cdcs': PowertrainCommand.STRATEGY_CDCS}
+PLAN_METHODS = {'soc_reference': ('detailed', 'simplified'), 'cost_to_go': ('dp',), 'cdcs': ()}
+
+PARAMETERS = (
+    ('strategy', 'soc_reference', 'soc_reference | cost_to_go | cdcs', None, True),
+    ('route_id', '', "accept plans of this route only ('' = any)", None, True),
+    ('vehicle', '', "vehicle YAML ('' = phev_core's Table 1 vehicle)", None, True),
+    ('kp', 150.0, 'PI proportional gain, EUR per unit SoC per unit SoC error', (0.0, 1e5), True),
+    ('ki', 1.0, 'PI integral gain, EUR per unit SoC per (unit SoC x s)', (0.0, 1e4), True),
+    ('start_penalty_eur', 0.002, 'engine-start penalty delta of Eq. 19', (0.0, 10.0), True),
+    ('decision_period_s', 2.0, 'engine on/off decision period (0.5 Hz in the paper)', (0.01, 60.0), True),
+    ('cdcs_lambda0', -4.6, 'lambda0 of CDCS when no plan gives one, EUR per unit SoC', (-1000.0, 0.0), True),
+    ('final_soc', 0.30, 'x_f of CDCS when no plan gives one', (0.0, 1.0), True),
+)
+
+
+def state_problem(msg):
+    """Why a state cannot be used, or None."""
+    for name in ('position_m', 'speed_mps', 'soc', 'wheel_torque_demand_nm', 'motor_speed_radps'):
+        value = getattr(msg, name)
+        if not math.isfinite(value):
+            return f'{name} = {value}'
+    if not 0.0 <= msg.soc <= 1.0:
+        return f'soc = {msg.soc} outside [0, 1]'
+    if not 0.0 <= msg.speed_mps <= 100.0:
+        return f'speed_mps = {msg.speed_mps} outside [0, 100]'
+    if not 1 <= msg.gear <= 5:
+        return f'gear = {msg.gear} outside 1..5'
+    return None
+
+
+class EcmsNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('ecms', **kwargs)
+        declare_parameters(self, PARAMETERS)
+        get = lambda name: self.get_parameter(name).value
+        self.strategy = get('strategy')
+        if self.strategy not in STRATEGIES:
+            raise InputError('parameter', 'strategy', self.strategy, f"expected one of {sorted(STRATEGIES)}")
+        self.route_id = get('route_id')
+        self.kp, self.ki = get('kp'), get('ki')
+        self.model = fit_quasi_static_model(load_vehicle(get('vehicle') or default_vehicle_path()))
+        self.ecms = ECMS(self.model, start_penalty_eur=get('start_penalty_eur'),
+                         decision_period_s=get('decision_period_s'))
+        self.default_lambda0, self.default_final_soc = get('cdcs_lambda0'), get('final_soc')
+        self.plan = None
+        self.fallback_reason = '' if self.strategy == 'cdcs' else 'no plan received yet'
+        self.controller = EcmsController(self.ecms, self._cdcs_law(None))
+        self.logged = set()
+        self.last_stamp = None
+        self.last_command = None
+        self.states = 0
+        self.command_pub = self.create_publisher(PowertrainCommand, COMMAND_TOPIC, STREAM_QOS)
+        plan_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(DischargePlan, PLAN_TOPIC, self.on_plan, plan_qos)
+        self.create_subscription(PlantState, STATE_TOPIC, self.on_state, STREAM_QOS)
+        self.out = PowertrainCommand()
+        self.get_logger().info(f"strategy {self.strategy}, kp {self.kp}, ki {self.ki}")
+
+    def _cdcs_law(self, plan):
+        lambda0 = plan.lambda0 if plan is not None and plan.lambda0 < 0 else self.default_lambda0
+        final_soc = plan.final_soc if plan is not None else self.default_final_soc
+        return CDCSLaw(final_soc, lambda0, self.kp, self.ki)
+
+    def log_once(self, text):
+        if text not in self.logged:
+            self.logged.add(text)
+            self.get_logger().warn(text)
+
+    def on_plan(self, msg):
+        try:
+            plan = plan_from_msg(msg)
+        except InputError as error:
+            self.log_once(f"plan refused: {error}")
+            return
+        if self.route_id and plan.route_id != self.route_id:
+            self.fallback_reason = f"plan for route {plan.route_id!r}, not {self.route_id!r}"
+            self.log_once(f"{self.fallback_reason}: running CDCS")
+            return
+        if self.strategy != 'cdcs' and plan.method not in PLAN_METHODS[self.strategy]:
+            self.fallback_reason = f"plan method {plan.method!r} does not serve {self.strategy}"
+            self.log_once(f"{self.fallback_reason}: running CDCS")
+            return
+        self.plan = plan
+        if self.strategy == 'soc_reference':
+            law = SoCReferenceLaw(plan, self.kp, self.ki)
+        elif self.strategy == 'cost_to_go':
+            law = CostToGoLaw(plan)
+        else:
+            law = self._cdcs_law(plan)
+        self.controller = EcmsController(self.ecms, law)
+        self.fallback_reason = ''
+        self.get_logger().info(f"using {plan.method} plan for {plan.route_id} ({plan.route.segments} segments)")
+
+    def on_state(self, msg):
+        self.states += 1
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        problem = state_problem(msg)
+        if problem is None and self.last_stamp is not None and stamp < self.last_stamp:
+            problem = f'stamp {stamp:.3f} s older than the last state ({self.last_stamp:.3f} s)'
+        out = self.out
+        out.header = msg.header
+        out.step = msg.step
+        if problem is not None:
+            self.log_once(f"invalid state answered with a safe command: {problem}")
+            engine_on, engine, motor, lam = self.safe_command(msg)
+            out.fallback, out.fallback_reason = True, f'invalid state: {problem}'
+            out.strategy = STRATEGIES['cdcs'] if self.fallback_reason else STRATEGIES[self.strategy]
+        else:
+            self.last_stamp = stamp
+            command = self.controller(msg, time_s=stamp)
+            engine_on, engine, motor = command.engine_on, command.engine_torque_nm, command.motor_torque_nm
+            lam = self.controller.last_lambda
+            self.last_command = (engine_on, engine, motor, lam)
+            out.fallback, out.fallback_reason = bool(self.fallback_reason), self.fallback_reason
+            out.strategy = STRATEGIES['cdcs'] if self.fallback_reason else STRATEGIES[self.strategy]
+        out.engine_on = bool(engine_on)
+        out.engine_torque_reference_nm = float(engine)
+        out.motor_torque_reference_nm = float(motor)
+        out.equivalence_factor = float(lam)
+        self.command_pub.publish(out)
+
+    def safe_command(self, msg):
+        if self.last_command is not None:
+            return self.last_command
+        v = self.model.vehicle
+        demand = msg.wheel_torque_demand_nm if math.isfinite(msg.wheel_torque_demand_nm) else 0.0
+        gear = msg.gear if 1 <= msg.gear <= 5 else 1
+        gain = v.gear_ratios[gear - 1] * v.gear_efficiencies[gear - 1] * v.final_drive_ratio * v.final_drive_efficiency
+        motor_speed = msg.motor_speed_radps if math.isfinite(msg.motor_speed_radps) else 0.0
+        engine_speed = max(motor_speed * v.gear_ratios[gear - 1], v.engine_idle_speed)
+        limit = float(self.model.engine_max_torque(engine_speed))
+        return True, min(max(demand / gain, 0.0), limit), 0.0, 0.0
+
+
+def main(args=None):
+    if help_requested(sys.argv if args is None else args):
+        print_node_help('ecms_node', __doc__, PARAMETERS)
+        return 0
+    rclpy.init(args=args)
+    try:
+        node = EcmsNode()
+    except InputError as error:
+        print(f"ecms_node: error: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    from phev_plant_sim.plant_node import make_executor
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

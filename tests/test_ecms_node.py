@@ -1,0 +1,128 @@
+"""ecms_node in-process with the plant node in lockstep and the planner node."""
+
+import math
+import time
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
+
+from conftest import BAGS
+from phev_core.trip_bag import read_trip_bag, write_trip_bag
+from phev_ecms.ecms_node import COMMAND_TOPIC, STREAM_QOS, EcmsNode
+from phev_msgs.msg import PlantState, PowertrainCommand
+from phev_planner.planner_node import PlannerNode
+from phev_plant_sim.plant_node import PlantNode, make_executor, trip_segment
+
+
+@pytest.fixture(scope='module')
+def short_bag(tmp_path_factory):
+    trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 30.0)
+    return write_trip_bag(trip, tmp_path_factory.mktemp('bags') / 'short')
+
+
+def run(bag, strategy='soc_reference', with_plan=True, method='detailed'):
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    nodes = []
+    try:
+        executor = make_executor(context)
+        if with_plan:
+            planner = PlannerNode(context=context, parameter_overrides=[
+                Parameter('scenario', value=str(BAGS / 'hilly_cd' / 'scenario.yaml')),
+                Parameter('method', value=method)])
+            nodes.append(planner)
+            executor.add_node(planner)
+            for _ in range(5):
+                executor.spin_once(timeout_sec=0.05)      # the plan is out before the ECMS starts
+        ecms = EcmsNode(context=context, parameter_overrides=[Parameter('strategy', value=strategy)])
+        plant = PlantNode(context=context, parameter_overrides=[
+            Parameter('trip_bag', value=str(bag)), Parameter('initial_soc', value=0.40)])
+        commands = []
+        recorder = rclpy.create_node('listener', context=context)
+        recorder.create_subscription(PowertrainCommand, COMMAND_TOPIC,
+                                     lambda msg: commands.append(serialize_message(msg)), STREAM_QOS)
+        nodes += [ecms, plant, recorder]
+        for node in (ecms, plant, recorder):
+            executor.add_node(node)
+        deadline = time.monotonic() + 120.0
+        while not plant.done and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.01)
+        assert plant.done
+        result = plant.plant.result()
+        executor.shutdown()
+        return [deserialize_message(raw, PowertrainCommand) for raw in commands], result, plant
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def test_plan_published_before_the_ecms_starts_is_used(short_bag):
+    commands, result, plant = run(short_bag)
+    assert len(commands) == plant.plant.steps                # every state is answered, the last one too
+    assert [c.step for c in commands] == list(range(len(commands)))
+    assert not any(c.fallback for c in commands)
+    assert all(c.strategy == PowertrainCommand.STRATEGY_SOC_REFERENCE for c in commands)
+    assert all(c.equivalence_factor < 0 for c in commands)
+    assert result.fault_steps < 0.05 * len(commands)
+    assert plant.timeouts == 0 and plant.stale_commands == 0
+
+
+def test_without_a_plan_it_falls_back_to_cdcs_and_flags_it(short_bag):
+    commands, result, _ = run(short_bag, with_plan=False)
+    assert commands and all(c.fallback and c.strategy == PowertrainCommand.STRATEGY_CDCS for c in commands)
+    assert all(c.fallback_reason == 'no plan received yet' for c in commands)
+
+
+def test_wrong_method_falls_back_and_rerun_is_identical(short_bag):
+    commands, _, _ = run(short_bag, strategy='cost_to_go', method='simplified')
+    assert all(c.fallback and 'does not serve cost_to_go' in c.fallback_reason for c in commands)
+    first, _, _ = run(short_bag, strategy='cost_to_go', method='dp')
+    second, _, _ = run(short_bag, strategy='cost_to_go', method='dp')
+    assert not any(c.fallback for c in first)
+    key = lambda c: (c.step, c.engine_on, c.engine_torque_reference_nm, c.motor_torque_reference_nm,
+                     c.equivalence_factor)
+    assert [key(c) for c in first] == [key(c) for c in second]
+
+
+def test_invalid_states_get_a_safe_flagged_answer():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        ecms = EcmsNode(context=context, parameter_overrides=[Parameter('strategy', value='cdcs')])
+        commands = []
+        listener = rclpy.create_node('listener', context=context)
+        listener.create_subscription(PowertrainCommand, COMMAND_TOPIC, commands.append, STREAM_QOS)
+        publisher = listener.create_publisher(PlantState, '/phev/plant/state', STREAM_QOS)
+        executor = make_executor(context)
+        executor.add_node(ecms)
+        executor.add_node(listener)
+        deadline = time.monotonic() + 10
+        while (publisher.get_subscription_count() == 0 or ecms.count_publishers('/phev/plant/state') == 0) \
+                and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        states = []
+        for step, (stamp, soc, speed) in enumerate([(1.0, 0.5, 10.0), (1.01, float('nan'), 10.0),
+                                                    (1.02, 0.5, -5.0), (0.5, 0.5, 10.0), (1.03, 0.5, 10.0)]):
+            msg = PlantState(step=step, soc=soc, speed_mps=speed, gear=3, motor_speed_radps=150.0,
+                             wheel_torque_demand_nm=300.0)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int(round((stamp % 1) * 1e9))
+            states.append(msg)
+            publisher.publish(msg)
+            for _ in range(20):
+                executor.spin_once(timeout_sec=0.01)
+        assert len(commands) == 5
+        assert [c.fallback for c in commands] == [False, True, True, True, False]
+        assert 'soc = nan' in commands[1].fallback_reason and 'speed_mps = -5.0' in commands[2].fallback_reason
+        assert 'older than the last state' in commands[3].fallback_reason
+        for bad in commands[1:4]:      # the last valid command is repeated
+            assert (bad.engine_on, bad.motor_torque_reference_nm) == (commands[0].engine_on,
+                                                                      commands[0].motor_torque_reference_nm)
+            assert math.isfinite(bad.motor_torque_reference_nm)
+        executor.shutdown()
+    finally:
+        rclpy.shutdown(context=context)
