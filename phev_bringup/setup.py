@@ -9,6 +9,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', ['config/commute.yaml']),
+        ('share/' + package_name + '/launch', ['launch/commute.launch.py']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -17,6 +19,9 @@ setup(
     description='Parameter files, launch file, in-process runner composing planner, ECMS and plant nodes, recorder and report.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'commute = phev_bringup.cli.commute:main',
+            'report = phev_bringup.cli.report_cli:main',
+        ],
     },
 )

@@ -113,7 +113,7 @@ def closed_loop(model, trip, law, initial_soc):
 def test_soc_reference_law_tracks_its_reference(model, short_route):
     route, trip, x0, xf = short_route
     plan = compute_plan(model, route, x0, xf, 'detailed')
-    law = SoCReferenceLaw(plan, kp=60.0, ki=0.3)
+    law = SoCReferenceLaw(plan, kp=300.0, ki=0.3)
     result = closed_loop(model, trip, law, x0)
     soc, position = np.array(result.trace['soc']), np.array(result.trace['position_m'])
     reference = np.array([law.reference_at(z) for z in position])
@@ -131,7 +131,7 @@ def test_cost_to_go_law_ends_near_the_final_soc(model, short_route):
 
 def test_cdcs_depletes_to_the_switch_soc_and_holds_it(model, short_route):
     route, trip, x0, xf = short_route
-    law = CDCSLaw(xf, -4.6, kp=60.0, ki=0.3)
+    law = CDCSLaw(xf, -4.6, kp=300.0, ki=0.3)
     result = closed_loop(model, trip, law, x0)
     soc = np.array(result.trace['soc'])
     below = np.flatnonzero(soc <= xf + 0.025)

@@ -7,8 +7,8 @@ ecms:
     strategy: soc_reference      # soc_reference | cost_to_go | cdcs
     route_id: ""                 # "" accepts any route's plan
     vehicle: ""
-    kp: 150.0
-    ki: 1.0
+    kp: 600.0
+    ki: 0.3
     start_penalty_eur: 0.002     # about the fuel of one engine start (1 g at 2.35 EUR/kg)
     decision_period_s: 2.0
     cdcs_lambda0: -4.6           # lambda0 of the detailed plans on the real routes (-4.4..-4.7)

@@ -1,0 +1,73 @@
+"""commute: the strategy comparison of the paper's Sec. 5 on one scenario.
+
+Plans from the scenario's training trips (detailed, simplified, DP), then every
+validation trip driven with every strategy (SoC reference from the detailed and from the
+simplified plan, DP cost-to-go, CDCS) by the planner, ECMS and plant nodes in lockstep
+over real topics, recorded to one MCAP bag per run; then the report, read from the bags."""
+
+import argparse
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from phev_bringup.report import report
+from phev_bringup.runner import STRATEGIES, RunSpec, plan_scenario, run_all
+from phev_core.errors import InputError
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog='commute', description=__doc__.split('\n\n')[0].replace('\n', ' '))
+    parser.add_argument('--scenario', required=True, help='scenario YAML')
+    parser.add_argument('--out', required=True, help='output directory (plans/, runs/, report.md, figures)')
+    parser.add_argument('--force', action='store_true', help='replace an existing output directory')
+    parser.add_argument('--strategies', default=','.join(STRATEGIES), help='comma-separated (default: all four)')
+    parser.add_argument('--trips', type=int, default=0, help='only the first N validation trips (0 = all)')
+    parser.add_argument('--max-duration', type=float, default=0.0,
+                        help='drive only the first seconds of each trip (0 = whole trips)')
+    parser.add_argument('--jobs', type=int, default=2, help='runs at a time (default %(default)s: both cores)')
+    parser.add_argument('--kp', type=float, help='PI gain of the SoC-reference and CDCS laws (default: config/commute.yaml)')
+    parser.add_argument('--ki', type=float, help='PI integral gain, same laws (default: config/commute.yaml)')
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    strategies = [s.strip() for s in args.strategies.split(',') if s.strip()]
+    unknown = [s for s in strategies if s not in STRATEGIES]
+    log = lambda text: print(text, flush=True)
+    try:
+        if unknown or not strategies:
+            raise InputError('--strategies', 'strategies', args.strategies, f"unknown {unknown}; use {list(STRATEGIES)}")
+        out = Path(args.out)
+        if out.exists():
+            if not args.force:
+                raise InputError(out, 'output', str(out), 'exists already; use --force to replace it')
+            shutil.rmtree(out)
+        out.mkdir(parents=True)
+        started = time.monotonic()
+        scenario, plans = plan_scenario(args.scenario, out, log)
+        trips = scenario.validation[:args.trips] if args.trips else scenario.validation
+        specs = [RunSpec(name=f"{trip.name}_{strategy}", strategy=strategy, trip_bag=str(trip),
+                         plan_bag=str(plans[STRATEGIES[strategy][1]]), out_dir=str(out / 'runs' / f"{trip.name}_{strategy}"),
+                         initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki)
+                 for trip in trips for strategy in strategies]
+        log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
+        outcome = run_all(specs, jobs=args.jobs, log=log)
+        text, runs, table = report(out, scenario=scenario.route_id)
+    except InputError as error:
+        print(f"commute: error: {error}", file=sys.stderr)
+        return 2
+    print('\n' + text)
+    for run in runs:
+        if run.strategy == 'cdcs' and run.complete and run.final_soc > scenario.final_soc + 0.025 + 0.005:
+            print(f"\nnote: {run.trip} ends at SoC {run.final_soc:.3f} under CDCS, above x_s: the trip is within the "
+                  f"electric range and the comparison is moot for it")
+    failed = [name for name, error in outcome.items() if error]
+    print(f"\nreport: {out / 'report.md'}, {out / 'report.csv'}, figures in {out}; "
+          f"{len(specs) - len(failed)} of {len(specs)} runs complete in {time.monotonic() - started:.0f} s")
+    return 1 if failed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,236 @@
+"""The report of a commute comparison, read from the recorded bags (not from in-memory
+results): the paper's Table 3 per strategy and more, a CSV, report.md and figures like
+the paper's Fig. 4.
+
+Per run (one bag): Ah throughput, fuel mass and final SoC from the last PlantState;
+mean C-rate = mean |I| / Q over the trip (1/h); energy cost = fuel x 2.35 EUR/kg plus the
+battery's net terminal energy x 0.12 EUR/kWh (integral of battery power over the states);
+engine starts; speed-tracking RMS error (speed vs the replayed reference); faults; and
+the plan's compute time and size from its /phev/plan message. Per strategy: Ah and fuel
+summed over the validation trips, final SoC and C-rate averaged, as in Table 3, and each
+strategy's change against CDCS in %.
+"""
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from phev_core.errors import InputError
+from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR_PER_KG
+
+STRATEGY_ORDER = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cdcs')
+STRATEGY_LABELS = {'soc_ref_detailed': 'SoC-ref detailed', 'soc_ref_simplified': 'SoC-ref simplified',
+                   'cost_to_go': 'DP cost-to-go', 'cdcs': 'CDCS'}
+
+
+@dataclass
+class RunFigures:
+    name: str
+    strategy: str
+    trip: str
+    complete: bool
+    ah_throughput: float = math.nan
+    fuel_kg: float = math.nan
+    final_soc: float = math.nan
+    mean_c_rate: float = math.nan
+    cost_eur: float = math.nan
+    engine_starts: int = 0
+    speed_rms_kmh: float = math.nan
+    fault_steps: int = 0
+    plan_solve_s: float = math.nan
+    plan_bytes: int = 0
+    duration_s: float = math.nan
+    distance_km: float = math.nan
+    problem: str = ''
+    trace: dict = field(default_factory=dict)
+    reference: dict = field(default_factory=dict)
+
+
+def read_run(bag_dir, capacity_ah):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag_dir = Path(bag_dir)
+    metadata_path = bag_dir / 'metadata.yaml'
+    if not metadata_path.is_file():
+        raise InputError(bag_dir, 'metadata.yaml', str(metadata_path), 'not a run bag')
+    info = yaml.safe_load(metadata_path.read_text())['rosbag2_bagfile_information']
+    custom = info.get('custom_data') or {}
+    name = custom.get('phev.run', bag_dir.name)
+    figures = RunFigures(name=name, strategy=custom.get('phev.strategy', '?'),
+                         trip=Path(custom.get('phev.trip_bag', '?')).name, complete=False)
+    fields = ('soc', 'battery_current_a', 'battery_power_w', 'speed_mps', 'speed_reference_mps', 'position_m')
+    columns = {k: [] for k in fields + ('time',)}
+    last, plan = None, None
+    try:
+        with open(bag_dir / info['relative_file_paths'][0], 'rb') as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            for schema, channel, message, msg in reader.iter_decoded_messages():
+                if channel.topic == '/phev/plant/state':
+                    columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                    for k in fields:
+                        columns[k].append(getattr(msg, k))
+                    last = msg
+                elif channel.topic == '/phev/plan':
+                    plan = (msg, len(message.data))
+    except Exception as error:     # a bag cut short: report what was read
+        figures.problem = f'bag ends early ({type(error).__name__}: {error})'
+    if last is None:
+        figures.problem = figures.problem or 'no plant state recorded'
+        return figures
+    arrays = {k: np.asarray(v, float) for k, v in columns.items()}
+    dt = np.diff(arrays['time'])
+    figures.complete = bool(last.trip_finished)
+    if not figures.complete and not figures.problem:
+        figures.problem = 'run stopped before the end of the trip'
+    figures.ah_throughput = float(last.ah_throughput_ah)
+    figures.fuel_kg = float(last.fuel_used_kg)
+    figures.final_soc = float(last.soc)
+    duration = float(arrays['time'][-1] - arrays['time'][0])
+    figures.duration_s = duration
+    figures.distance_km = float(last.position_m) / 1000.0
+    figures.mean_c_rate = float(np.sum(np.abs(arrays['battery_current_a'][:-1]) * dt) / max(duration, 1e-9)
+                                / capacity_ah)
+    electric_kwh = float(np.sum(arrays['battery_power_w'][:-1] * dt)) / 3.6e6
+    figures.cost_eur = figures.fuel_kg * FUEL_PRICE_EUR_PER_KG + electric_kwh * ELECTRICITY_PRICE_EUR_PER_KWH
+    figures.engine_starts = int(last.engine_starts)
+    figures.speed_rms_kmh = float(np.sqrt(np.mean((arrays['speed_mps'] - arrays['speed_reference_mps']) ** 2)) * 3.6)
+    figures.fault_steps = int(last.fault_count)
+    if plan is not None:
+        figures.plan_solve_s, figures.plan_bytes = float(plan[0].solve_time_s), plan[1]
+        figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0,
+                             'soc': np.asarray(plan[0].soc_reference)}
+    keep = slice(None, None, 100)
+    figures.trace = {'time': arrays['time'][keep], 'position_km': arrays['position_m'][keep] / 1000.0,
+                     'soc': arrays['soc'][keep], 'speed_kmh': arrays['speed_mps'][keep] * 3.6,
+                     'reference_kmh': arrays['speed_reference_mps'][keep] * 3.6}
+    return figures
+
+
+def summarise(runs):
+    """Per strategy: totals and means over the complete runs."""
+    table = {}
+    for strategy in STRATEGY_ORDER:
+        done = [r for r in runs if r.strategy == strategy and r.complete]
+        if not done:
+            continue
+        table[strategy] = {
+            'runs': len(done),
+            'ah_throughput': sum(r.ah_throughput for r in done),
+            'fuel_kg': sum(r.fuel_kg for r in done),
+            'final_soc': float(np.mean([r.final_soc for r in done])),
+            'c_rate': float(np.mean([r.mean_c_rate for r in done])),
+            'cost_eur': sum(r.cost_eur for r in done),
+            'engine_starts': sum(r.engine_starts for r in done),
+            'speed_rms_kmh': float(np.sqrt(np.mean([r.speed_rms_kmh ** 2 for r in done]))),
+            'plan_solve_s': done[0].plan_solve_s,
+            'plan_bytes': done[0].plan_bytes,
+        }
+    return table
+
+
+def change(value, base):
+    return (value - base) / base * 100.0 if base else math.nan
+
+
+def format_table(table, scenario=''):
+    base = table.get('cdcs')
+    lines = [f"Simulation results{' - ' + scenario if scenario else ''} "
+             f"({max((row['runs'] for row in table.values()), default=0)} validation trips)",
+             '',
+             '| strategy | Ah throughput | fuel kg | final SoC (mean) | C-rate (mean) | cost EUR | engine starts '
+             '| speed RMS km/h | plan s | plan bytes | fuel vs CDCS | Ah vs CDCS |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
+    for strategy, row in table.items():
+        fuel_change = f"{change(row['fuel_kg'], base['fuel_kg']):+.1f} %" if base else '-'
+        ah_change = f"{change(row['ah_throughput'], base['ah_throughput']):+.1f} %" if base else '-'
+        lines.append(f"| {STRATEGY_LABELS.get(strategy, strategy)} | {row['ah_throughput']:.1f} | {row['fuel_kg']:.3f} "
+                     f"| {row['final_soc']:.3f} | {row['c_rate']:.2f} | {row['cost_eur']:.3f} | {row['engine_starts']} "
+                     f"| {row['speed_rms_kmh']:.2f} | {row['plan_solve_s']:.2f} | {row['plan_bytes']} "
+                     f"| {fuel_change} | {ah_change} |")
+    return '\n'.join(lines)
+
+
+def write_report(out_dir, runs, table, scenario=''):
+    out_dir = Path(out_dir)
+    text = format_table(table, scenario)
+    failed = [r for r in runs if not r.complete]
+    details = ['', '## Runs', '', '| run | trip | km | min | fuel kg | final SoC | Ah | C-rate | cost EUR | starts '
+               '| speed RMS km/h | faults | status |', '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+    for r in sorted(runs, key=lambda r: (r.trip, STRATEGY_ORDER.index(r.strategy) if r.strategy in STRATEGY_ORDER else 9)):
+        details.append(f"| {r.name} | {r.trip} | {r.distance_km:.2f} | {r.duration_s / 60:.1f} | {r.fuel_kg:.3f} "
+                       f"| {r.final_soc:.3f} | {r.ah_throughput:.2f} | {r.mean_c_rate:.2f} | {r.cost_eur:.3f} "
+                       f"| {r.engine_starts} | {r.speed_rms_kmh:.2f} | {r.fault_steps} "
+                       f"| {'complete' if r.complete else 'FAILED: ' + r.problem} |")
+    notes = ['', 'Fuel at 2.35 EUR/kg (1.75 EUR/l, 0.745 kg/l), electricity at 0.12 EUR/kWh of net battery energy. '
+             'C-rate: mean |I| / 37 Ah over the trip. Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png.']
+    if failed:
+        notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
+    (out_dir / 'report.md').write_text(text + '\n' + '\n'.join(details + notes) + '\n')
+    with open(out_dir / 'report.csv', 'w', newline='') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(['run', 'strategy', 'trip', 'complete', 'distance_km', 'duration_s', 'ah_throughput',
+                         'fuel_kg', 'final_soc', 'mean_c_rate', 'cost_eur', 'engine_starts', 'speed_rms_kmh',
+                         'fault_steps', 'plan_solve_s', 'plan_bytes', 'problem'])
+        for r in runs:
+            writer.writerow([r.name, r.strategy, r.trip, r.complete, f'{r.distance_km:.4f}', f'{r.duration_s:.2f}',
+                             f'{r.ah_throughput:.4f}', f'{r.fuel_kg:.5f}', f'{r.final_soc:.5f}', f'{r.mean_c_rate:.4f}',
+                             f'{r.cost_eur:.5f}', r.engine_starts, f'{r.speed_rms_kmh:.4f}', r.fault_steps,
+                             f'{r.plan_solve_s:.4f}', r.plan_bytes, r.problem])
+    plot_figures(out_dir, runs)
+    return text
+
+
+def plot_figures(out_dir, runs):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    trips = sorted({r.trip for r in runs if r.trace})
+    fig, ax = plt.subplots(figsize=(11, 4))
+    for trip in trips:
+        run = next(r for r in runs if r.trip == trip and r.trace)
+        ax.plot(run.trace['time'] / 60, run.trace['reference_kmh'], lw=0.8, label=trip)
+    ax.set(xlabel='time [min]', ylabel='speed [km/h]', title='validation trips: speed profiles (the replayed logs)')
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / 'fig_speed.png', dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(11, 4))
+    for strategy in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go'):
+        run = next((r for r in runs if r.strategy == strategy and r.reference), None)
+        if run is not None and len(run.reference['soc']):
+            ax.plot(run.reference['position_km'][:len(run.reference['soc'])], run.reference['soc'],
+                    label={'cost_to_go': 'DP optimal trajectory'}.get(strategy, STRATEGY_LABELS[strategy]))
+    ax.set(xlabel='distance [km]', ylabel='SoC', title='SoC references of the plans')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / 'fig_soc_reference.png', dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(11, 5))
+    colours = {'soc_ref_detailed': 'C0', 'soc_ref_simplified': 'C1', 'cost_to_go': 'C2', 'cdcs': 'C3'}
+    for strategy in STRATEGY_ORDER:
+        for index, run in enumerate(r for r in runs if r.strategy == strategy and r.trace):
+            ax.plot(run.trace['position_km'], run.trace['soc'], color=colours[strategy], lw=0.9, alpha=0.8,
+                    label=STRATEGY_LABELS[strategy] if index == 0 else None)
+    ax.set(xlabel='distance [km]', ylabel='SoC', title='simulated SoC per strategy (all validation trips)')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / 'fig_soc.png', dpi=110)
+    plt.close(fig)
+
+
+def report(out_dir, capacity_ah=37.0, scenario=''):
+    runs_dir = Path(out_dir) / 'runs'
+    bags = sorted(p for p in runs_dir.iterdir() if (p / 'metadata.yaml').is_file()) if runs_dir.is_dir() else []
+    if not bags:
+        raise InputError(out_dir, 'runs', str(runs_dir), 'no run bags to report on')
+    runs = [read_run(bag, capacity_ah) for bag in bags]
+    table = summarise(runs)
+    return write_report(out_dir, runs, table, scenario), runs, table

@@ -1,0 +1,176 @@
+"""The commute comparison (paper Sec. 5): plans from the training trips, then every
+validation trip driven with every strategy by the real nodes over real topics.
+
+One run = planner node (serving a precomputed plan bag), ECMS node, plant node in
+lockstep and the recorder, composed in one process on one executor (like a component
+container). Runs are independent processes, ``jobs`` at a time (both cores by default).
+A run that fails is reported and the others go on.
+
+Strategies (the paper's Table 3 rows):
+  soc_ref_detailed    SoC reference from the detailed convex model (Eqs. 20-21)
+  soc_ref_simplified  SoC reference from the simplified convex model
+  cost_to_go          dJ/dx from the DP cost-to-go (Eq. 22)
+  cdcs                charge depleting / charge sustaining (Eq. 23), lambda0 of the detailed plan
+"""
+
+import multiprocessing
+import os
+import time
+import traceback
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+STRATEGIES = {
+    'soc_ref_detailed': ('soc_reference', 'detailed'),
+    'soc_ref_simplified': ('soc_reference', 'simplified'),
+    'cost_to_go': ('cost_to_go', 'dp'),
+    'cdcs': ('cdcs', 'detailed'),
+}
+
+
+def shared_parameters():
+    """Node parameters from config/commute.yaml (shared with the launch file)."""
+    import yaml
+    from ament_index_python.packages import get_package_share_directory
+
+    path = Path(get_package_share_directory('phev_bringup')) / 'config' / 'commute.yaml'
+    data = yaml.safe_load(path.read_text())
+    return {node: values.get('ros__parameters', {}) for node, values in data.items()}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    name: str
+    strategy: str
+    trip_bag: str
+    plan_bag: str
+    out_dir: str
+    initial_soc: float
+    max_duration_s: float = 0.0
+    kp: float = None          # None: from config/commute.yaml
+    ki: float = None
+    domain_id: int = None     # ROS domain of the run (set by run_all: runs must not hear each other)
+
+
+def run_one(spec, progress=None):
+    """Compose the nodes for one run, drive the trip in lockstep, close the bag."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    from phev_bringup.recorder import make_recorder_node
+    from phev_ecms.ecms_node import EcmsNode
+    from phev_planner.planner_node import PlannerNode
+    from phev_plant_sim.plant_node import PlantNode, make_executor
+
+    law, _ = STRATEGIES[spec.strategy]
+    shared = shared_parameters()
+    ecms_parameters = {**shared.get('ecms', {}), 'strategy': law}
+    if spec.kp is not None:
+        ecms_parameters['kp'] = spec.kp
+    if spec.ki is not None:
+        ecms_parameters['ki'] = spec.ki
+    plant_parameters = {**shared.get('plant', {}), 'trip_bag': spec.trip_bag, 'initial_soc': spec.initial_soc,
+                        'max_duration_s': float(spec.max_duration_s), 'mode': 'lockstep'}
+    overrides = lambda values: [Parameter(name, value=value) for name, value in values.items()]
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=spec.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    nodes = []
+    recorder = None
+    try:
+        executor = make_executor(context)
+        recorder = make_recorder_node(context, spec.out_dir, custom_data={
+            'phev.run': spec.name, 'phev.strategy': spec.strategy, 'phev.trip_bag': spec.trip_bag,
+            'phev.plan_bag': spec.plan_bag, 'phev.initial_soc': str(spec.initial_soc)})
+        nodes.append(recorder)
+        executor.add_node(recorder)
+        planner = PlannerNode(context=context, parameter_overrides=[Parameter('plan_file', value=spec.plan_bag)])
+        nodes.append(planner)
+        executor.add_node(planner)
+        for _ in range(10):
+            executor.spin_once(timeout_sec=0.02)
+        ecms = EcmsNode(context=context, parameter_overrides=overrides(ecms_parameters))
+        plant = PlantNode(context=context, parameter_overrides=overrides(plant_parameters))
+        nodes += [ecms, plant]
+        executor.add_node(ecms)
+        executor.add_node(plant)
+        steps, next_report, start = plant.plant.steps, 0.25, time.monotonic()
+        while not plant.done:
+            executor.spin_once(timeout_sec=0.1)
+            if progress and plant.plant.k >= next_report * steps:
+                progress(f"{spec.name}: {next_report:.0%} ({plant.plant.k / 100:.0f} s simulated, "
+                         f"{time.monotonic() - start:.1f} s)")
+                next_report += 0.25
+        for _ in range(50):                     # let the recorder take the last messages
+            executor.spin_once(timeout_sec=0.01)
+        executor.shutdown()
+        return plant.plant.result(), time.monotonic() - start
+    finally:
+        if recorder is not None:
+            recorder.bag.close()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def _worker(spec, queue):
+    try:
+        result, wall = run_one(spec, progress=lambda text: queue.put(('progress', text)))
+        queue.put(('done', spec.name, f"fuel {result.fuel_kg:.3f} kg, final SoC {result.final_soc:.3f}, "
+                                      f"{result.duration_s:.0f} s in {wall:.1f} s ({result.duration_s / wall:.0f}x)"))
+    except BaseException as error:     # the run fails, the comparison goes on
+        queue.put(('failed', spec.name, f"{type(error).__name__}: {error}\n{traceback.format_exc(limit=3)}"))
+
+
+def run_all(specs, jobs=2, log=print, domain_base=None):
+    """Run every spec in its own process, ``jobs`` at a time; returns {name: error or None}.
+
+    Runs at the same time share a machine, so each gets a ROS domain of its own
+    (``domain_base`` + slot, default from PHEV_RUN_DOMAIN_BASE or 50): otherwise one run's
+    plant would hear another run's ECMS.
+    """
+    if domain_base is None:
+        domain_base = int(os.environ.get('PHEV_RUN_DOMAIN_BASE', '50'))
+    context = multiprocessing.get_context('spawn')
+    queue = context.Queue()
+    pending, running, outcome, slots = list(specs), {}, {}, {}
+    while pending or running:
+        while pending and len(running) < jobs:
+            slot = min(set(range(jobs)) - set(slots.values()))
+            spec = replace(pending.pop(0), domain_id=domain_base + slot)
+            slots[spec.name] = slot
+            process = context.Process(target=_worker, args=(spec, queue), name=spec.name)
+            process.start()
+            running[spec.name] = process
+            log(f"started {spec.name}")
+        kind, *rest = queue.get()
+        if kind == 'progress':
+            log(f"  {rest[0]}")
+            continue
+        name, text = rest
+        running.pop(name).join()
+        slots.pop(name)
+        outcome[name] = None if kind == 'done' else text
+        log(f"{'finished' if kind == 'done' else 'FAILED'} {name}: {text}")
+    return outcome
+
+
+def plan_scenario(scenario_path, out_dir, log=print):
+    """All three plans of a scenario into out_dir/plans/<method>; returns the paths."""
+    from phev_core.quasi_static import fit_quasi_static_model
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
+    from phev_planner.plan import compute_plan
+    from phev_planner.scenario_route import fit_scenario_route
+
+    model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
+    scenario, fit = fit_scenario_route(scenario_path)
+    log(f"route {scenario.route_id}: {fit.model.segments} segments from {len(fit.trip_names)} training trips "
+        f"(speed fit RMS {fit.speed_rms:.2f} m/s)")
+    paths = {}
+    for method in ('detailed', 'simplified', 'dp'):
+        plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method)
+        plan.stamp_ns = time.time_ns()
+        paths[method] = plan.save(Path(out_dir) / 'plans' / method)
+        log(f"plan {method}: predicted cost {plan.predicted_cost_eur:.3f} EUR, {plan.solve_time_s:.2f} s, "
+            f"{plan.size_bytes} bytes")
+    return scenario, paths
