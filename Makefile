@@ -1,6 +1,6 @@
 # One-step set-up, build, test and run of the PHEV discharge-strategy workspace.
 #   make test   create .venv, colcon build, run the whole pytest suite
-#   make run    the main job (for now: import the real trips, summarise each route)
+#   make run    the main job: the strategy comparison on the default scenario (SCENARIO=...)
 # Every target re-uses what is already done: a second call with nothing changed is quick.
 
 SHELL := /bin/bash
@@ -42,8 +42,12 @@ test: build
 bags: build
 	$(ROS_ENV) && bash bags/import_motives.sh
 
+SCENARIO ?= bags/expressway_ab/scenario.yaml
+RUN_OUT ?= out/$(notdir $(patsubst %/,%,$(dir $(SCENARIO))))
+
 run: bags
-	$(ROS_ENV) && python tools/ros2run.py phev_core trip_summary bags
+	$(ROS_ENV) && python tools/ros2run.py phev_core trip_summary bags && \
+	  python tools/ros2run.py phev_bringup commute --scenario $(SCENARIO) --out $(RUN_OUT) --force
 
 bench: build
 	$(ROS_ENV) && for b in bench/bench_*.py; do echo "== $$b"; python $$b || exit 1; done

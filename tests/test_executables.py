@@ -17,7 +17,8 @@ from conftest import ROOT
 PACKAGES = ['phev_msgs', 'phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_bringup']
 EXECUTABLES = [('phev_core', 'import_trip'), ('phev_core', 'trip_summary'), ('phev_core', 'model_fit'),
                ('phev_plant_sim', 'plant_node'), ('phev_planner', 'route_fit'), ('phev_planner', 'plan'),
-               ('phev_planner', 'planner_node'), ('phev_ecms', 'ecms_node')]
+               ('phev_planner', 'planner_node'), ('phev_ecms', 'ecms_node'),
+               ('phev_bringup', 'commute'), ('phev_bringup', 'report')]
 
 
 def test_every_package_is_in_the_ament_index():

@@ -51,9 +51,11 @@ class RunFigures:
 
 
 def read_run(bag_dir, capacity_ah):
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.rosbag2 import Reader
 
+    from phev_core.bag_types import typestore
+
+    store = typestore()
     bag_dir = Path(bag_dir)
     metadata_path = bag_dir / 'metadata.yaml'
     if not metadata_path.is_file():
@@ -67,16 +69,16 @@ def read_run(bag_dir, capacity_ah):
     columns = {k: [] for k in fields + ('time',)}
     last, plan = None, None
     try:
-        with open(bag_dir / info['relative_file_paths'][0], 'rb') as stream:
-            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            for schema, channel, message, msg in reader.iter_decoded_messages():
-                if channel.topic == '/phev/plant/state':
+        with Reader(bag_dir) as reader:
+            for connection, _, raw in reader.messages():
+                if connection.topic == '/phev/plant/state':
+                    msg = store.deserialize_cdr(raw, connection.msgtype)
                     columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
                     for k in fields:
                         columns[k].append(getattr(msg, k))
                     last = msg
-                elif channel.topic == '/phev/plan':
-                    plan = (msg, len(message.data))
+                elif connection.topic == '/phev/plan':
+                    plan = (store.deserialize_cdr(raw, connection.msgtype), len(raw))
     except Exception as error:     # a bag cut short: report what was read
         figures.problem = f'bag ends early ({type(error).__name__}: {error})'
     if last is None:
@@ -177,10 +179,11 @@ def write_report(out_dir, runs, table, scenario=''):
                          'fuel_kg', 'final_soc', 'mean_c_rate', 'cost_eur', 'engine_starts', 'speed_rms_kmh',
                          'fault_steps', 'plan_solve_s', 'plan_bytes', 'problem'])
         for r in runs:
-            writer.writerow([r.name, r.strategy, r.trip, r.complete, f'{r.distance_km:.4f}', f'{r.duration_s:.2f}',
-                             f'{r.ah_throughput:.4f}', f'{r.fuel_kg:.5f}', f'{r.final_soc:.5f}', f'{r.mean_c_rate:.4f}',
-                             f'{r.cost_eur:.5f}', r.engine_starts, f'{r.speed_rms_kmh:.4f}', r.fault_steps,
-                             f'{r.plan_solve_s:.4f}', r.plan_bytes, r.problem])
+            number = lambda x: f'{x:.9g}'
+            writer.writerow([r.name, r.strategy, r.trip, r.complete, number(r.distance_km), number(r.duration_s),
+                             number(r.ah_throughput), number(r.fuel_kg), number(r.final_soc), number(r.mean_c_rate),
+                             number(r.cost_eur), r.engine_starts, number(r.speed_rms_kmh), r.fault_steps,
+                             number(r.plan_solve_s), r.plan_bytes, r.problem])
     plot_figures(out_dir, runs)
     return text
 

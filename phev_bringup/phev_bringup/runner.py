@@ -56,6 +56,7 @@ def run_one(spec, progress=None):
     """Compose the nodes for one run, drive the trip in lockstep, close the bag."""
     import rclpy
     from rclpy.parameter import Parameter
+    from rclpy.clock import Clock, ClockType
     from rclpy.signals import SignalHandlerOptions
 
     from phev_bringup.recorder import make_recorder_node
@@ -94,13 +95,21 @@ def run_one(spec, progress=None):
         nodes += [ecms, plant]
         executor.add_node(ecms)
         executor.add_node(plant)
-        steps, next_report, start = plant.plant.steps, 0.25, time.monotonic()
-        while not plant.done:
-            executor.spin_once(timeout_sec=0.1)
-            if progress and plant.plant.k >= next_report * steps:
-                progress(f"{spec.name}: {next_report:.0%} ({plant.plant.k / 100:.0f} s simulated, "
+        steps, start = plant.plant.steps, time.monotonic()
+        quarter = [0.25]
+
+        def report_progress():
+            if progress and plant.plant.k >= quarter[0] * steps:
+                progress(f"{spec.name}: {quarter[0]:.0%} ({plant.plant.k / 100:.0f} s simulated, "
                          f"{time.monotonic() - start:.1f} s)")
-                next_report += 0.25
+                quarter[0] += 0.25
+        watcher = rclpy.create_node('progress', context=context)
+        watcher.create_timer(1.0, report_progress, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        nodes.append(watcher)
+        executor.add_node(watcher)
+        while not plant.started:               # the start handshake runs on spin_once
+            executor.spin_once(timeout_sec=0.05)
+        executor.spin_until_future_complete(plant.finished)
         for _ in range(50):                     # let the recorder take the last messages
             executor.spin_once(timeout_sec=0.01)
         executor.shutdown()

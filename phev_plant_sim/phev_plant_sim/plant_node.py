@@ -19,6 +19,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.clock import Clock as SteadyClock, ClockType
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -98,6 +99,9 @@ class PlantNode(Node):
         self.plant = Plant(vehicle, trip, PlantConfig(initial_soc=get('initial_soc')))
         self.dt_ns = int(round(self.plant.config.dt * 1e9))
         self.done = False
+        # completed at the end of the trip: executor.spin_until_future_complete(node.finished)
+        # keeps the event loop in the executor (one Python call per callback, not per event)
+        self.finished = Future()
         self.pending_faults = 0
         self.stale_commands = 0
         self.timeouts = 0
@@ -127,8 +131,9 @@ class PlantNode(Node):
         snapshot = self.plant.observe()
         if self.mode == 'lockstep':
             stamp = snapshot.step * self.dt_ns
-            self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = divmod(stamp, 1_000_000_000)
-            self.clock_pub.publish(self.clock_msg)
+            if self.clock_pub.get_subscription_count():      # nobody on sim time: skip /clock
+                self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = divmod(stamp, 1_000_000_000)
+                self.clock_pub.publish(self.clock_msg)
         else:
             stamp = self.get_clock().now().nanoseconds
         self.state_pub.publish(snapshot_to_msg(snapshot, stamp, self.state_msg))
@@ -144,6 +149,8 @@ class PlantNode(Node):
                 f"{result.speed_rms_error_mps * 3.6:.2f} km/h, {result.fault_steps} steps with faults "
                 f"({self.stale_commands} stale commands, {self.timeouts} timeouts)")
         self.done = True
+        if not self.finished.done():
+            self.finished.set_result(True)
 
     def integrate(self, command, faults=0):
         self.plant.step(command, faults | self.pending_faults)

@@ -1,0 +1,129 @@
+"""End to end: the commute runner through the real nodes, the recorder and the report."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from ament_index_python.packages import get_package_prefix
+
+from conftest import BAGS
+from phev_bringup.report import read_run, report
+
+COMMUTE = Path(get_package_prefix('phev_bringup')) / 'lib' / 'phev_bringup' / 'commute'
+SCENARIO = BAGS / 'hilly_cd' / 'scenario.yaml'
+
+
+def decoded(bag_dir):
+    """Every message of a run bag, read with the mcap reader and mcap-ros2-support."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    info = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    topics = {}
+    with open(bag_dir / info['relative_file_paths'][0], 'rb') as stream:
+        for schema, channel, _, msg in make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            topics.setdefault(channel.topic, []).append(msg)
+    return info, topics
+
+
+@pytest.fixture(scope='module')
+def commute_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('commute') / 'out'
+    result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out), '--trips', '1',
+                             '--max-duration', '40'], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return out, result.stdout
+
+
+def test_all_four_strategies_run_through_the_real_nodes(commute_run):
+    out, stdout = commute_run
+    runs = sorted(p.name for p in (out / 'runs').iterdir())
+    assert runs == sorted(f'trip_024_{s}' for s in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cdcs'))
+    assert '4 of 4 runs complete' in stdout
+    for name in runs:
+        info, topics = decoded(out / 'runs' / name)
+        counts = {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
+        states, commands = topics['/phev/plant/state'], topics['/phev/ecms/command']
+        assert counts['/phev/plant/state'] == len(states) == 4001 and len(commands) == len(states)
+        assert [s.step for s in states] == list(range(4001)) and states[-1].trip_finished
+        assert [c.step for c in commands] == [s.step for s in states]          # each state answered
+        assert not any(c.fallback for c in commands)
+        assert len(topics['/phev/plan']) == 1
+        method = topics['/phev/plan'][0].method
+        assert method == {'soc_ref_detailed': 0, 'soc_ref_simplified': 1, 'cost_to_go': 2, 'cdcs': 0}[name[9:]]
+
+
+def test_report_numbers_match_the_bags(commute_run):
+    out, stdout = commute_run
+    text = (out / 'report.md').read_text()
+    assert 'SoC-ref detailed' in text and 'CDCS' in text and 'fuel vs CDCS' in text
+    for png in ('fig_speed.png', 'fig_soc_reference.png', 'fig_soc.png'):
+        assert (out / png).stat().st_size > 10000
+    csv_rows = (out / 'report.csv').read_text().splitlines()[1:]
+    assert len(csv_rows) == 4
+    for row in csv_rows:
+        cells = row.split(',')
+        info, topics = decoded(out / 'runs' / cells[0])
+        states = topics['/phev/plant/state']
+        assert float(cells[7]) == pytest.approx(states[-1].fuel_used_kg, rel=1e-4, abs=1e-7)
+        assert float(cells[6]) == pytest.approx(states[-1].ah_throughput_ah, rel=1e-4)
+        assert float(cells[8]) == pytest.approx(states[-1].soc, abs=1e-5)
+        assert int(cells[11]) == states[-1].engine_starts
+        speed = np.array([s.speed_mps for s in states])
+        reference = np.array([s.speed_reference_mps for s in states])
+        assert float(cells[12]) == pytest.approx(np.sqrt(np.mean((speed - reference) ** 2)) * 3.6, rel=1e-3, abs=1e-4)
+
+
+def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
+    out, _ = commute_run
+    result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and 'exists already; use --force' in result.stderr
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(yaml.safe_dump({'route_id': 'x', 'training': ['nowhere'], 'validation': ['nowhere'],
+                                        'initial_soc': 0.5, 'final_soc': 0.3}))
+    result = subprocess.run([str(COMMUTE), '--scenario', str(scenario), '--out', str(tmp_path / 'o')],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "training = 'nowhere': no trip bag at" in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+def test_a_run_killed_mid_trip_leaves_a_readable_bag(tmp_path):
+    out = tmp_path / 'out'
+    process = subprocess.Popen([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out), '--trips', '1',
+                                '--strategies', 'cdcs', '--jobs', '1'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True, start_new_session=True)
+    bag = out / 'runs' / 'trip_024_cdcs'
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if bag.is_dir() and any(bag.glob('*.mcap')) and next(bag.glob('*.mcap')).stat().st_size > 300_000:
+            break
+        time.sleep(0.2)
+    else:
+        process.kill()
+        pytest.fail('the run did not start recording')
+    os.killpg(process.pid, signal.SIGINT)            # Ctrl-C to the runner and its run process
+    process.wait(timeout=60)
+    info, topics = decoded(bag)                        # closed: the mcap reader reads it whole
+    states = topics['/phev/plant/state']
+    assert len(states) > 500 and not states[-1].trip_finished
+    assert info['topics_with_message_count'][1]['message_count'] == len(states)
+    run = read_run(bag, 37.0)
+    assert not run.complete and 'stopped before the end' in run.problem
+
+
+def test_launch_file_describes_the_three_nodes():
+    launch = pytest.importorskip('launch', reason='ROS 2 launch is not installed here (no launch wheel on PyPI)')
+    pytest.importorskip('launch_ros')
+    from launch.launch_description_sources import PythonLaunchDescriptionSource
+
+    path = Path(get_package_prefix('phev_bringup')) / 'share' / 'phev_bringup' / 'launch' / 'commute.launch.py'
+    description = PythonLaunchDescriptionSource(str(path)).get_launch_description(launch.LaunchContext())
+    executables = sorted(e.node_executable for e in description.entities if hasattr(e, 'node_executable'))
+    assert executables == ['ecms_node', 'planner_node', 'plant_node']
