@@ -13,6 +13,7 @@ import yaml
 from ament_index_python.packages import get_package_prefix
 
 from conftest import BAGS
+from phev_core.trip_bag import read_trip_bag
 from phev_bringup.report import read_run, report
 
 COMMUTE = Path(get_package_prefix('phev_bringup')) / 'lib' / 'phev_bringup' / 'commute'
@@ -127,3 +128,37 @@ def test_launch_file_describes_the_three_nodes():
     description = PythonLaunchDescriptionSource(str(path)).get_launch_description(launch.LaunchContext())
     executables = sorted(e.node_executable for e in description.entities if hasattr(e, 'node_executable'))
     assert executables == ['ecms_node', 'planner_node', 'plant_node']
+
+
+def test_disturbance_experiment_replans_after_the_jam(tmp_path):
+    out = tmp_path / 'jam'
+    result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out), '--trips', '1',
+                             '--max-duration', '60', '--disturbance', '200:30:1000'],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert sorted(p.name for p in (out / 'runs').iterdir()) == [
+        'trip_024_cost_to_go', 'trip_024_soc_ref_detailed', 'trip_024_soc_ref_replan']
+    _, replanned = decoded(out / 'runs' / 'trip_024_soc_ref_replan')
+    plans = replanned['/phev/plan']
+    assert len(plans) == 2                                                   # the initial plan and the re-plan
+    assert plans[1].initial_soc < plans[0].initial_soc                       # from the SoC after the jam
+    _, plain = decoded(out / 'runs' / 'trip_024_soc_ref_detailed')
+    assert len(plain['/phev/plan']) == 1
+    states = plain['/phev/plant/state']
+    stopped = [s for s in states if s.speed_mps == 0.0 and s.position_m > 100]
+    assert len(stopped) >= 2900                                              # 30 s standing at 100 Hz
+    text = (out / 'report.md').read_text()
+    assert '## Disturbance (paper Sec. 6)' in text and 'SoC-ref re-planned after the jam' in text
+
+
+def test_standstill_is_inserted_at_the_slowest_nearby_point():
+    from phev_core.trip import with_standstill
+
+    trip = read_trip_bag(BAGS / 'hilly_cd' / 'trip_024')
+    jammed, start, position = with_standstill(trip, 4000.0, 600.0)
+    assert abs(position - 4000.0) <= 300.0
+    assert 600.0 < jammed.duration_s - trip.duration_s < 600.0 + 60.0        # the jam plus the ramps
+    standing = (jammed.time_s >= start) & (jammed.time_s <= start + 600.0)
+    assert np.all(jammed.speed_mps[standing] == 0.0)
+    assert 0 < jammed.length_m - trip.length_m < 300.0                        # the brake and launch ramps
+    np.testing.assert_allclose(np.diff(jammed.speed_mps).max(), 1.0, atol=0.7)  # gentle ramps, 1 Hz

@@ -22,9 +22,10 @@ import yaml
 from phev_core.errors import InputError
 from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR_PER_KG
 
-STRATEGY_ORDER = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cdcs')
+STRATEGY_ORDER = ('soc_ref_detailed', 'soc_ref_simplified', 'soc_ref_replan', 'cost_to_go', 'cdcs')
 STRATEGY_LABELS = {'soc_ref_detailed': 'SoC-ref detailed', 'soc_ref_simplified': 'SoC-ref simplified',
-                   'cost_to_go': 'DP cost-to-go', 'cdcs': 'CDCS'}
+                   'soc_ref_replan': 'SoC-ref re-planned after the jam', 'cost_to_go': 'DP cost-to-go',
+                   'cdcs': 'CDCS'}
 
 
 @dataclass
@@ -46,6 +47,8 @@ class RunFigures:
     duration_s: float = math.nan
     distance_km: float = math.nan
     problem: str = ''
+    jam: tuple = None            # (start s, end s, position m) of a disturbance
+    after_jam: dict = field(default_factory=dict)
     trace: dict = field(default_factory=dict)
     reference: dict = field(default_factory=dict)
 
@@ -65,7 +68,11 @@ def read_run(bag_dir, capacity_ah):
     name = custom.get('phev.run', bag_dir.name)
     figures = RunFigures(name=name, strategy=custom.get('phev.strategy', '?'),
                          trip=Path(custom.get('phev.trip_bag', '?')).name, complete=False)
-    fields = ('soc', 'battery_current_a', 'battery_power_w', 'speed_mps', 'speed_reference_mps', 'position_m')
+    if 'phev.jam_end_s' in custom:
+        figures.jam = (float(custom['phev.jam_start_s']), float(custom['phev.jam_end_s']),
+                       float(custom['phev.jam_position_m']))
+    fields = ('soc', 'battery_current_a', 'battery_power_w', 'speed_mps', 'speed_reference_mps', 'position_m',
+              'fuel_used_kg', 'engine_on')
     columns = {k: [] for k in fields + ('time',)}
     last, plan = None, None
     try:
@@ -106,6 +113,18 @@ def read_run(bag_dir, capacity_ah):
         figures.plan_solve_s, figures.plan_bytes = float(plan[0].solve_time_s), plan[1]
         figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0,
                              'soc': np.asarray(plan[0].soc_reference)}
+    if figures.jam is not None:
+        t = arrays['time'] - arrays['time'][0]
+        after = t >= figures.jam[1]
+        if after.any():
+            soc_after = arrays['soc'][after]
+            charging = np.diff(soc_after) > 0
+            engine = arrays['engine_on'][after][1:] > 0
+            figures.after_jam = {
+                'soc_at_jam_end': float(soc_after[0]),
+                'fuel_after_kg': float(arrays['fuel_used_kg'][-1] - arrays['fuel_used_kg'][after][0]),
+                'engine_charge_soc': float(np.sum(np.diff(soc_after)[charging & engine])),
+            }
     keep = slice(None, None, 100)
     figures.trace = {'time': arrays['time'][keep], 'position_km': arrays['position_m'][keep] / 1000.0,
                      'soc': arrays['soc'][keep], 'speed_kmh': arrays['speed_mps'][keep] * 3.6,
@@ -168,6 +187,16 @@ def write_report(out_dir, runs, table, scenario=''):
                        f"| {r.final_soc:.3f} | {r.ah_throughput:.2f} | {r.mean_c_rate:.2f} | {r.cost_eur:.3f} "
                        f"| {r.engine_starts} | {r.speed_rms_kmh:.2f} | {r.fault_steps} "
                        f"| {'complete' if r.complete else 'FAILED: ' + r.problem} |")
+    jammed = [r for r in runs if r.after_jam]
+    if jammed:
+        details += ['', '## Disturbance (paper Sec. 6)', '',
+                    f"Standstill from {jammed[0].jam[0]:.0f} s to {jammed[0].jam[1]:.0f} s at {jammed[0].jam[2]:.0f} m.",
+                    '', '| run | SoC at the end of the jam | fuel after the jam kg | SoC charged by the engine after it |',
+                    '|---|---|---|---|']
+        for r in jammed:
+            a = r.after_jam
+            details.append(f"| {r.name} | {a['soc_at_jam_end']:.3f} | {a['fuel_after_kg']:.3f} | "
+                           f"{a['engine_charge_soc']:.4f} |")
     notes = ['', 'Fuel at 2.35 EUR/kg (1.75 EUR/l, 0.745 kg/l), electricity at 0.12 EUR/kWh of net battery energy. '
              'C-rate: mean |I| / 37 Ah over the trip. Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png.']
     if failed:
@@ -217,7 +246,8 @@ def plot_figures(out_dir, runs):
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(11, 5))
-    colours = {'soc_ref_detailed': 'C0', 'soc_ref_simplified': 'C1', 'cost_to_go': 'C2', 'cdcs': 'C3'}
+    colours = {'soc_ref_detailed': 'C0', 'soc_ref_simplified': 'C1', 'cost_to_go': 'C2', 'cdcs': 'C3',
+               'soc_ref_replan': 'C4'}
     for strategy in STRATEGY_ORDER:
         for index, run in enumerate(r for r in runs if r.strategy == strategy and r.trace):
             ax.plot(run.trace['position_km'], run.trace['soc'], color=colours[strategy], lw=0.9, alpha=0.8,

@@ -25,7 +25,11 @@ STRATEGIES = {
     'soc_ref_simplified': ('soc_reference', 'simplified'),
     'cost_to_go': ('cost_to_go', 'dp'),
     'cdcs': ('cdcs', 'detailed'),
+    # the disturbance experiment (Sec. 6): SoC reference re-planned through
+    # /phev/planner/compute_plan from the state at the end of the traffic jam
+    'soc_ref_replan': ('soc_reference', 'detailed'),
 }
+DISTURBANCE_STRATEGIES = ('soc_ref_detailed', 'soc_ref_replan', 'cost_to_go')
 
 
 def shared_parameters():
@@ -50,6 +54,34 @@ class RunSpec:
     kp: float = None          # None: from config/commute.yaml
     ki: float = None
     domain_id: int = None     # ROS domain of the run (set by run_all: runs must not hear each other)
+    disturbance: tuple = None  # (position m, duration s, extra aux W): a traffic jam
+    final_soc: float = 0.30
+
+
+DOMAIN_RANGE = range(30, 100)
+
+
+def claim_domain(preferred=None):
+    """A ROS domain no other run on this machine is using, held by an exclusive file lock
+    until this process exits (two commute invocations at once must not hear each other:
+    lockstep over a shared domain would mix their plants and controllers)."""
+    import fcntl
+    import tempfile
+
+    candidates = ([preferred] if preferred is not None else []) + [d for d in DOMAIN_RANGE if d != preferred]
+    for domain in candidates:
+        handle = open(Path(tempfile.gettempdir()) / f'phev_ros_domain_{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _held_locks.append(handle)
+        return domain
+    raise RuntimeError(f'no free ROS domain in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}')
+
+
+_held_locks = []
 
 
 def run_one(spec, progress=None):
@@ -73,9 +105,14 @@ def run_one(spec, progress=None):
         ecms_parameters['ki'] = spec.ki
     plant_parameters = {**shared.get('plant', {}), 'trip_bag': spec.trip_bag, 'initial_soc': spec.initial_soc,
                         'max_duration_s': float(spec.max_duration_s), 'mode': 'lockstep'}
+    if spec.disturbance is not None:
+        position, duration, aux = spec.disturbance
+        plant_parameters.update(standstill_position_m=float(position), standstill_duration_s=float(duration),
+                                standstill_aux_power_w=float(aux))
     overrides = lambda values: [Parameter(name, value=value) for name, value in values.items()]
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=spec.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    domain = claim_domain(spec.domain_id)
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
     recorder = None
     try:
@@ -95,6 +132,14 @@ def run_one(spec, progress=None):
         nodes += [ecms, plant]
         executor.add_node(ecms)
         executor.add_node(plant)
+        if plant.jam is not None:
+            recorder.bag.custom_data.update({'phev.jam_start_s': f'{plant.jam[0]:.3f}',
+                                             'phev.jam_end_s': f'{plant.jam[1]:.3f}',
+                                             'phev.jam_position_m': f'{plant.jam[2]:.1f}'})
+        if spec.strategy == 'soc_ref_replan' and plant.jam is not None:
+            replanner = make_replanner(context, plant.jam[1], spec.final_soc, progress)
+            nodes.append(replanner)
+            executor.add_node(replanner)
         steps, start = plant.plant.steps, time.monotonic()
         quarter = [0.25]
 
@@ -122,6 +167,32 @@ def run_one(spec, progress=None):
         rclpy.shutdown(context=context)
 
 
+def make_replanner(context, after_s, final_soc, log=None):
+    """A node that asks the planner, once, to re-plan the detailed SoC reference from the
+    first state after ``after_s`` (the end of the traffic jam)."""
+    import rclpy
+
+    from phev_msgs.msg import DischargePlan, PlantState
+    from phev_msgs.srv import ComputePlan
+
+    node = rclpy.create_node('replanner', context=context)
+    client = node.create_client(ComputePlan, '/phev/planner/compute_plan')
+    asked = [False]
+
+    def on_state(msg):
+        if asked[0] or msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 < after_s:
+            return
+        asked[0] = True
+        request = ComputePlan.Request(method=DischargePlan.METHOD_CONVEX_DETAILED, position_m=msg.position_m,
+                                      soc=msg.soc, final_soc=final_soc)
+        future = client.call_async(request)
+        if log:
+            future.add_done_callback(lambda f: log(f"re-plan after the jam: {f.result().message}"))
+    from phev_ecms.ecms_node import STREAM_QOS
+    node.create_subscription(PlantState, '/phev/plant/state', on_state, STREAM_QOS)
+    return node
+
+
 def _worker(spec, queue):
     try:
         result, wall = run_one(spec, progress=lambda text: queue.put(('progress', text)))
@@ -134,9 +205,9 @@ def _worker(spec, queue):
 def run_all(specs, jobs=2, log=print, domain_base=None):
     """Run every spec in its own process, ``jobs`` at a time; returns {name: error or None}.
 
-    Runs at the same time share a machine, so each gets a ROS domain of its own
-    (``domain_base`` + slot, default from PHEV_RUN_DOMAIN_BASE or 50): otherwise one run's
-    plant would hear another run's ECMS.
+    Runs at the same time share a machine, so each gets a ROS domain of its own: the
+    preferred one is ``domain_base`` + slot (default from PHEV_RUN_DOMAIN_BASE or 50),
+    and ``claim_domain`` moves to a free one if another run on the machine holds it.
     """
     if domain_base is None:
         domain_base = int(os.environ.get('PHEV_RUN_DOMAIN_BASE', '50'))

@@ -127,3 +127,35 @@ def validate_trip_samples(source, arrays, labels=None, where=None, units=None):
     for name, (low, high) in limits.items():
         unit, scale = units.get(name, (SI_UNITS[name], 1.0))
         check_range(source, labels.get(name, name), arrays[name], low, high, where, unit, scale)
+
+
+def with_standstill(trip, position_m, duration_s, window_m=300.0, deceleration=1.5, acceleration=1.0):
+    """The trip with an unexpected traffic jam (paper Sec. 6): at the slowest point within
+    ``window_m`` of ``position_m`` the car brakes to a standstill (``deceleration``),
+    stands for ``duration_s`` and accelerates back to the logged speed (``acceleration``),
+    then the log continues, shifted in time. The ramps add v^2 (1/2a + 1/2b) of distance
+    (about 20 m from 5 m/s), which is why the slowest nearby point is chosen.
+
+    Returns (new trip, time at which the standstill starts, distance where it happens).
+    """
+    near = np.flatnonzero(np.abs(trip.distance_m - position_m) <= window_m)
+    if position_m < 0 or position_m > trip.length_m or not near.size:
+        raise InputError(trip.source or trip.name, 'disturbance position_m', position_m,
+                         f"not on the trip (0 to {trip.length_m:.0f} m)")
+    i = int(near[np.argmin(trip.speed_mps[near])])
+    v = float(trip.speed_mps[i])
+    t0 = float(trip.time_s[i])
+    brake = np.arange(1.0, v / deceleration, 1.0)
+    launch = np.arange(1.0, v / acceleration, 1.0)
+    stop_start = t0 + (v / deceleration if v > 0 else 0.0)
+    inserted_time = np.concatenate((t0 + brake, [stop_start, stop_start + duration_s],
+                                    stop_start + duration_s + launch))
+    inserted_speed = np.concatenate((v - deceleration * brake, [0.0, 0.0], acceleration * launch))
+    shift = (stop_start + duration_s + v / acceleration) - t0
+    time = np.concatenate((trip.time_s[:i + 1], inserted_time, trip.time_s[i + 1:] + shift))
+    speed = np.concatenate((trip.speed_mps[:i + 1], inserted_speed, trip.speed_mps[i + 1:]))
+    keep = np.concatenate(([True], np.diff(time) > 1e-6))        # drop coincident samples at v = 0
+    hold = lambda values: np.concatenate((values[:i + 1], np.full(len(inserted_time), values[i]), values[i + 1:]))[keep]
+    jammed = Trip(trip.name, time[keep], speed[keep], hold(trip.latitude_deg), hold(trip.longitude_deg),
+                  hold(trip.altitude_m), trip.start_time_ns, trip.source)
+    return jammed, stop_start, float(trip.distance_m[i])

@@ -7,3 +7,6 @@ plant:
     initial_soc: 0.85
     max_duration_s: 0.0          # 0 = whole trip
     command_timeout_s: 1.0
+    standstill_position_m: -1.0  # disturbance (paper Sec. 6): -1 = none
+    standstill_duration_s: 0.0
+    standstill_aux_power_w: 0.0

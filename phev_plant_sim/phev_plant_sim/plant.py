@@ -74,6 +74,9 @@ class PlantConfig:
     kickdown_speed: float = 450.0             # rad/s: highest engine speed a kick-down may give
     grade_smoothing_m: float = 300.0
     shortfall_tolerance_nm: float = 5.0
+    # An extra auxiliary load over a time window (climate control in a traffic jam, Sec. 6):
+    # (start s, end s, power W) or None
+    extra_aux: tuple = None
 
 
 @dataclass
@@ -173,7 +176,9 @@ class Plant:
         self._drag = 0.5 * v.air_density * v.drag_coefficient * v.frontal_area
         self._fr, self._rf, self._eta_f = v.rolling_resistance, v.final_drive_ratio, v.final_drive_efficiency
         self._gear_ratio, self._gear_eff = list(v.gear_ratios), list(v.gear_efficiencies)
-        self._aux = v.aux_power * (2.0 - v.converter_efficiency)   # Eq. 9
+        self._base_aux = v.aux_power * (2.0 - v.converter_efficiency)   # Eq. 9
+        self._aux = self._base_aux
+        self._converter_factor = 2.0 - v.converter_efficiency
         self._capacity_ah = v.cell_capacity_c / 3600.0
         self.reset()
 
@@ -280,6 +285,10 @@ class Plant:
         else:
             self.last_valid = command
 
+        if c.extra_aux is not None:
+            start, end, power = c.extra_aux
+            inside = start <= self.k * dt < end
+            self._aux = self._base_aux + (power * self._converter_factor if inside else 0.0)
         v0 = self.speed
         wheel_speed = v0 / self._rw
         motor_speed = wheel_speed * self._rf

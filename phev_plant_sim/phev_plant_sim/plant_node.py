@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 
 from phev_core.errors import InputError
 from phev_core.node_support import declare_parameters, help_requested, print_node_help
-from phev_core.trip import Trip
+from phev_core.trip import Trip, with_standstill
 from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import PlantState, PowertrainCommand
@@ -81,6 +81,11 @@ PARAMETERS = (
     ('max_duration_s', 0.0, 'replay only the first seconds of the trip (0 = all)', (0.0, 1e6), True),
     ('command_timeout_s', 1.0, 'lockstep: wall time to wait for a command; realtime: oldest usable command',
      (0.001, 60.0), False),
+    ('standstill_position_m', -1.0, 'disturbance: stand still at the slowest point within 300 m of here (-1 = none)',
+     (-1.0, 1e7), True),
+    ('standstill_duration_s', 0.0, 'disturbance: how long the car stands still there', (0.0, 86400.0), True),
+    ('standstill_aux_power_w', 0.0, 'disturbance: extra auxiliary load while it stands (e.g. climate control)',
+     (0.0, 20000.0), True),
 )
 
 
@@ -96,7 +101,14 @@ class PlantNode(Node):
             raise InputError('parameter', 'trip_bag', '', 'no trip bag given')
         vehicle = load_vehicle(get('vehicle') or default_vehicle_path())
         trip = trip_segment(read_trip_bag(get('trip_bag')), get('max_duration_s'))
-        self.plant = Plant(vehicle, trip, PlantConfig(initial_soc=get('initial_soc')))
+        extra_aux, self.jam = None, None
+        if get('standstill_position_m') >= 0 and get('standstill_duration_s') > 0:
+            trip, start, position = with_standstill(trip, get('standstill_position_m'), get('standstill_duration_s'))
+            self.jam = (start, start + get('standstill_duration_s'), position)
+            extra_aux = (start, start + get('standstill_duration_s'), get('standstill_aux_power_w'))
+            self.get_logger().info(f"disturbance: standstill of {get('standstill_duration_s'):.0f} s at {position:.0f} m "
+                                   f"(t = {start:.0f} s) with {get('standstill_aux_power_w'):.0f} W extra aux load")
+        self.plant = Plant(vehicle, trip, PlantConfig(initial_soc=get('initial_soc'), extra_aux=extra_aux))
         self.dt_ns = int(round(self.plant.config.dt * 1e9))
         self.done = False
         # completed at the end of the trip: executor.spin_until_future_complete(node.finished)

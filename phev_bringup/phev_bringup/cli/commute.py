@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from phev_bringup.report import report
-from phev_bringup.runner import STRATEGIES, RunSpec, plan_scenario, run_all
+from phev_bringup.runner import DISTURBANCE_STRATEGIES, STRATEGIES, RunSpec, plan_scenario, run_all
 from phev_core.errors import InputError
 
 
@@ -21,7 +21,12 @@ def build_parser():
     parser.add_argument('--scenario', required=True, help='scenario YAML')
     parser.add_argument('--out', required=True, help='output directory (plans/, runs/, report.md, figures)')
     parser.add_argument('--force', action='store_true', help='replace an existing output directory')
-    parser.add_argument('--strategies', default=','.join(STRATEGIES), help='comma-separated (default: all four)')
+    parser.add_argument('--strategies', help=f"comma-separated of {', '.join(STRATEGIES)} (default: the four of "
+                                             "Table 3; with a disturbance: soc_ref_detailed, soc_ref_replan, cost_to_go)")
+    parser.add_argument('--disturbance', metavar='POSITION_M:DURATION_S[:AUX_W]',
+                        help="the traffic-jam experiment (Sec. 6): stand still for DURATION_S at the slowest point "
+                             "within 300 m of POSITION_M with AUX_W of extra auxiliary load (default 0); also from the "
+                             "scenario's 'disturbance' key")
     parser.add_argument('--trips', type=int, default=0, help='only the first N validation trips (0 = all)')
     parser.add_argument('--max-duration', type=float, default=0.0,
                         help='drive only the first seconds of each trip (0 = whole trips)')
@@ -33,10 +38,13 @@ def build_parser():
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    strategies = [s.strip() for s in args.strategies.split(',') if s.strip()]
-    unknown = [s for s in strategies if s not in STRATEGIES]
     log = lambda text: print(text, flush=True)
     try:
+        disturbance = parse_disturbance(args.disturbance) if args.disturbance else None
+        default = DISTURBANCE_STRATEGIES if disturbance or scenario_disturbance(args.scenario) else \
+            ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cdcs')
+        strategies = [s.strip() for s in (args.strategies or ','.join(default)).split(',') if s.strip()]
+        unknown = [s for s in strategies if s not in STRATEGIES]
         if unknown or not strategies:
             raise InputError('--strategies', 'strategies', args.strategies, f"unknown {unknown}; use {list(STRATEGIES)}")
         out = Path(args.out)
@@ -47,10 +55,15 @@ def main(argv=None):
         out.mkdir(parents=True)
         started = time.monotonic()
         scenario, plans = plan_scenario(args.scenario, out, log)
+        disturbance = disturbance or scenario_disturbance(args.scenario)
+        if disturbance:
+            log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
+                f"{disturbance[2]:.0f} W extra aux load")
         trips = scenario.validation[:args.trips] if args.trips else scenario.validation
         specs = [RunSpec(name=f"{trip.name}_{strategy}", strategy=strategy, trip_bag=str(trip),
                          plan_bag=str(plans[STRATEGIES[strategy][1]]), out_dir=str(out / 'runs' / f"{trip.name}_{strategy}"),
-                         initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki)
+                         initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
+                         disturbance=disturbance, final_soc=scenario.final_soc)
                  for trip in trips for strategy in strategies]
         log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
         outcome = run_all(specs, jobs=args.jobs, log=log)
@@ -67,6 +80,33 @@ def main(argv=None):
     print(f"\nreport: {out / 'report.md'}, {out / 'report.csv'}, figures in {out}; "
           f"{len(specs) - len(failed)} of {len(specs)} runs complete in {time.monotonic() - started:.0f} s")
     return 1 if failed else 0
+
+
+def parse_disturbance(text, source='--disturbance'):
+    parts = str(text).split(':')
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) not in (2, 3) or values[0] < 0 or values[1] <= 0 or (len(values) == 3 and values[2] < 0):
+        raise InputError(source, 'disturbance', text, 'expected POSITION_M:DURATION_S[:AUX_W], non-negative numbers')
+    return (values[0], values[1], values[2] if len(values) == 3 else 0.0)
+
+
+def scenario_disturbance(path):
+    """The scenario's optional 'disturbance' key: {position_m, duration_s, aux_power_w}."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return None                       # load_scenario reports the file's problem
+    entry = data.get('disturbance') if isinstance(data, dict) else None
+    if entry is None:
+        return None
+    if not isinstance(entry, dict) or 'position_m' not in entry or 'duration_s' not in entry:
+        raise InputError(path, 'disturbance', entry, 'expected a mapping with position_m, duration_s (aux_power_w)')
+    return parse_disturbance(f"{entry['position_m']}:{entry['duration_s']}:{entry.get('aux_power_w', 0)}", str(path))
 
 
 if __name__ == '__main__':
