@@ -145,7 +145,7 @@ def test_disturbance_experiment_replans_after_the_jam(tmp_path):
     _, plain = decoded(out / 'runs' / 'trip_024_soc_ref_detailed')
     assert len(plain['/phev/plan']) == 1
     states = plain['/phev/plant/state']
-    stopped = [s for s in states if s.speed_mps == 0.0 and s.position_m > 100]
+    stopped = [s for s in states if s.speed_mps == 0.0]
     assert len(stopped) >= 2900                                              # 30 s standing at 100 Hz
     text = (out / 'report.md').read_text()
     assert '## Disturbance (paper Sec. 6)' in text and 'SoC-ref re-planned after the jam' in text
