@@ -161,4 +161,6 @@ def test_standstill_is_inserted_at_the_slowest_nearby_point():
     standing = (jammed.time_s >= start) & (jammed.time_s <= start + 600.0)
     assert np.all(jammed.speed_mps[standing] == 0.0)
     assert 0 < jammed.length_m - trip.length_m < 300.0                        # the brake and launch ramps
-    np.testing.assert_allclose(np.diff(jammed.speed_mps).max(), 1.0, atol=0.7)  # gentle ramps, 1 Hz
+    ramps = (jammed.time_s > start - 20.0) & (jammed.time_s < start + 630.0)
+    rates = np.diff(jammed.speed_mps[ramps]) / np.diff(jammed.time_s[ramps])
+    assert rates.min() >= -1.5 - 1e-9 and rates.max() <= 1.0 + 1e-9          # brake 1.5, launch 1.0 m/s^2
