@@ -50,7 +50,7 @@ run: bags
 	  python tools/ros2run.py phev_bringup commute --scenario $(SCENARIO) --out $(RUN_OUT) --force
 
 bench: build
-	$(ROS_ENV) && for b in bench/bench_*.py; do echo "== $$b"; python $$b || exit 1; done
+	$(ROS_ENV) && python bench/all.py 2>&1 | grep -v '^\[INFO\]\|^\[WARN\]'
 
 # Re-resolve requirements.txt from requirements.in in a scratch venv.
 lock:

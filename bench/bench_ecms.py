@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table import print_table  # noqa: E402
 
 
 def recorded_states(model, seconds):
@@ -157,20 +159,18 @@ def full_stack(duration_s):
         rclpy.shutdown(context=context)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    args = parser.parse_args()
+def collect(quick=False):
+    """The rows (figure, value, budget, baseline) of this benchmark."""
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.vehicle import default_vehicle_path, load_vehicle
 
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
-    states = recorded_states(model, 120 if args.quick else 600)
+    states = recorded_states(model, 120 if quick else 600)
     step = library_step(model, states)
     grid = grid_baseline(model, states)
-    events = node_round_trip('events', 500 if args.quick else 3000)
-    single = node_round_trip('single', 500 if args.quick else 3000)
-    speed, sim, wall = full_stack(60 if args.quick else 300)
+    events = node_round_trip('events', 500 if quick else 3000)
+    single = node_round_trip('single', 500 if quick else 3000)
+    speed, sim, wall = full_stack(60 if quick else 300)
     rows = [
         (f'ECMS library step ({len(step)} real states)', f'median {np.median(step):.1f} us, p99 {np.percentile(step, 99):.1f} us',
          'median < 50 us', f'numpy grid of 200 points: median {np.median(grid):.0f} us'),
@@ -179,10 +179,14 @@ def main():
         ('full stack lockstep (plant + ECMS nodes)', f'{speed:.0f}x real time ({sim:.0f} s in {wall:.1f} s)',
          '>= 100x', '-'),
     ]
-    width = max(len(r[0]) for r in rows)
-    print(f"{'figure':<{width}}  {'value':<40}  {'budget':<18}  baseline (same run)")
-    for name, value, budget, baseline in rows:
-        print(f"{name:<{width}}  {value:<40}  {budget:<18}  {baseline}")
+    return rows
+
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='shorter runs')
+    print_table(collect(parser.parse_args().quick))
     return 0
 
 

@@ -10,6 +10,7 @@ state, control by control) on a reduced grid, against the vectorised DP on that 
 Usage: python bench/bench_planner.py   (workspace sourced)
 """
 
+import argparse
 import math
 import statistics
 import sys
@@ -21,6 +22,8 @@ import numpy as np
 from phev_planner.dp import REACHABLE_LIMIT, UNREACHABLE
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table import print_table  # noqa: E402
 
 
 def round_trip_route(segment_m, grid_m):
@@ -76,7 +79,8 @@ def naive_dp(problem):
     return values
 
 
-def main():
+def collect(quick=False):
+    """The rows (figure, value, budget, baseline) of this benchmark."""
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.convex import ConvexPlanner
@@ -118,12 +122,14 @@ def main():
     for method in ('detailed', 'simplified', 'dp'):
         compute_plan(model, route, x0, xf, method)
     rows.append(('whole plan (detailed + simplified + dp)', f'{time.perf_counter() - start:.2f} s', '< 10 s', '-'))
-    width = max(len(r[0]) for r in rows)
-    print(f"{'figure':<{width}}  {'value':<44}  {'budget':<20}  baseline (same run)")
-    for name, value, budget, baseline in rows:
-        print(f"{name:<{width}}  {value:<44}  {budget:<20}  {baseline}")
-    print(f"(plain-loop and vectorised J_0 agree within {agree:.2e} EUR at the {int(finite.sum())} grid points with "
-          f"a trip-sized cost (< 100 EUR) of the M = 40 grid; the vectorised DP interpolates the soft-constraint penalty on the grid)")
+    return rows
+
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='shorter runs')
+    print_table(collect(parser.parse_args().quick))
     return 0
 
 

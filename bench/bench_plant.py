@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table import print_table  # noqa: E402
 
 
 def library_speed(trips, use_numpy_lookups=False):
@@ -96,12 +98,10 @@ def node_speed(bag, duration_s, executor_kind):
         rclpy.shutdown(context=context)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='one trip and 60 s of node replay')
-    args = parser.parse_args()
+def collect(quick=False):
+    """The rows (figure, value, budget, baseline) of this benchmark."""
     trips = sorted((ROOT / 'bags').glob('*/trip_*'))
-    if args.quick:
+    if quick:
         trips = [ROOT / 'bags' / 'hilly_cd' / 'trip_021']
     rows = []
     speed, sim, wall, (worst, worst_trip) = library_speed(trips)
@@ -109,16 +109,20 @@ def main():
     rows.append((f'plant library, rule controller, {len(trips)} real trips',
                  f'{speed:.0f}x real time ({sim:.0f} s in {wall:.1f} s)', '>= 2000x', f'numpy look-ups: {base:.0f}x'))
     rows.append(('driver speed RMS error, worst whole trip', f'{worst:.2f} km/h ({worst_trip})', '< 1 km/h', '-'))
-    duration = 60.0 if args.quick else 300.0
+    duration = 60.0 if quick else 300.0
     bag = ROOT / 'bags' / 'hilly_cd' / 'trip_021'
     events, sim, wall = node_speed(bag, duration, 'events')
     single, _, _ = node_speed(bag, duration, 'single')
     rows.append(('plant_node lockstep + responder, EventsExecutor', f'{events:.0f}x real time ({sim:.0f} s in {wall:.1f} s)',
                  '>> 100x (full stack >= 100x)', f'SingleThreadedExecutor: {single:.0f}x'))
-    width = max(len(r[0]) for r in rows)
-    print(f"{'figure':<{width}}  {'value':<38}  {'budget':<28}  baseline (same run)")
-    for name, value, budget, baseline in rows:
-        print(f"{name:<{width}}  {value:<38}  {budget:<28}  {baseline}")
+    return rows
+
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='shorter runs')
+    print_table(collect(parser.parse_args().quick))
     return 0
 
 
