@@ -42,7 +42,7 @@ test: build
 bags: build
 	$(ROS_ENV) && bash bags/import_motives.sh
 
-SCENARIO ?= bags/expressway_ab/scenario.yaml
+SCENARIO ?= bags/gothenburg_commute/scenario.yaml
 RUN_OUT ?= out/$(notdir $(patsubst %/,%,$(dir $(SCENARIO))))
 
 run: bags

@@ -9,7 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', ['config/vehicle_table1.yaml']),
+        ('share/' + package_name + '/config', ['config/vehicle_table1.yaml', 'config/gothenburg_commute.yaml']),
     ],
     package_data={package_name: ['maps/*.csv', 'maps/README.md', 'maps/licenses/*']},
     install_requires=['setuptools'],
@@ -23,6 +23,7 @@ setup(
             'import_trip = phev_core.cli.import_trip:main',
             'trip_summary = phev_core.cli.trip_summary:main',
             'model_fit = phev_core.cli.model_fit:main',
+            'synth_trips = phev_core.cli.synth_trips:main',
         ],
     },
 )

@@ -19,6 +19,7 @@ ROUTES = {'expressway_ab': ['026', '027', '028', '029', '064'], 'expressway_ba':
 def test_every_real_trip_is_a_bag_in_its_route_folder():
     for route, numbers in ROUTES.items():
         assert sorted(p.name for p in (BAGS / route).iterdir() if p.is_dir()) == [f'trip_{n}' for n in numbers]
+    assert sorted(p.name for p in BAGS.iterdir() if p.is_dir()) == sorted(list(ROUTES) + ['gothenburg_commute'])
     assert sorted(p.stem for p in DATA.glob('trip_*.csv')) == sorted(
         f'trip_{n}' for numbers in ROUTES.values() for n in numbers)
 
@@ -41,7 +42,7 @@ def test_bag_holds_the_csv_samples_and_provenance(route, number):
 
 
 def test_scenarios_are_valid_and_keep_to_their_route():
-    scenarios = [load_scenario(path) for path in find_scenarios(BAGS)]
+    scenarios = [s for s in (load_scenario(path) for path in find_scenarios(BAGS)) if not s.synthetic]
     assert sorted(s.route_id for s in scenarios) == sorted(ROUTES)
     for scenario in scenarios:
         assert not set(scenario.training) & set(scenario.validation)

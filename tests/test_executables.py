@@ -16,6 +16,7 @@ from conftest import ROOT
 
 PACKAGES = ['phev_msgs', 'phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_bringup']
 EXECUTABLES = [('phev_core', 'import_trip'), ('phev_core', 'trip_summary'), ('phev_core', 'model_fit'),
+               ('phev_core', 'synth_trips'),
                ('phev_plant_sim', 'plant_node'), ('phev_planner', 'route_fit'), ('phev_planner', 'plan'),
                ('phev_planner', 'planner_node'), ('phev_ecms', 'ecms_node'),
                ('phev_bringup', 'commute'), ('phev_bringup', 'report')]

@@ -1,0 +1,241 @@
+"""Synthetic commuter trips on a described route: SYNTHETIC data, always labelled so.
+
+A seeded generator drives the route like a person would, at 10 Hz, and logs it like the
+real loggers do (1 Hz speed, GPS position along the route's polyline, GPS altitude with
+whole-metre resolution, a few metres of noise and an offset per trip):
+
+- desired speed per section = limit x a per-trip driver factor (N(1, 0.04), within
+  0.92..1.08) x a traffic factor by departure (free flow 1.0, dense 0.9); on "queue" days
+  a 1.5-3.5 km stretch of the motorway crawls at 15-35 km/h;
+- acceleration limit 2.2 (1 - v / 50 m/s) and deceleration limit 2.6 (1 - v / 80 m/s), in
+  m/s^2: both fall with speed; the driver brakes in time for the next stop or lower limit;
+- traffic lights red with probability 0.45 for U(5, 45) s, junctions a stop with
+  probability 0.5 for U(1, 6) s, roundabouts entered at 25 km/h and a stop with
+  probability 0.25 for U(1, 4) s;
+- speed noise: an AR(1) process on the desired speed (std 0.6 m/s, 20 s correlation,
+  clipped to +-1.5 m/s), so the speed stays below limit x driver factor + 1.5 m/s.
+
+``GENERATOR_VERSION`` goes into every bag's metadata with the seed.
+"""
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from phev_core.errors import InputError
+from phev_core.trip import Trip
+
+GENERATOR_VERSION = '1'
+ACCELERATION_LIMIT = (2.2, 50.0)     # a_max (1 - v / v0)
+DECELERATION_LIMIT = (2.6, 80.0)
+DRIVER_FACTOR = (1.0, 0.04, 0.92, 1.08)
+STEP_S = 0.1
+NOISE_LIMIT = 1.5                   # m/s: the speed noise is clipped to this
+
+
+@dataclass(frozen=True)
+class Section:
+    start_m: float
+    length_m: float
+    road: str
+    limit_mps: float
+    end_altitude_m: float
+    lights: tuple
+    junctions: tuple
+    roundabouts: tuple
+
+
+@dataclass(frozen=True)
+class RouteDescription:
+    name: str
+    description: str
+    sections: tuple
+    start_altitude_m: float
+    waypoints: np.ndarray
+
+    @property
+    def length_m(self):
+        last = self.sections[-1]
+        return last.start_m + last.length_m
+
+    def limit_at(self, position):
+        for section in self.sections:
+            if position < section.start_m + section.length_m:
+                return section.limit_mps
+        return self.sections[-1].limit_mps
+
+    def altitude_at(self, position):
+        z = [0.0] + [s.start_m + s.length_m for s in self.sections]
+        h = [self.start_altitude_m] + [s.end_altitude_m for s in self.sections]
+        return np.interp(position, z, h)
+
+    def lat_lon_at(self, position):
+        points = self.waypoints
+        legs = np.hypot(np.diff(points[:, 0]), np.diff(points[:, 1]) * math.cos(math.radians(points[0, 0])))
+        along = np.concatenate(([0.0], np.cumsum(legs))) / legs.sum() * self.length_m
+        return np.interp(position, along, points[:, 0]), np.interp(position, along, points[:, 1])
+
+
+def load_route_description(path):
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise InputError(path, 'file', str(path), f"cannot be read as YAML: {error}") from None
+    sections, start = [], 0.0
+    for index, entry in enumerate(data.get('sections') or []):
+        key = f'sections[{index}]'
+        for name in ('length_m', 'road', 'limit_kmh', 'altitude_m'):
+            if name not in entry:
+                raise InputError(path, f'{key}.{name}', None, 'required key missing')
+        if not 0 < entry['length_m'] < 1e6:
+            raise InputError(path, f'{key}.length_m', entry['length_m'], 'expected a positive length')
+        if not 5 <= entry['limit_kmh'] <= 130:
+            raise InputError(path, f'{key}.limit_kmh', entry['limit_kmh'], 'expected a speed limit of 5..130 km/h')
+        features = {}
+        for kind in ('lights', 'junctions', 'roundabouts'):
+            positions = tuple(float(p) for p in entry.get(kind, []))
+            if any(not 0 <= p <= entry['length_m'] for p in positions):
+                raise InputError(path, f'{key}.{kind}', list(positions), 'positions must lie within the section')
+            features[kind] = tuple(start + p for p in positions)
+        sections.append(Section(start, float(entry['length_m']), str(entry['road']), entry['limit_kmh'] / 3.6,
+                                float(entry['altitude_m']), **features))
+        start += entry['length_m']
+    if not sections:
+        raise InputError(path, 'sections', None, 'a route needs at least one section')
+    waypoints = np.asarray(data.get('waypoints') or [], float)
+    if waypoints.ndim != 2 or waypoints.shape[0] < 2 or waypoints.shape[1] != 2:
+        raise InputError(path, 'waypoints', data.get('waypoints'), 'expected at least two [lat, lon] points')
+    return RouteDescription(str(data.get('name', path.stem)), str(data.get('description', '')), tuple(sections),
+                            float(data.get('start_altitude_m', sections[0].end_altitude_m)), waypoints)
+
+
+def _events(route, rng):
+    """(position, target speed, stop seconds) of each feature on this trip."""
+    events = []
+    for section in route.sections:
+        for position in section.lights:
+            red = rng.random() < 0.45
+            events.append((position, 0.0 if red else None, rng.uniform(5.0, 45.0) if red else 0.0))
+        for position in section.junctions:
+            stop = rng.random() < 0.5
+            events.append((position, 0.0 if stop else 25 / 3.6, rng.uniform(1.0, 6.0) if stop else 0.0))
+        for position in section.roundabouts:
+            stop = rng.random() < 0.25
+            events.append((position, 0.0 if stop else 25 / 3.6, rng.uniform(1.0, 4.0) if stop else 0.0))
+    events.append((route.length_m, 0.0, 0.0))              # arrive and stop
+    return sorted((e for e in events if e[1] is not None), key=lambda e: e[0])
+
+
+def drive(route, rng, departure='free'):
+    """Drive the route once at 10 Hz; returns (time s, speed m/s, position m) at 10 Hz."""
+    mean, std, low, high = DRIVER_FACTOR
+    driver = float(np.clip(rng.normal(mean, std), low, high))
+    traffic = {'free': 1.0, 'dense': 0.9, 'queue': 1.0}[departure]
+    queue = None
+    motorway = [s for s in route.sections if s.road == 'motorway']
+    if departure == 'queue' and motorway:
+        section = motorway[int(rng.integers(len(motorway)))]
+        length = rng.uniform(1500.0, 3500.0)
+        start = section.start_m + rng.uniform(0.0, max(section.length_m - length, 1.0))
+        queue = (start, start + length, rng.uniform(15.0, 35.0) / 3.6)
+    events = _events(route, rng)
+    t, v, z = 0.0, 0.0, 0.0
+    noise = 0.0
+    times, speeds, positions = [0.0], [0.0], [0.0]
+    event_index, waiting = 0, 0.0
+    alpha = math.exp(-STEP_S / 20.0)
+    while z < route.length_m - 0.05:
+        if waiting > 0.0:
+            waiting -= STEP_S
+            t += STEP_S
+            times.append(t), speeds.append(0.0), positions.append(z)
+            continue
+        noise = alpha * noise + math.sqrt(1 - alpha * alpha) * rng.normal(0.0, 0.6)
+        noise = min(max(noise, -NOISE_LIMIT), NOISE_LIMIT)
+        desired = route.limit_at(z) * driver * traffic + noise
+        if queue and queue[0] <= z <= queue[1]:
+            desired = queue[2] + 0.3 * noise
+        desired = max(desired, 1.0)
+        # brake in time for the next event and the next lower limit ahead
+        decel_max = DECELERATION_LIMIT[0] * (1.0 - v / DECELERATION_LIMIT[1])
+        comfort = 0.7 * decel_max
+        while event_index < len(events) and events[event_index][0] < z - 0.01:
+            event_index += 1
+        ahead = []
+        if event_index < len(events):
+            position, target, _ = events[event_index]
+            ahead.append((position - z, target))
+        for section in route.sections:
+            if section.start_m > z and section.limit_mps * driver < v:
+                ahead.append((section.start_m - z, section.limit_mps * driver * traffic))
+                break
+        if queue and z < queue[0]:
+            ahead.append((queue[0] - z, queue[2]))
+        for distance, target in ahead:
+            if v * v - target * target >= 2.0 * comfort * max(distance - 2.0, 0.0):
+                desired = min(desired, target if distance > 0.5 else target)
+                desired = min(desired, math.sqrt(max(target * target + 2.0 * comfort * max(distance - 2.0, 0.0), 0.0)))
+        accel_max = ACCELERATION_LIMIT[0] * (1.0 - v / ACCELERATION_LIMIT[1])
+        acceleration = (desired - v) / 1.5                 # a person closes a speed gap in ~1.5 s
+        acceleration = min(max(acceleration, -decel_max), accel_max)
+        v_new = max(v + acceleration * STEP_S, 0.0)
+        z += 0.5 * (v + v_new) * STEP_S
+        v = v_new
+        t += STEP_S
+        if event_index < len(events) and z >= events[event_index][0] - 1.0 and v < 0.3 and events[event_index][1] == 0.0:
+            v = 0.0
+            waiting = events[event_index][2]
+            event_index += 1
+        times.append(t), speeds.append(v), positions.append(min(z, route.length_m))
+    return np.array(times), np.array(speeds), np.array(positions), driver
+
+
+def synthetic_trip(route, seed, index, departure):
+    """One synthetic trip, logged at 1 Hz like the real loggers."""
+    rng = np.random.default_rng([seed, index])
+    time, speed, position, driver = drive(route, rng, departure)
+    second = np.floor(time + 1e-9).astype(int)                      # mean over each second, as the real logs
+    counts = np.bincount(second)
+    keep = counts > 0
+    speed_1hz = (np.bincount(second, weights=speed) / np.maximum(counts, 1))[keep]
+    logged = np.arange(len(counts), dtype=float)[keep]
+    position_1hz = np.interp(logged, time, position)
+    lat, lon = route.lat_lon_at(position_1hz)
+    offset = rng.uniform(-3.0, 3.0)                 # GPS altitude shifts 2-5 m between trips
+    gps_noise = np.cumsum(rng.normal(0.0, 0.3, len(logged)))
+    gps_noise = gps_noise - np.convolve(gps_noise, np.ones(31) / 31, mode='same')    # a few metres, wandering
+    altitude = np.round(route.altitude_at(position_1hz) + offset + 1.5 * gps_noise / max(gps_noise.std(), 1e-9))
+    trip = Trip(f'synthetic_{index:02d}', logged, speed_1hz, lat, lon, altitude, start_time_ns=None,
+                source=f'synthetic:{route.name}:seed={seed}:trip={index}')
+    return trip, {'driver_factor': driver, 'departure': departure}
+
+
+def driving_statistics(trips):
+    """Speed and acceleration distributions, stops per km, RPA and idle share over trips."""
+    speeds, accelerations, stops, distance, rpa_numerator, idle, duration = [], [], 0, 0.0, 0.0, 0.0, 0.0
+    for trip in trips:
+        v = trip.speed_mps
+        a = np.diff(v) / np.diff(trip.time_s)
+        speeds.append(v)
+        accelerations.append(a)
+        moving = v > 0.5
+        stops += int(np.sum(moving[:-1] & ~moving[1:]))
+        distance += trip.length_m
+        rpa_numerator += float(np.sum(0.5 * (v[1:] + v[:-1]) * np.maximum(a, 0.0) * np.diff(trip.time_s)))
+        idle += float(np.sum(~moving[:-1] * np.diff(trip.time_s)))
+        duration += trip.duration_s
+    v = np.concatenate(speeds) * 3.6
+    a = np.concatenate(accelerations)
+    return {
+        'trips': len(trips), 'km': distance / 1000.0,
+        'speed_mean_kmh': float(v.mean()), 'speed_p50_kmh': float(np.percentile(v, 50)),
+        'speed_p95_kmh': float(np.percentile(v, 95)),
+        'accel_std_mps2': float(a.std()), 'accel_p95_mps2': float(np.percentile(a, 95)),
+        'decel_p05_mps2': float(np.percentile(a, 5)),
+        'stops_per_km': stops / (distance / 1000.0), 'rpa_mps2': rpa_numerator / distance,
+        'idle_share': idle / duration,
+    }
