@@ -40,7 +40,8 @@ test: build
 	$(ROS_ENV) && python -m pytest tests $(PYTEST_ARGS)
 
 bags: build
-	$(ROS_ENV) && bash bags/import_motives.sh
+	$(ROS_ENV) && bash bags/import_motives.sh && \
+	  { test -e bags/gothenburg_commute || python tools/ros2run.py phev_core synth_trips --out bags/gothenburg_commute; }
 
 SCENARIO ?= bags/gothenburg_commute/scenario.yaml
 RUN_OUT ?= out/$(notdir $(patsubst %/,%,$(dir $(SCENARIO))))

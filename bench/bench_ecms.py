@@ -129,7 +129,8 @@ def full_stack(duration_s):
     from phev_ecms.ecms_node import EcmsNode
     from phev_planner.plan import compute_plan
     from phev_planner.planner_node import PlannerNode
-    from phev_plant_sim.plant_node import PlantNode, make_executor
+    from phev_core.node_support import make_executor
+    from phev_plant_sim.plant_node import PlantNode
 
     context = rclpy.Context()
     rclpy.init(context=context)

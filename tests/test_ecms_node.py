@@ -13,7 +13,8 @@ from phev_core.trip_bag import read_trip_bag, write_trip_bag
 from phev_ecms.ecms_node import COMMAND_TOPIC, STREAM_QOS, EcmsNode
 from phev_msgs.msg import PlantState, PowertrainCommand
 from phev_planner.planner_node import PlannerNode
-from phev_plant_sim.plant_node import PlantNode, make_executor, trip_segment
+from phev_core.node_support import make_executor
+from phev_plant_sim.plant_node import PlantNode, trip_segment
 
 
 @pytest.fixture(scope='module')

@@ -13,7 +13,8 @@ from conftest import BAGS
 from phev_core.trip_bag import read_trip_bag, write_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import PlantState, PowertrainCommand
-from phev_plant_sim.plant_node import COMMAND_TOPIC, STATE_QOS, STATE_TOPIC, PlantNode, make_executor, trip_segment
+from phev_core.node_support import make_executor
+from phev_plant_sim.plant_node import COMMAND_TOPIC, STATE_QOS, STATE_TOPIC, PlantNode, trip_segment
 from phev_plant_sim.rule_controller import RuleController
 
 

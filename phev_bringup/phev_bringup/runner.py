@@ -94,7 +94,8 @@ def run_one(spec, progress=None):
     from phev_bringup.recorder import make_recorder_node
     from phev_ecms.ecms_node import EcmsNode
     from phev_planner.planner_node import PlannerNode
-    from phev_plant_sim.plant_node import PlantNode, make_executor
+    from phev_core.node_support import make_executor
+    from phev_plant_sim.plant_node import PlantNode
 
     law, _ = STRATEGIES[spec.strategy]
     shared = shared_parameters()

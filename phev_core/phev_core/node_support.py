@@ -38,3 +38,50 @@ def print_node_help(executable, docstring, table):
             extra.append('read-only')
         suffix = f" ({', '.join(extra)})" if extra else ''
         print(f"  {name} (default {default!r}){suffix}\n      {description}")
+
+
+def make_executor(context=None):
+    """EventsExecutor where this rclpy has it (a publish/reply round trip is several times
+    faster than with the SingleThreadedExecutor), else the SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+
+
+def run_node(executable, docstring, table, node_class, args=None, finished=None):
+    """main() of a node: --help from the parameter table, a one-line error for bad input
+    (exit 2), spin until Ctrl-C or until ``finished(node)``, clean shutdown."""
+    import sys
+
+    import rclpy
+
+    from phev_core.errors import InputError
+
+    if help_requested(sys.argv if args is None else args):
+        print_node_help(executable, docstring, table)
+        return 0
+    rclpy.init(args=args)
+    try:
+        node = node_class()
+    except InputError as error:
+        print(f"{executable}: error: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        if finished is None:
+            executor.spin()
+        else:
+            while rclpy.ok() and not finished(node):
+                executor.spin_once(timeout_sec=0.1)
+    except KeyboardInterrupt:
+        node.get_logger().info('interrupted')
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

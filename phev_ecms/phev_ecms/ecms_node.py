@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from phev_core.errors import InputError
-from phev_core.node_support import declare_parameters, help_requested, print_node_help
+from phev_core.node_support import declare_parameters, run_node
 from phev_core.quasi_static import fit_quasi_static_model
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.controller import EcmsController
@@ -173,28 +173,7 @@ class EcmsNode(Node):
 
 
 def main(args=None):
-    if help_requested(sys.argv if args is None else args):
-        print_node_help('ecms_node', __doc__, PARAMETERS)
-        return 0
-    rclpy.init(args=args)
-    try:
-        node = EcmsNode()
-    except InputError as error:
-        print(f"ecms_node: error: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    from phev_plant_sim.plant_node import make_executor
-    executor = make_executor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('ecms_node', __doc__, PARAMETERS, EcmsNode, args)
 
 
 if __name__ == '__main__':

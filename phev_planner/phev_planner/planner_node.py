@@ -16,7 +16,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from phev_core.errors import InputError
-from phev_core.node_support import declare_parameters, help_requested, print_node_help
+from phev_core.node_support import declare_parameters, run_node
 from phev_core.quasi_static import fit_quasi_static_model
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import DischargePlan
@@ -98,24 +98,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    if help_requested(sys.argv if args is None else args):
-        print_node_help('planner_node', __doc__, PARAMETERS)
-        return 0
-    rclpy.init(args=args)
-    try:
-        node = PlannerNode()
-    except InputError as error:
-        print(f"planner_node: error: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('planner_node', __doc__, PARAMETERS, PlannerNode, args)
 
 
 if __name__ == '__main__':

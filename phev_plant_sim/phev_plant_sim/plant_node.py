@@ -26,7 +26,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from phev_core.errors import InputError
-from phev_core.node_support import declare_parameters, help_requested, print_node_help
+from phev_core.node_support import declare_parameters, run_node
 from phev_core.trip import Trip, with_standstill
 from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
@@ -220,39 +220,8 @@ class PlantNode(Node):
             self.integrate(command_from_msg(self.latest))
 
 
-def make_executor(context=None):
-    """EventsExecutor where this rclpy has it (a publish/reply round trip ~8x faster)."""
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor(context=context)
-    except ImportError:
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor(context=context)
-
-
 def main(args=None):
-    if help_requested(sys.argv if args is None else args):
-        print_node_help('plant_node', __doc__, PARAMETERS)
-        return 0
-    rclpy.init(args=args)
-    try:
-        node = PlantNode()
-    except InputError as error:
-        print(f"plant_node: error: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = make_executor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok() and not node.done:
-            executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
-        node.get_logger().info('interrupted')
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('plant_node', __doc__, PARAMETERS, PlantNode, args, finished=lambda node: node.done)
 
 
 if __name__ == '__main__':
