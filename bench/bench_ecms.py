@@ -13,7 +13,6 @@
 Usage: python bench/bench_ecms.py [--quick]   (workspace sourced)
 """
 
-import argparse
 import statistics
 import sys
 import time
@@ -23,7 +22,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from table import print_table  # noqa: E402
+from table import bench_main  # noqa: E402
 
 
 def recorded_states(model, seconds):
@@ -185,10 +184,7 @@ def collect(quick=False):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='shorter runs')
-    print_table(collect(parser.parse_args().quick))
-    return 0
+    return bench_main(__doc__, collect)
 
 
 if __name__ == '__main__':

@@ -10,7 +10,6 @@ state, control by control) on a reduced grid, against the vectorised DP on that 
 Usage: python bench/bench_planner.py   (workspace sourced)
 """
 
-import argparse
 import math
 import statistics
 import sys
@@ -23,7 +22,7 @@ from phev_planner.dp import REACHABLE_LIMIT, UNREACHABLE
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from table import print_table  # noqa: E402
+from table import bench_main  # noqa: E402
 
 
 def round_trip_route(segment_m, grid_m):
@@ -127,10 +126,7 @@ def collect(quick=False):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='shorter runs')
-    print_table(collect(parser.parse_args().quick))
-    return 0
+    return bench_main(__doc__, collect)
 
 
 if __name__ == '__main__':

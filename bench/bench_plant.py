@@ -12,7 +12,6 @@
 Usage: python bench/bench_plant.py [--quick]   (workspace sourced)
 """
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -21,7 +20,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from table import print_table  # noqa: E402
+from table import bench_main  # noqa: E402
 
 
 def library_speed(trips, use_numpy_lookups=False):
@@ -120,10 +119,7 @@ def collect(quick=False):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='shorter runs')
-    print_table(collect(parser.parse_args().quick))
-    return 0
+    return bench_main(__doc__, collect)
 
 
 if __name__ == '__main__':

@@ -7,3 +7,13 @@ def print_table(rows):
     header = ('figure', 'value', 'budget', 'baseline (same run)')
     for row in [header] + list(rows):
         print('  '.join(str(cell).ljust(width) for cell, width in zip(row, widths)).rstrip())
+
+
+def bench_main(docstring, collect):
+    """main() of a benchmark script: --quick, then its rows as one table."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=docstring.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='shorter runs')
+    print_table(collect(parser.parse_args().quick))
+    return 0

@@ -14,3 +14,21 @@ class InputError(ValueError):
         self.value = value
         self.problem = problem
         super().__init__(f"{self.source}: {field} = {value!r}: {problem}")
+
+
+def load_yaml_mapping(path, what):
+    """A YAML file that must hold a mapping; errors name the file (``what``: 'scenario keys'...)."""
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise InputError(path, 'file', str(path), f"cannot be read: {error}") from None
+    except yaml.YAMLError as error:
+        raise InputError(path, 'file', str(path), f"not valid YAML: {error}") from None
+    if not isinstance(data, dict):
+        raise InputError(path, 'file', data, f"expected a mapping of {what}")
+    return data

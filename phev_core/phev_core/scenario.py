@@ -17,9 +17,8 @@ Trip entries are bag directories relative to the scenario file.
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
 
-from phev_core.errors import InputError
+from phev_core.errors import InputError, load_yaml_mapping
 
 REQUIRED_KEYS = ('route_id', 'training', 'validation', 'initial_soc', 'final_soc')
 
@@ -44,14 +43,7 @@ class Scenario:
 def load_scenario(path):
     """Load and check a scenario file; every error names the file, key and value."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise InputError(path, 'file', str(path), f"cannot be read: {error}") from None
-    except yaml.YAMLError as error:
-        raise InputError(path, 'file', str(path), f"not valid YAML: {error}") from None
-    if not isinstance(data, dict):
-        raise InputError(path, 'file', data, "expected a mapping of scenario keys")
+    data = load_yaml_mapping(path, 'scenario keys')
     for key in REQUIRED_KEYS:
         if key not in data:
             raise InputError(path, key, None, "required key missing")

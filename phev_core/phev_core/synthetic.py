@@ -23,9 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from phev_core.errors import InputError
+from phev_core.errors import InputError, load_yaml_mapping
 from phev_core.trip import Trip
 
 GENERATOR_VERSION = '1'
@@ -81,10 +80,7 @@ class RouteDescription:
 
 def load_route_description(path):
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as error:
-        raise InputError(path, 'file', str(path), f"cannot be read as YAML: {error}") from None
+    data = load_yaml_mapping(path, 'route description keys')
     sections, start = [], 0.0
     for index, entry in enumerate(data.get('sections') or []):
         key = f'sections[{index}]'

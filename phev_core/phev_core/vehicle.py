@@ -20,9 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from phev_core.errors import InputError
+from phev_core.errors import InputError, load_yaml_mapping
 
 MAPS_DIR = Path(__file__).resolve().parent / 'maps'
 
@@ -206,14 +205,7 @@ def load_curve(path, key_path, source, x_column, y_column):
 def load_vehicle(path, maps_dir=MAPS_DIR):
     """Load, check, convert to SI and scale the maps of one vehicle YAML file."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise InputError(path, 'file', str(path), f"cannot be read: {error}") from None
-    except yaml.YAMLError as error:
-        raise InputError(path, 'file', str(path), f"not valid YAML: {error}") from None
-    if not isinstance(data, dict):
-        raise InputError(path, 'file', data, "expected a mapping of vehicle sections")
+    data = load_yaml_mapping(path, 'vehicle sections')
     r = _Reader(path, data)
     gears = r.numbers('driveline.gear_ratios', len(r.raw('driveline.gear_ratios') or [1]), 0.0, 10.0)
     cells = r.number('battery.cells_in_series', 1, 1000)
