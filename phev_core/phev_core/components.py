@@ -13,7 +13,7 @@ from bisect import bisect_right
 import numpy as np
 
 
-def _locate(axis, x):
+def locate(axis, x):
     """Index i and weight w with x ~ axis[i] + w (axis[i+1] - axis[i]), clamped to the axis."""
     if x <= axis[0]:
         return 0, 0.0
@@ -21,6 +21,15 @@ def _locate(axis, x):
         return len(axis) - 2, 1.0
     i = bisect_right(axis, x) - 1
     return i, (x - axis[i]) / (axis[i + 1] - axis[i])
+
+
+def cell_current(ocv, power, cells, resistance):
+    """Cell current for pack power ``power`` from Eq. 10, P = n (V I - R I^2), in the
+    cancellation-free form of (V - sqrt(V^2 - 4 R P / n)) / 2R; None beyond the maximum power."""
+    disc = ocv * ocv - 4.0 * resistance * power / cells
+    if disc < 0.0:
+        return None
+    return 2.0 * power / cells / (ocv + math.sqrt(disc))
 
 
 class Table1D:
@@ -31,7 +40,7 @@ class Table1D:
         self.x, self.y = self.x_array.tolist(), self.y_array.tolist()
 
     def __call__(self, x):
-        i, w = _locate(self.x, x)
+        i, w = locate(self.x, x)
         return self.y[i] + w * (self.y[i + 1] - self.y[i])
 
     def many(self, x):
@@ -46,8 +55,8 @@ class Table2D:
         self.u, self.v, self.z = self.u_array.tolist(), self.v_array.tolist(), self.z_array.tolist()
 
     def __call__(self, u, v):
-        i, a = _locate(self.u, u)
-        j, b = _locate(self.v, v)
+        i, a = locate(self.u, u)
+        j, b = locate(self.v, v)
         row0, row1 = self.z[i], self.z[i + 1]
         low = row0[j] + b * (row0[j + 1] - row0[j])
         high = row1[j] + b * (row1[j + 1] - row1[j])
@@ -168,10 +177,7 @@ class Battery:
 
     def current(self, ocv, power):
         """Cell current for pack power ``power`` (Eq. 10); None beyond the maximum power."""
-        disc = ocv * ocv - 4.0 * self.resistance * power / self.cells
-        if disc < 0.0:
-            return None
-        return 2.0 * power / self.cells / (ocv + math.sqrt(disc))   # = (V - sqrt(disc)) / 2R, stable
+        return cell_current(ocv, power, self.cells, self.resistance)
 
     def power(self, ocv, current):
         """Pack power delivered at cell current ``current`` (Eq. 10)."""

@@ -14,12 +14,11 @@ Everything is vectorised over numpy arrays (the planner evaluates whole routes);
 ``ScalarModel`` is the plain-float fast path for 100 Hz use.
 """
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from phev_core.components import Battery, Engine, Motor, Table1D
+from phev_core.components import Battery, Engine, Motor, Table1D, cell_current
 
 GRAVITY = 9.81
 # Fuel: EN 228 petrol density at 15 C (kg/l), used to turn EUR/l into EUR/kg.
@@ -191,12 +190,8 @@ class ScalarModel:
 
     def soc_rate(self, battery_power, soc):
         """-I/Q from Eq. 10 with the affine OCV; None beyond the cells' maximum power."""
-        ocv = self.a0 * soc + self.a1
-        disc = ocv * ocv - 4.0 * self.resistance * battery_power / self.cells
-        if disc < 0.0:
-            return None
-        current = 2.0 * battery_power / self.cells / (ocv + math.sqrt(disc))
-        return -current / self.capacity_c
+        current = cell_current(self.a0 * soc + self.a1, battery_power, self.cells, self.resistance)
+        return None if current is None else -current / self.capacity_c
 
 
 def _least_squares(columns, target):

@@ -12,9 +12,9 @@ the gear is not a decision (the plant's gearbox chooses it, as in the paper).
 The split is exact: with the engine on, T_em = T_shaft - g T_ice (g = eta_gb r_gb), the
 fuel cost is affine in T_ice and lambda (x_i+1 - x_i) = |lambda| h_s I / Q (lambda <= 0)
 is convex in T_ice (I convex increasing in P_bat, P_bat convex quadratic in T_em). The
-stationary point follows from d/dT_ice = 0 by a few fixed-point steps on dI/dP (Newton on
-a smooth monotone derivative), then it is clipped to the feasible interval, which for a
-convex function on an interval is the exact constrained minimiser.
+derivative d/dT_ice is increasing, so the minimiser on the feasible interval is the
+interval's end where the derivative has no sign change there, else its root, found by
+the Illinois variant of regula falsi to 0.01 N m: the exact constrained minimiser.
 
 Engine on/off is decided every ``decision_period`` (2 s, 0.5 Hz, as in the paper) by
 comparing the best "on" and "off" costs over that period, the start penalty delta added
@@ -28,6 +28,7 @@ Plain floats throughout: this runs at 100 Hz.
 import math
 from dataclasses import dataclass
 
+from phev_core.components import cell_current
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG
 
 
@@ -66,11 +67,7 @@ class ECMS:
     # --- pieces of Eq. 19 ----------------------------------------------------------
     def _battery(self, motor_power, ocv):
         """Cell current for a motor electric power; None beyond the cells' maximum power."""
-        power = motor_power + self.aux
-        disc = ocv * ocv - 4.0 * self.resistance * power / self.cells
-        if disc < 0.0:
-            return None
-        return 2.0 * power / self.cells / (ocv + math.sqrt(disc))
+        return cell_current(ocv, motor_power + self.aux, self.cells, self.resistance)
 
     def _motor_range(self, motor_speed, soc, ocv, d0, d1, d2):
         """Motor torque range from its map limits and the battery's current and SoC limits

@@ -25,9 +25,9 @@ The integrators have anti-windup: the integral is clamped to +-``integral_limit`
 """
 
 import math
-from bisect import bisect_right
-
 import numpy as np
+
+from phev_core.components import Table1D, locate
 
 
 class PI:
@@ -51,20 +51,9 @@ class SoCReferenceLaw:
     name = 'soc_reference'
 
     def __init__(self, plan, kp, ki, integral_limit=50.0):
-        self.positions = [float(z) for z in plan.route.boundaries_m]
-        self.reference = [float(x) for x in plan.soc_reference]
+        self.reference_at = Table1D(plan.route.boundaries_m, plan.soc_reference)   # held past the ends
         self.lambda0 = float(plan.lambda0)
         self.pi = PI(kp, ki, integral_limit)
-
-    def reference_at(self, position):
-        z = self.positions
-        if position <= z[0]:
-            return self.reference[0]
-        if position >= z[-1]:
-            return self.reference[-1]
-        i = bisect_right(z, position) - 1
-        w = (position - z[i]) / (z[i + 1] - z[i])
-        return self.reference[i] + w * (self.reference[i + 1] - self.reference[i])
 
     def __call__(self, time_s, position, soc):
         return min(self.lambda0 - self.pi(time_s, self.reference_at(position) - soc), 0.0)
@@ -102,14 +91,7 @@ class CostToGoLaw:
         self.grid0, self.grid_step, self.points = float(grid[0]), float(grid[1] - grid[0]), len(grid)
 
     def __call__(self, time_s, position, soc):
-        z = self.positions
-        if position <= z[0]:
-            i, w = 0, 0.0
-        elif position >= z[-1]:
-            i, w = len(z) - 2, 1.0
-        else:
-            i = bisect_right(z, position) - 1
-            w = (position - z[i]) / (z[i + 1] - z[i])
+        i, w = locate(self.positions, position)
         u = (soc - self.grid0) / self.grid_step
         j = min(max(int(math.floor(u)), 0), self.points - 2)
         b = min(max(u - j, 0.0), 1.0)
