@@ -157,6 +157,7 @@ class ConvexPlanner:
         # (a): fuel plus the price of the charge used
         objective = cp.Minimize(fuel_cost + electricity_per_state * (state[0] - state[-1]))
         self.problem = cp.Problem(objective, list(constraints.values()))
+        self._last = None       # (threshold, engine state, status) of the last solve
 
     def _battery_power_limits(self):
         """P_bat range over the SoC window (Eq. 7): discharge at the lowest OCV and the
@@ -186,10 +187,14 @@ class ConvexPlanner:
         except cp.error.SolverError as error:
             status = f'solver error: {error}'
         elapsed = time.perf_counter() - start
+        self._last = (threshold, on, status)
         return on, status, elapsed
 
     def solution(self, threshold, solves, elapsed):
-        on, status, seconds = self.solve(threshold)
+        if self._last is not None and self._last[0] == threshold:
+            on, status, seconds = self._last[1], self._last[2], 0.0    # the variables hold this solve
+        else:
+            on, status, seconds = self.solve(threshold)
         if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             raise InputError('plan request', 'final_soc', self.final_soc,
                              f"{self.method} convex program is {status} for SoC {self.initial_soc} -> "
@@ -242,7 +247,5 @@ class ConvexPlanner:
                 low, a, fa = a, b, fb
                 b = low + GOLDEN * (high - low)
                 fb = cost_at(b)
-        threshold = min(costs, key=costs.get)
-        if not math.isfinite(costs[threshold]):
-            return self.solution(threshold, solves, total)   # raises with the solver's status
-        return self.solution(threshold, solves, total)
+        # (if no threshold was feasible, solution() raises with the solver's status)
+        return self.solution(min(costs, key=costs.get), solves, total)

@@ -157,7 +157,7 @@ def compute_plan(model, route, initial_soc, final_soc, method, soc_points=400, l
     """Plan ``method`` on ``route`` (from ``start_position_m``, for re-planning) and SoC window."""
     if method not in METHODS:
         raise InputError('plan request', 'method', method, f"expected one of {sorted(METHODS)}")
-    first, remaining = route.remaining(start_position_m) if start_position_m > 0 else (0, route)
+    remaining = route.remaining(start_position_m) if start_position_m > 0 else route
     log = log or (lambda text: None)
     solve_log = []
     started = time.perf_counter()

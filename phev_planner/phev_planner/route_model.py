@@ -73,7 +73,7 @@ class RouteModel:
     def remaining(self, position_m):
         """The route from the boundary at or just before ``position_m`` to the end."""
         start = int(np.clip(np.searchsorted(self.boundaries_m, position_m, side='right') - 1, 0, self.segments - 1))
-        return start, RouteModel(self.route_id, self.boundaries_m[start:], self.boundary_speed[start:],
+        return RouteModel(self.route_id, self.boundaries_m[start:], self.boundary_speed[start:],
                                  self.boundary_altitude[start:], self.stop_speed)
 
 
