@@ -144,12 +144,7 @@ def full_stack(duration_s):
             Parameter('initial_soc', value=0.4), Parameter('max_duration_s', value=float(duration_s))])
         executor.add_node(ecms)
         executor.add_node(plant)
-        while not plant.started:
-            executor.spin_once(timeout_sec=0.05)
-        start = time.perf_counter()
-        while not plant.done:
-            executor.spin_once(timeout_sec=0.1)
-        wall = time.perf_counter() - start
+        wall = plant.run_to_end(executor)
         simulated = plant.plant.k * plant.plant.config.dt
         executor.shutdown()
         for node in (planner, ecms, plant):

@@ -82,12 +82,7 @@ def node_speed(bag, duration_s, executor_kind):
         executor = (EventsExecutor if executor_kind == 'events' else SingleThreadedExecutor)(context=context)
         executor.add_node(plant)
         executor.add_node(responder)
-        while not plant.started:
-            executor.spin_once(timeout_sec=0.05)
-        start = time.perf_counter()
-        while not plant.done:
-            executor.spin_once(timeout_sec=0.1)
-        wall = time.perf_counter() - start
+        wall = plant.run_to_end(executor)
         simulated = plant.plant.k * plant.plant.config.dt
         executor.shutdown()
         plant.destroy_node()

@@ -222,16 +222,20 @@ def plot_figures(out_dir, runs):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
+    def finish(fig, ax, path, legend_size, **labels):
+        ax.set(**labels)
+        ax.legend(fontsize=legend_size)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
     trips = sorted({r.trip for r in runs if r.trace})
     fig, ax = plt.subplots(figsize=(11, 4))
     for trip in trips:
         run = next(r for r in runs if r.trip == trip and r.trace)
         ax.plot(run.trace['time'] / 60, run.trace['reference_kmh'], lw=0.8, label=trip)
-    ax.set(xlabel='time [min]', ylabel='speed [km/h]', title='validation trips: speed profiles (the replayed logs)')
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / 'fig_speed.png', dpi=110)
-    plt.close(fig)
+    finish(fig, ax, out_dir / 'fig_speed.png', 7, xlabel='time [min]', ylabel='speed [km/h]',
+           title='validation trips: speed profiles (the replayed logs)')
 
     fig, ax = plt.subplots(figsize=(11, 4))
     for strategy in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go'):
@@ -239,11 +243,8 @@ def plot_figures(out_dir, runs):
         if run is not None and len(run.reference['soc']):
             ax.plot(run.reference['position_km'][:len(run.reference['soc'])], run.reference['soc'],
                     label={'cost_to_go': 'DP optimal trajectory'}.get(strategy, STRATEGY_LABELS[strategy]))
-    ax.set(xlabel='distance [km]', ylabel='SoC', title='SoC references of the plans')
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_dir / 'fig_soc_reference.png', dpi=110)
-    plt.close(fig)
+    finish(fig, ax, out_dir / 'fig_soc_reference.png', 8, xlabel='distance [km]', ylabel='SoC',
+           title='SoC references of the plans')
 
     fig, ax = plt.subplots(figsize=(11, 5))
     colours = {'soc_ref_detailed': 'C0', 'soc_ref_simplified': 'C1', 'cost_to_go': 'C2', 'cdcs': 'C3',
@@ -252,11 +253,8 @@ def plot_figures(out_dir, runs):
         for index, run in enumerate(r for r in runs if r.strategy == strategy and r.trace):
             ax.plot(run.trace['position_km'], run.trace['soc'], color=colours[strategy], lw=0.9, alpha=0.8,
                     label=STRATEGY_LABELS[strategy] if index == 0 else None)
-    ax.set(xlabel='distance [km]', ylabel='SoC', title='simulated SoC per strategy (all validation trips)')
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_dir / 'fig_soc.png', dpi=110)
-    plt.close(fig)
+    finish(fig, ax, out_dir / 'fig_soc.png', 8, xlabel='distance [km]', ylabel='SoC',
+           title='simulated SoC per strategy (all validation trips)')
 
 
 def report(out_dir, capacity_ah=37.0, scenario=''):

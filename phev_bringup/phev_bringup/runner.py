@@ -137,10 +137,10 @@ def run_one(spec, progress=None):
             recorder.bag.custom_data.update({'phev.jam_start_s': f'{plant.jam[0]:.3f}',
                                              'phev.jam_end_s': f'{plant.jam[1]:.3f}',
                                              'phev.jam_position_m': f'{plant.jam[2]:.1f}'})
-        if spec.strategy == 'soc_ref_replan' and plant.jam is not None:
-            replanner = make_replanner(context, plant.jam[1], spec.final_soc, progress)
-            nodes.append(replanner)
-            executor.add_node(replanner)
+            if spec.strategy == 'soc_ref_replan':
+                replanner = make_replanner(context, plant.jam[1], spec.final_soc, progress)
+                nodes.append(replanner)
+                executor.add_node(replanner)
         steps, start = plant.plant.steps, time.monotonic()
         quarter = [0.25]
 
@@ -153,9 +153,7 @@ def run_one(spec, progress=None):
         watcher.create_timer(1.0, report_progress, clock=Clock(clock_type=ClockType.STEADY_TIME))
         nodes.append(watcher)
         executor.add_node(watcher)
-        while not plant.started:               # the start handshake runs on spin_once
-            executor.spin_once(timeout_sec=0.05)
-        executor.spin_until_future_complete(plant.finished)
+        plant.run_to_end(executor)
         for _ in range(50):                     # let the recorder take the last messages
             executor.spin_once(timeout_sec=0.01)
         executor.shutdown()

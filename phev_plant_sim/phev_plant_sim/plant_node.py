@@ -138,6 +138,18 @@ class PlantNode(Node):
             self.latest_time = None
             self.timer = self.create_timer(self.plant.config.dt, self.on_realtime_tick)
 
+    def run_to_end(self, executor, timeout_sec=None):
+        """Drive a lockstep trip on ``executor`` (this node already added): the start
+        handshake with spin_once (it runs on the node's steady-clock timer), then the
+        executor's own loop until the last state. Returns the wall time after the start."""
+        if self.mode != 'lockstep':
+            raise ValueError('run_to_end drives lockstep mode only')
+        while not self.started:
+            executor.spin_once(timeout_sec=0.05)
+        start = time.monotonic()
+        executor.spin_until_future_complete(self.finished, timeout_sec=timeout_sec)
+        return time.monotonic() - start
+
     # --- both modes -----------------------------------------------------------------
     def publish_state(self):
         snapshot = self.plant.observe()
