@@ -13,7 +13,6 @@
 Usage: python bench/bench_ecms.py [--quick]   (workspace sourced)
 """
 
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -81,7 +80,8 @@ def node_round_trip(executor_kind, samples=2000):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
 
-    from phev_ecms.ecms_node import COMMAND_TOPIC, STATE_TOPIC, STREAM_QOS, EcmsNode
+    from phev_core import topics
+    from phev_ecms.ecms_node import EcmsNode
     from phev_msgs.msg import PlantState, PowertrainCommand
 
     context = rclpy.Context()
@@ -89,15 +89,15 @@ def node_round_trip(executor_kind, samples=2000):
     try:
         ecms = EcmsNode(context=context, parameter_overrides=[rclpy.parameter.Parameter('strategy', value='cdcs')])
         probe = rclpy.create_node('probe', context=context)
-        publisher = probe.create_publisher(PlantState, STATE_TOPIC, STREAM_QOS)
+        publisher = probe.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
         received = []
-        probe.create_subscription(PowertrainCommand, COMMAND_TOPIC, lambda m: received.append(time.perf_counter_ns()),
-                                  STREAM_QOS)
+        probe.create_subscription(PowertrainCommand, topics.COMMAND.name, lambda m: received.append(time.perf_counter_ns()),
+                                  topics.COMMAND.qos_profile())
         executor = (EventsExecutor if executor_kind == 'events' else SingleThreadedExecutor)(context=context)
         executor.add_node(ecms)
         executor.add_node(probe)
-        while publisher.get_subscription_count() == 0 or ecms.count_publishers(COMMAND_TOPIC) == 0 \
-                or probe.count_publishers(COMMAND_TOPIC) == 0:
+        while publisher.get_subscription_count() == 0 or ecms.count_publishers(topics.COMMAND.name) == 0 \
+                or probe.count_publishers(topics.COMMAND.name) == 0:
             executor.spin_once(timeout_sec=0.05)
         for _ in range(20):
             executor.spin_once(timeout_sec=0.01)
@@ -124,9 +124,7 @@ def full_stack(duration_s):
     import rclpy
     from rclpy.parameter import Parameter
 
-    from phev_core.trip_bag import read_trip_bag
     from phev_ecms.ecms_node import EcmsNode
-    from phev_planner.plan import compute_plan
     from phev_planner.planner_node import PlannerNode
     from phev_core.node_support import make_executor
     from phev_plant_sim.plant_node import PlantNode

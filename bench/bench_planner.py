@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phev_planner.dp import REACHABLE_LIMIT, UNREACHABLE
+from phev_planner.dp import UNREACHABLE
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -26,7 +26,7 @@ from table import bench_main  # noqa: E402
 
 
 def round_trip_route(segment_m, grid_m):
-    from phev_planner.route_model import RouteModel
+    from phev_core.route_model import RouteModel
     from phev_planner.scenario_route import fit_scenario_route
 
     _, out = fit_scenario_route(ROOT / 'bags' / 'expressway_ab' / 'scenario.yaml', segment_m, grid_m)
@@ -84,7 +84,7 @@ def collect(quick=False):
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.convex import ConvexPlanner
     from phev_planner.dp import DPProblem
-    from phev_planner.plan import compute_plan
+    from phev_planner.methods import PLANNER_METHODS, compute_plan
 
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
     route = round_trip_route(segment_m=98.0, grid_m=9.8)
@@ -116,9 +116,9 @@ def collect(quick=False):
     finite = naive < 100.0       # trip prices; near-unreachable values (~1e5..1e6) lose digits in float32
     agree = float(np.max(np.abs(naive[finite] - fast.cost_to_go[0][finite]))) if finite.any() else math.nan
     rows.append(('DP baseline: plain loops, M = 40', f'{naive_time:.2f} s', '-',
-                 f'vectorised, M = 40: {fast_time:.3f} s ({naive_time / fast_time:.0f}x)'))
+                 f'vectorised, M = 40: {fast_time:.3f} s ({naive_time / fast_time:.0f}x), J_0 agrees within {agree:.1e} EUR'))
     start = time.perf_counter()
-    for method in ('detailed', 'simplified', 'dp'):
+    for method in PLANNER_METHODS:
         compute_plan(model, route, x0, xf, method)
     rows.append(('whole plan (detailed + simplified + dp)', f'{time.perf_counter() - start:.2f} s', '< 10 s', '-'))
     return rows

@@ -58,13 +58,14 @@ def node_speed(bag, duration_s, executor_kind):
     from rclpy.parameter import Parameter
 
     from phev_msgs.msg import PlantState, PowertrainCommand
-    from phev_plant_sim.plant_node import COMMAND_TOPIC, STATE_QOS, STATE_TOPIC, PlantNode
+    from phev_core import topics
+    from phev_plant_sim.plant_node import PlantNode
 
     class Responder(Node):
         def __init__(self, context):
             super().__init__('responder', context=context)
-            self.pub = self.create_publisher(PowertrainCommand, COMMAND_TOPIC, STATE_QOS)
-            self.create_subscription(PlantState, STATE_TOPIC, self.answer, STATE_QOS)
+            self.pub = self.create_publisher(PowertrainCommand, topics.COMMAND.name, topics.COMMAND.qos_profile())
+            self.create_subscription(PlantState, topics.STATE.name, self.answer, topics.STATE.qos_profile())
             self.command = PowertrainCommand()
 
         def answer(self, msg):

@@ -13,6 +13,14 @@
   <exec_depend>phev_ecms</exec_depend>
   <exec_depend>phev_plant_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- the mcap Python writer has no rosdep key: pip install mcap (README.md, "With a ROS 2 Jazzy installation") -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -9,9 +9,8 @@
 
   <depend>phev_msgs</depend>
   <exec_depend>phev_core</exec_depend>
-  <exec_depend>phev_planner</exec_depend>
-  <exec_depend>phev_plant_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

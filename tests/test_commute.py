@@ -3,7 +3,6 @@
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -14,7 +13,7 @@ from ament_index_python.packages import get_package_prefix
 
 from conftest import BAGS
 from phev_core.trip_bag import read_trip_bag
-from phev_bringup.report import read_run, report
+from phev_bringup.report import read_run
 
 COMMUTE = Path(get_package_prefix('phev_bringup')) / 'lib' / 'phev_bringup' / 'commute'
 SCENARIO = BAGS / 'hilly_cd' / 'scenario.yaml'

@@ -14,7 +14,7 @@ from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.controller import EcmsController
 from phev_ecms.ecms import ECMS
 from phev_ecms.equivalence import CDCSLaw, CostToGoLaw, SoCReferenceLaw
-from phev_planner.plan import compute_plan
+from phev_planner.methods import compute_plan
 from phev_planner.route_model import fit_route
 from phev_plant_sim.plant import PlantConfig, simulate
 

@@ -10,11 +10,13 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from conftest import BAGS
 from phev_core.trip_bag import read_trip_bag, write_trip_bag
-from phev_ecms.ecms_node import COMMAND_TOPIC, STREAM_QOS, EcmsNode
+from phev_core import topics
+from phev_ecms.ecms_node import EcmsNode
 from phev_msgs.msg import PlantState, PowertrainCommand
 from phev_planner.planner_node import PlannerNode
 from phev_core.node_support import make_executor
-from phev_plant_sim.plant_node import PlantNode, trip_segment
+from phev_core.trip import trip_segment
+from phev_plant_sim.plant_node import PlantNode
 
 
 @pytest.fixture(scope='module')
@@ -42,8 +44,8 @@ def run(bag, strategy='soc_reference', with_plan=True, method='detailed'):
             Parameter('trip_bag', value=str(bag)), Parameter('initial_soc', value=0.40)])
         commands = []
         recorder = rclpy.create_node('listener', context=context)
-        recorder.create_subscription(PowertrainCommand, COMMAND_TOPIC,
-                                     lambda msg: commands.append(serialize_message(msg)), STREAM_QOS)
+        recorder.create_subscription(PowertrainCommand, topics.COMMAND.name,
+                                     lambda msg: commands.append(serialize_message(msg)), topics.COMMAND.qos_profile())
         nodes += [ecms, plant, recorder]
         for node in (ecms, plant, recorder):
             executor.add_node(node)
@@ -97,8 +99,8 @@ def test_invalid_states_get_a_safe_flagged_answer():
         ecms = EcmsNode(context=context, parameter_overrides=[Parameter('strategy', value='cdcs')])
         commands = []
         listener = rclpy.create_node('listener', context=context)
-        listener.create_subscription(PowertrainCommand, COMMAND_TOPIC, commands.append, STREAM_QOS)
-        publisher = listener.create_publisher(PlantState, '/phev/plant/state', STREAM_QOS)
+        listener.create_subscription(PowertrainCommand, topics.COMMAND.name, commands.append, topics.COMMAND.qos_profile())
+        publisher = listener.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
         executor = make_executor(context)
         executor.add_node(ecms)
         executor.add_node(listener)

@@ -15,8 +15,10 @@ from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_planner.convex import ConvexPlanner
 from phev_planner.dp import DPProblem
-from phev_planner.plan import compute_plan, load_plan, plan_from_msg
-from phev_planner.route_model import RouteModel, fit_pwl, fit_route
+from phev_core.plan import load_plan, plan_from_msg
+from phev_core.route_model import RouteModel
+from phev_planner.methods import compute_plan
+from phev_planner.route_model import fit_pwl, fit_route
 
 
 @pytest.fixture(scope='module')

@@ -10,8 +10,9 @@ from rclpy.parameter import Parameter
 from conftest import BAGS
 from phev_msgs.msg import DischargePlan
 from phev_msgs.srv import ComputePlan
-from phev_planner.plan import plan_from_msg
-from phev_planner.planner_node import PLAN_QOS, PLAN_TOPIC, SERVICE, PlannerNode
+from phev_core.plan import plan_from_msg
+from phev_core import topics
+from phev_planner.planner_node import PlannerNode
 
 
 @pytest.fixture
@@ -42,7 +43,7 @@ def test_late_subscriber_gets_the_latched_plan(ros):
     listener = rclpy.create_node('late_ecms', context=context)
     executor.add_node(listener)
     received = []
-    listener.create_subscription(DischargePlan, PLAN_TOPIC, received.append, PLAN_QOS)
+    listener.create_subscription(DischargePlan, topics.PLAN.name, received.append, topics.PLAN.qos_profile())
     assert spin_until(executor, lambda: received)
     plan = plan_from_msg(received[0])
     assert plan.method == 'simplified' and plan.route_id == 'hilly_cd'
@@ -55,8 +56,8 @@ def test_service_replans_from_mid_route_and_keeps_the_plan_when_it_fails(ros):
     client_node = rclpy.create_node('replanner', context=context)
     executor.add_node(client_node)
     received = []
-    client_node.create_subscription(DischargePlan, PLAN_TOPIC, received.append, PLAN_QOS)
-    client = client_node.create_client(ComputePlan, SERVICE)
+    client_node.create_subscription(DischargePlan, topics.PLAN.name, received.append, topics.PLAN.qos_profile())
+    client = client_node.create_client(ComputePlan, topics.COMPUTE_PLAN_SERVICE)
     assert client.wait_for_service(timeout_sec=10.0)
     request = ComputePlan.Request(route_id='hilly_cd', method=DischargePlan.METHOD_CONVEX_DETAILED,
                                   position_m=7000.0, soc=0.36, final_soc=0.30)

@@ -12,7 +12,8 @@ from phev_core.components import Motor
 from phev_core.trip import Trip
 from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
-from phev_plant_sim.plant import GRAVITY, Command, Plant, PlantConfig, simulate
+from phev_core.command import Command
+from phev_plant_sim.plant import GRAVITY, Plant, PlantConfig, simulate
 from phev_plant_sim.rule_controller import RuleController
 
 

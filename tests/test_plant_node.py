@@ -14,7 +14,9 @@ from phev_core.trip_bag import read_trip_bag, write_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import PlantState, PowertrainCommand
 from phev_core.node_support import make_executor
-from phev_plant_sim.plant_node import COMMAND_TOPIC, STATE_QOS, STATE_TOPIC, PlantNode, trip_segment
+from phev_core import topics
+from phev_core.trip import trip_segment
+from phev_plant_sim.plant_node import PlantNode
 from phev_plant_sim.rule_controller import RuleController
 
 
@@ -27,8 +29,8 @@ class RuleControllerNode(Node):
         self.controller = RuleController(vehicle)
         self.skip_steps = set(skip_steps)
         self.states = []
-        self.publisher = self.create_publisher(PowertrainCommand, COMMAND_TOPIC, STATE_QOS)
-        self.create_subscription(PlantState, STATE_TOPIC, self.on_state, STATE_QOS)
+        self.publisher = self.create_publisher(PowertrainCommand, topics.COMMAND.name, topics.COMMAND.qos_profile())
+        self.create_subscription(PlantState, topics.STATE.name, self.on_state, topics.STATE.qos_profile())
 
     def on_state(self, msg):
         self.states.append(serialize_message(msg))

@@ -7,7 +7,7 @@ and both laws, plus 50 EUR per unit SoC that a trip ends below x_f (a missed fin
 is not a saving) and 20 EUR per unit of RMS deviation from the target (reference or x_f
 below x_s), so that gains which track loosely or let the SoC sag are not preferred.
 
-Usage: python tools/tune_ecms.py SCENARIO [--kp 60,150,300] [--ki 0.3,1,3]
+Usage: python tools/tune_ecms.py SCENARIO [--kp 60,150,300] [--ki 0.3,1,3] [--vehicle YAML]
 """
 
 import argparse
@@ -22,8 +22,8 @@ from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.controller import EcmsController
 from phev_ecms.ecms import ECMS
-from phev_ecms.equivalence import CDCSLaw, SoCReferenceLaw
-from phev_planner.plan import compute_plan
+from phev_ecms.equivalence import LAWS, LawSettings
+from phev_planner.methods import compute_plan
 from phev_planner.route_model import fit_route
 from phev_plant_sim.plant import PlantConfig, simulate
 
@@ -33,19 +33,20 @@ def main():
     parser.add_argument('scenario')
     parser.add_argument('--kp', default='60,150,300')
     parser.add_argument('--ki', default='0.3,1,3')
+    parser.add_argument('--vehicle', default='', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
     args = parser.parse_args()
     scenario = load_scenario(args.scenario)
-    model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
+    model = fit_quasi_static_model(load_vehicle(args.vehicle or default_vehicle_path()))
     trips = [read_trip_bag(bag) for bag in scenario.training]
     route = fit_route(trips, scenario.route_id).model
     plan = compute_plan(model, route, scenario.initial_soc, scenario.final_soc, 'detailed')
     rows = []
     for kp, ki in itertools.product([float(x) for x in args.kp.split(',')], [float(x) for x in args.ki.split(',')]):
         score, details = 0.0, []
+        settings = LawSettings(kp=kp, ki=ki, final_soc=scenario.final_soc)
         for name in ('soc_reference', 'cdcs'):
             for trip in trips:
-                law = SoCReferenceLaw(plan, kp, ki) if name == 'soc_reference' else \
-                    CDCSLaw(scenario.final_soc, plan.lambda0, kp, ki)
+                law = LAWS[name].from_plan(plan, settings)
                 result = simulate(model.vehicle, trip, EcmsController(ECMS(model), law),
                                   PlantConfig(initial_soc=scenario.initial_soc), trace_every=100)
                 soc, z = np.array(result.trace['soc']), np.array(result.trace['position_m'])

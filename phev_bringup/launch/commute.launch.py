@@ -16,6 +16,9 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from phev_core.plan import PLAN_METHODS
+from phev_ecms.equivalence import LAWS
+
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory('phev_bringup'), 'config', 'commute.yaml')
@@ -23,8 +26,8 @@ def generate_launch_description():
     arguments = [
         DeclareLaunchArgument('scenario', description='scenario YAML (the planner fits its training trips)'),
         DeclareLaunchArgument('trip_bag', description='trip bag the plant replays'),
-        DeclareLaunchArgument('strategy', default_value='soc_reference', description='soc_reference | cost_to_go | cdcs'),
-        DeclareLaunchArgument('method', default_value='detailed', description='plan method: detailed | simplified | dp'),
+        DeclareLaunchArgument('strategy', default_value='soc_reference', description=' | '.join(LAWS)),
+        DeclareLaunchArgument('method', default_value='detailed', description='plan method: ' + ' | '.join(PLAN_METHODS)),
         DeclareLaunchArgument('initial_soc', default_value='0.85', description='SoC at the start of the trip'),
     ]
     sim_time = {'use_sim_time': True}

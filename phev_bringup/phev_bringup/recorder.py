@@ -17,7 +17,8 @@ import yaml
 from mcap.writer import CompressionType, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
 
-from phev_core.bag_types import qos as bag_qos, typestore
+from phev_core.bag_types import typestore
+from phev_core.topics import RUN_TOPICS
 
 CHUNK_BYTES = 64 * 1024
 
@@ -101,30 +102,17 @@ class BagRecorder:
         self.write_metadata()
 
 
-RUN_TOPICS = {
-    '/phev/plan': ('phev_msgs/msg/DischargePlan', bag_qos(transient_local=True, depth=1)),
-    '/phev/plant/state': ('phev_msgs/msg/PlantState', bag_qos(depth=10)),
-    '/phev/ecms/command': ('phev_msgs/msg/PowertrainCommand', bag_qos(depth=10)),
-}
-
-
-def make_recorder_node(context, path, custom_data=None, topics=RUN_TOPICS):
-    """A node that records ``topics`` raw into a BagRecorder at ``path``."""
+def make_recorder_node(context, path, custom_data=None, recorded=RUN_TOPICS):
+    """A node that records the ``recorded`` topics (phev_core.topics.Topic) raw into a
+    BagRecorder at ``path``, under their resolved names (namespace and remapping applied)."""
     from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand
-
-    classes = {'phev_msgs/msg/DischargePlan': DischargePlan, 'phev_msgs/msg/PlantState': PlantState,
-               'phev_msgs/msg/PowertrainCommand': PowertrainCommand}
-    recorder = BagRecorder(path, topics, custom_data)
     node = Node('recorder', context=context)
-    for topic, (msgtype, qos) in topics.items():
+    names = {topic: node.resolve_topic_name(topic.name) for topic in recorded}
+    recorder = BagRecorder(path, {names[topic]: (topic.type, topic.bag_qos()) for topic in recorded}, custom_data)
+    for topic in recorded:
         # a deep queue: in lockstep nothing waits for the recorder, so it must not drop
-        profile = QoSProfile(depth=max(qos.depth, 1000), reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.durability.name == 'TRANSIENT_LOCAL'
-                             else DurabilityPolicy.VOLATILE)
-        node.create_subscription(classes[msgtype], topic, lambda raw, t=topic: recorder.write(t, raw), profile,
-                                 raw=True)
+        node.create_subscription(topic.msg_class(), names[topic], lambda raw, t=names[topic]: recorder.write(t, raw),
+                                 topic.qos_profile(depth=max(topic.depth, 1000)), raw=True)
     node.bag = recorder
     return node

@@ -13,19 +13,20 @@ strategy's change against CDCS in %.
 
 import csv
 import math
+from functools import lru_cache
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from phev_bringup.runner import RUN_STRATEGIES
+from phev_core import topics
 from phev_core.errors import InputError
-from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR_PER_KG
+from phev_core.quasi_static import energy_cost_eur
 
-STRATEGY_ORDER = ('soc_ref_detailed', 'soc_ref_simplified', 'soc_ref_replan', 'cost_to_go', 'cdcs')
-STRATEGY_LABELS = {'soc_ref_detailed': 'SoC-ref detailed', 'soc_ref_simplified': 'SoC-ref simplified',
-                   'soc_ref_replan': 'SoC-ref re-planned after the jam', 'cost_to_go': 'DP cost-to-go',
-                   'cdcs': 'CDCS'}
+STRATEGY_ORDER = tuple(RUN_STRATEGIES)
+STRATEGY_LABELS = {name: strategy.label for name, strategy in RUN_STRATEGIES.items()}
 
 
 @dataclass
@@ -47,13 +48,23 @@ class RunFigures:
     duration_s: float = math.nan
     distance_km: float = math.nan
     problem: str = ''
+    capacity_ah: float = math.nan
     jam: tuple = None            # (start s, end s, position m) of a disturbance
     after_jam: dict = field(default_factory=dict)
     trace: dict = field(default_factory=dict)
     reference: dict = field(default_factory=dict)
 
 
-def read_run(bag_dir, capacity_ah):
+@lru_cache(maxsize=8)
+def vehicle_capacity_ah(vehicle_path=''):
+    """Cell capacity in Ah of the vehicle a run used ('' = phev_core's Table 1 vehicle)."""
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
+
+    return load_vehicle(vehicle_path or default_vehicle_path()).cell_capacity_c / 3600.0
+
+
+def read_run(bag_dir, capacity_ah=None):
+    """Figures of one run bag; ``capacity_ah`` None: of the vehicle the run recorded."""
     from rosbags.rosbag2 import Reader
 
     from phev_core.bag_types import typestore
@@ -65,9 +76,11 @@ def read_run(bag_dir, capacity_ah):
         raise InputError(bag_dir, 'metadata.yaml', str(metadata_path), 'not a run bag')
     info = yaml.safe_load(metadata_path.read_text())['rosbag2_bagfile_information']
     custom = info.get('custom_data') or {}
+    if capacity_ah is None:
+        capacity_ah = vehicle_capacity_ah(custom.get('phev.vehicle', ''))
     name = custom.get('phev.run', bag_dir.name)
     figures = RunFigures(name=name, strategy=custom.get('phev.strategy', '?'),
-                         trip=Path(custom.get('phev.trip_bag', '?')).name, complete=False)
+                         trip=Path(custom.get('phev.trip_bag', '?')).name, complete=False, capacity_ah=capacity_ah)
     if 'phev.jam_end_s' in custom:
         figures.jam = (float(custom['phev.jam_start_s']), float(custom['phev.jam_end_s']),
                        float(custom['phev.jam_position_m']))
@@ -78,13 +91,13 @@ def read_run(bag_dir, capacity_ah):
     try:
         with Reader(bag_dir) as reader:
             for connection, _, raw in reader.messages():
-                if connection.topic == '/phev/plant/state':
+                if topics.STATE.matches(connection.topic):
                     msg = store.deserialize_cdr(raw, connection.msgtype)
                     columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
                     for k in fields:
                         columns[k].append(getattr(msg, k))
                     last = msg
-                elif connection.topic == '/phev/plan':
+                elif topics.PLAN.matches(connection.topic):
                     plan = (store.deserialize_cdr(raw, connection.msgtype), len(raw))
     except Exception as error:     # a bag cut short: report what was read
         figures.problem = f'bag ends early ({type(error).__name__}: {error})'
@@ -104,8 +117,7 @@ def read_run(bag_dir, capacity_ah):
     figures.distance_km = float(last.position_m) / 1000.0
     figures.mean_c_rate = float(np.sum(np.abs(arrays['battery_current_a'][:-1]) * dt) / max(duration, 1e-9)
                                 / capacity_ah)
-    electric_kwh = float(np.sum(arrays['battery_power_w'][:-1] * dt)) / 3.6e6
-    figures.cost_eur = figures.fuel_kg * FUEL_PRICE_EUR_PER_KG + electric_kwh * ELECTRICITY_PRICE_EUR_PER_KWH
+    figures.cost_eur = energy_cost_eur(figures.fuel_kg, float(np.sum(arrays['battery_power_w'][:-1] * dt)))
     figures.engine_starts = int(last.engine_starts)
     figures.speed_rms_kmh = float(np.sqrt(np.mean((arrays['speed_mps'] - arrays['speed_reference_mps']) ** 2)) * 3.6)
     figures.fault_steps = int(last.fault_count)
@@ -198,7 +210,8 @@ def write_report(out_dir, runs, table, scenario=''):
             details.append(f"| {r.name} | {a['soc_at_jam_end']:.3f} | {a['fuel_after_kg']:.3f} | "
                            f"{a['engine_charge_soc']:.4f} |")
     notes = ['', 'Fuel at 2.35 EUR/kg (1.75 EUR/l, 0.745 kg/l), electricity at 0.12 EUR/kWh of net battery energy. '
-             'C-rate: mean |I| / 37 Ah over the trip. Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png.']
+             f"C-rate: mean |I| / {runs[0].capacity_ah:g} Ah over the trip. "
+             'Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png.']
     if failed:
         notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
     (out_dir / 'report.md').write_text(text + '\n' + '\n'.join(details + notes) + '\n')
@@ -257,7 +270,7 @@ def plot_figures(out_dir, runs):
            title='simulated SoC per strategy (all validation trips)')
 
 
-def report(out_dir, capacity_ah=37.0, scenario=''):
+def report(out_dir, capacity_ah=None, scenario=''):
     runs_dir = Path(out_dir) / 'runs'
     bags = sorted(p for p in runs_dir.iterdir() if (p / 'metadata.yaml').is_file()) if runs_dir.is_dir() else []
     if not bags:

@@ -11,6 +11,9 @@ Strategies (the paper's Table 3 rows):
   soc_ref_simplified  SoC reference from the simplified convex model
   cost_to_go          dJ/dx from the DP cost-to-go (Eq. 22)
   cdcs                charge depleting / charge sustaining (Eq. 23), lambda0 of the detailed plan
+
+Each is a RunStrategy (law from phev_ecms's LAWS, plan method from phev_core's
+PLAN_METHODS); tests/test_registries.py holds the table against both registries.
 """
 
 import multiprocessing
@@ -20,15 +23,28 @@ import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-STRATEGIES = {
-    'soc_ref_detailed': ('soc_reference', 'detailed'),
-    'soc_ref_simplified': ('soc_reference', 'simplified'),
-    'cost_to_go': ('cost_to_go', 'dp'),
-    'cdcs': ('cdcs', 'detailed'),
+@dataclass(frozen=True)
+class RunStrategy:
+    """A row of the comparison: an equivalence-factor law (phev_ecms LAWS) following a plan
+    of one planner method (phev_core PLAN_METHODS), with its label in the report."""
+
+    name: str
+    law: str
+    plan_method: str
+    label: str
+
+
+# In the report's order.
+RUN_STRATEGIES = {s.name: s for s in (
+    RunStrategy('soc_ref_detailed', 'soc_reference', 'detailed', 'SoC-ref detailed'),
+    RunStrategy('soc_ref_simplified', 'soc_reference', 'simplified', 'SoC-ref simplified'),
     # the disturbance experiment (Sec. 6): SoC reference re-planned through
     # /phev/planner/compute_plan from the state at the end of the traffic jam
-    'soc_ref_replan': ('soc_reference', 'detailed'),
-}
+    RunStrategy('soc_ref_replan', 'soc_reference', 'detailed', 'SoC-ref re-planned after the jam'),
+    RunStrategy('cost_to_go', 'cost_to_go', 'dp', 'DP cost-to-go'),
+    RunStrategy('cdcs', 'cdcs', 'detailed', 'CDCS'),     # lambda0 and x_f of the detailed plan
+)}
+TABLE3_STRATEGIES = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cdcs')
 DISTURBANCE_STRATEGIES = ('soc_ref_detailed', 'soc_ref_replan', 'cost_to_go')
 
 
@@ -56,6 +72,7 @@ class RunSpec:
     domain_id: int = None     # ROS domain of the run (set by run_all: runs must not hear each other)
     disturbance: tuple = None  # (position m, duration s, extra aux W): a traffic jam
     final_soc: float = 0.30
+    vehicle: str = ''         # vehicle YAML ('' = phev_core's Table 1 vehicle)
 
 
 DOMAIN_RANGE = range(30, 100)
@@ -97,14 +114,15 @@ def run_one(spec, progress=None):
     from phev_core.node_support import make_executor
     from phev_plant_sim.plant_node import PlantNode
 
-    law, _ = STRATEGIES[spec.strategy]
+    law = RUN_STRATEGIES[spec.strategy].law
     shared = shared_parameters()
-    ecms_parameters = {**shared.get('ecms', {}), 'strategy': law}
+    ecms_parameters = {**shared.get('ecms', {}), 'strategy': law, 'vehicle': spec.vehicle}
     if spec.kp is not None:
         ecms_parameters['kp'] = spec.kp
     if spec.ki is not None:
         ecms_parameters['ki'] = spec.ki
     plant_parameters = {**shared.get('plant', {}), 'trip_bag': spec.trip_bag, 'initial_soc': spec.initial_soc,
+                        'vehicle': spec.vehicle,
                         'max_duration_s': float(spec.max_duration_s), 'mode': 'lockstep'}
     if spec.disturbance is not None:
         position, duration, aux = spec.disturbance
@@ -120,10 +138,11 @@ def run_one(spec, progress=None):
         executor = make_executor(context)
         recorder = make_recorder_node(context, spec.out_dir, custom_data={
             'phev.run': spec.name, 'phev.strategy': spec.strategy, 'phev.trip_bag': spec.trip_bag,
-            'phev.plan_bag': spec.plan_bag, 'phev.initial_soc': str(spec.initial_soc)})
+            'phev.plan_bag': spec.plan_bag, 'phev.initial_soc': str(spec.initial_soc), 'phev.vehicle': spec.vehicle})
         nodes.append(recorder)
         executor.add_node(recorder)
-        planner = PlannerNode(context=context, parameter_overrides=[Parameter('plan_file', value=spec.plan_bag)])
+        planner = PlannerNode(context=context, parameter_overrides=[Parameter('plan_file', value=spec.plan_bag),
+                                                                    Parameter('vehicle', value=spec.vehicle)])
         nodes.append(planner)
         executor.add_node(planner)
         for _ in range(10):
@@ -171,11 +190,12 @@ def make_replanner(context, after_s, final_soc, log=None):
     first state after ``after_s`` (the end of the traffic jam)."""
     import rclpy
 
+    from phev_core import topics
     from phev_msgs.msg import DischargePlan, PlantState
     from phev_msgs.srv import ComputePlan
 
     node = rclpy.create_node('replanner', context=context)
-    client = node.create_client(ComputePlan, '/phev/planner/compute_plan')
+    client = node.create_client(ComputePlan, topics.COMPUTE_PLAN_SERVICE)
     asked = [False]
 
     def on_state(msg):
@@ -187,8 +207,7 @@ def make_replanner(context, after_s, final_soc, log=None):
         future = client.call_async(request)
         if log:
             future.add_done_callback(lambda f: log(f"re-plan after the jam: {f.result().message}"))
-    from phev_ecms.ecms_node import STREAM_QOS
-    node.create_subscription(PlantState, '/phev/plant/state', on_state, STREAM_QOS)
+    node.create_subscription(PlantState, topics.STATE.name, on_state, topics.STATE.qos_profile())
     return node
 
 
@@ -234,19 +253,19 @@ def run_all(specs, jobs=2, log=print, domain_base=None):
     return outcome
 
 
-def plan_scenario(scenario_path, out_dir, log=print):
-    """All three plans of a scenario into out_dir/plans/<method>; returns the paths."""
+def plan_scenario(scenario_path, out_dir, log=print, vehicle=''):
+    """A plan of every planner method for a scenario into out_dir/plans/<method>; returns the paths."""
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.vehicle import default_vehicle_path, load_vehicle
-    from phev_planner.plan import compute_plan
+    from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
 
-    model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
+    model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
     scenario, fit = fit_scenario_route(scenario_path)
     log(f"route {scenario.route_id}: {fit.model.segments} segments from {len(fit.trip_names)} training trips "
         f"(speed fit RMS {fit.speed_rms:.2f} m/s)")
     paths = {}
-    for method in ('detailed', 'simplified', 'dp'):
+    for method in PLANNER_METHODS:
         plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method)
         plan.stamp_ns = time.time_ns()
         paths[method] = plan.save(Path(out_dir) / 'plans' / method)

@@ -23,6 +23,14 @@ def locate(axis, x):
     return i, (x - axis[i]) / (axis[i + 1] - axis[i])
 
 
+def bilinear(z, i, a, j, b):
+    """z (rows of lists) at the fractional grid index (i + a, j + b), 0 <= a, b <= 1."""
+    row0, row1 = z[i], z[i + 1]
+    low = row0[j] + b * (row0[j + 1] - row0[j])
+    high = row1[j] + b * (row1[j + 1] - row1[j])
+    return low + a * (high - low)
+
+
 def cell_current(ocv, power, cells, resistance):
     """Cell current for pack power ``power`` from Eq. 10, P = n (V I - R I^2), in the
     cancellation-free form of (V - sqrt(V^2 - 4 R P / n)) / 2R; None beyond the maximum power."""
@@ -30,6 +38,27 @@ def cell_current(ocv, power, cells, resistance):
     if disc < 0.0:
         return None
     return 2.0 * power / cells / (ocv + math.sqrt(disc))
+
+
+def cell_current_many(ocv, power, cells, resistance):
+    """Array path of ``cell_current`` (Eq. 10): (V - sqrt(V^2 - 4 R P / n)) / 2R; NaN
+    where the power exceeds what the cells can give."""
+    disc = ocv * ocv - 4.0 * resistance * np.asarray(power) / cells
+    with np.errstate(invalid='ignore'):
+        return np.where(disc >= 0, (ocv - np.sqrt(disc)) / (2.0 * resistance), np.nan)
+
+
+def pack_power(ocv, current, cells, resistance):
+    """Pack power delivered at cell current ``current`` (Eq. 10), P = n (V I - R I^2)."""
+    return cells * (ocv * current - resistance * current * current)
+
+
+def battery_power_limits(ocv, cells, resistance, current_min, current_max, minimum=min):
+    """Eq. 7: the pack power range at cell OCV ``ocv`` from the cell current limits. Above
+    the current of maximum power (V / 2R) more current gives less power, so the upper
+    limit is taken there. ``minimum``: ``min`` for floats, ``np.minimum`` for arrays."""
+    i_peak = minimum(current_max, ocv / (2.0 * resistance))
+    return pack_power(ocv, current_min, cells, resistance), pack_power(ocv, i_peak, cells, resistance)
 
 
 class Table1D:
@@ -57,10 +86,7 @@ class Table2D:
     def __call__(self, u, v):
         i, a = locate(self.u, u)
         j, b = locate(self.v, v)
-        row0, row1 = self.z[i], self.z[i + 1]
-        low = row0[j] + b * (row0[j + 1] - row0[j])
-        high = row1[j] + b * (row1[j + 1] - row1[j])
-        return low + a * (high - low)
+        return bilinear(self.z, i, a, j, b)
 
     def many(self, u, v):
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
@@ -149,9 +175,6 @@ class Motor:
     def min_torque(self, speed):
         return 0.0 if speed > self.max_speed else self.min_torque_curve(speed)
 
-    def loss(self, speed, torque):
-        return self.loss_map(speed, abs(torque))
-
     def electric_power(self, speed, torque):
         return torque * speed + self.loss_map(speed, abs(torque))
 
@@ -181,4 +204,8 @@ class Battery:
 
     def power(self, ocv, current):
         """Pack power delivered at cell current ``current`` (Eq. 10)."""
-        return self.cells * (ocv * current - self.resistance * current * current)
+        return pack_power(ocv, current, self.cells, self.resistance)
+
+    def power_limits(self, ocv):
+        """Pack power range (Eq. 7) at cell OCV ``ocv``."""
+        return battery_power_limits(ocv, self.cells, self.resistance, self.current_min, self.current_max)

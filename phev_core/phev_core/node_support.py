@@ -57,6 +57,7 @@ def run_node(executable, docstring, table, node_class, args=None, finished=None)
     import sys
 
     import rclpy
+    from rclpy.executors import ExternalShutdownException
 
     from phev_core.errors import InputError
 
@@ -78,7 +79,7 @@ def run_node(executable, docstring, table, node_class, args=None, finished=None)
         else:
             while rclpy.ok() and not finished(node):
                 executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         node.get_logger().info('interrupted')
     finally:
         executor.shutdown()

@@ -14,11 +14,13 @@ Everything is vectorised over numpy arrays (the planner evaluates whole routes);
 ``ScalarModel`` is the plain-float fast path for 100 Hz use.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from phev_core.components import Battery, Engine, Motor, Table1D, cell_current
+from phev_core.components import (Battery, Engine, Motor, Table1D, battery_power_limits, cell_current,
+                                  cell_current_many)
 
 GRAVITY = 9.81
 # Fuel: EN 228 petrol density at 15 C (kg/l), used to turn EUR/l into EUR/kg.
@@ -26,6 +28,12 @@ FUEL_DENSITY_KG_PER_L = 0.745
 FUEL_PRICE_EUR_PER_L = 1.75
 ELECTRICITY_PRICE_EUR_PER_KWH = 0.12
 FUEL_PRICE_EUR_PER_KG = FUEL_PRICE_EUR_PER_L / FUEL_DENSITY_KG_PER_L
+
+
+def energy_cost_eur(fuel_kg, battery_energy_j):
+    """The energy cost of a trip: fuel at its price plus the battery's net terminal energy
+    (discharged minus charged) at the electricity price (negative energy is a credit)."""
+    return fuel_kg * FUEL_PRICE_EUR_PER_KG + battery_energy_j / 3.6e6 * ELECTRICITY_PRICE_EUR_PER_KWH
 
 
 def component_models(vehicle):
@@ -77,14 +85,6 @@ class QuasiStaticModel:
                  + v.equivalent_mass * acceleration)
         return v.wheel_radius * force
 
-    def motor_speed_at(self, speed):
-        return self.vehicle.final_drive_ratio * np.asarray(speed, float) / self.vehicle.wheel_radius
-
-    def engine_speed_at(self, speed, gear):
-        """Engine speed for vehicle speed and gear (1-based) with the clutch closed."""
-        ratio = self.gear_ratios[np.asarray(gear) - 1]
-        return ratio * self.motor_speed_at(speed)
-
     # --- Eqs. 2-7 -------------------------------------------------------------------
     def final_drive_efficiency(self, wheel_torque):
         eta = self.vehicle.final_drive_efficiency
@@ -115,6 +115,13 @@ class QuasiStaticModel:
         t = np.asarray(motor_torque, float)
         return d0 * t * t + d1 * t + d2
 
+    def motor_torque_at_power(self, d0, d1, d2, power):
+        """Eq. 3 solved for the torque: the larger root of d0 T^2 + d1 T + d2 = power (P
+        rises with T over the motor's range: the vertex lies far on the generating side);
+        where even the least-power torque draws more, that torque, -d1 / 2 d0.
+        Array path of ``ScalarModel.motor_torque_at_power``."""
+        return (-d1 + np.sqrt(np.maximum(d1 * d1 - 4.0 * d0 * (d2 - power), 0.0))) / (2.0 * d0)
+
     def engine_max_torque(self, engine_speed):
         return self.engine_max_torque_table.many(engine_speed)
 
@@ -129,15 +136,12 @@ class QuasiStaticModel:
     def battery_power(self, motor_power):
         """Net battery power (Eq. 9): motor plus auxiliaries through the converter."""
         v = self.vehicle
-        return np.asarray(motor_power) + v.aux_power * (2.0 - v.converter_efficiency)
+        return np.asarray(motor_power) + v.auxiliary_battery_power()
 
     def cell_current(self, battery_power, soc):
         """Cell current from Eq. 10; NaN where the power exceeds what the cells can give."""
         v = self.vehicle
-        ocv = self.open_circuit_voltage(soc)
-        disc = ocv ** 2 - 4.0 * v.cell_resistance * np.asarray(battery_power) / v.cells_in_series
-        with np.errstate(invalid='ignore'):
-            return np.where(disc >= 0, (ocv - np.sqrt(disc)) / (2.0 * v.cell_resistance), np.nan)
+        return cell_current_many(self.open_circuit_voltage(soc), battery_power, v.cells_in_series, v.cell_resistance)
 
     def soc_rate(self, battery_power, soc):
         """dx/dt = -I/Q (Eq. 11)."""
@@ -146,11 +150,8 @@ class QuasiStaticModel:
     def battery_power_limits(self, soc):
         """P_bat range (Eq. 7) from the cell current limits at the affine OCV."""
         v = self.vehicle
-        ocv = self.open_circuit_voltage(soc)
-        power = lambda current: v.cells_in_series * (ocv * current - v.cell_resistance * current ** 2)
-        # above the current of maximum power, more current gives less power: cap there
-        i_max = np.minimum(v.cell_current_max, ocv / (2.0 * v.cell_resistance))
-        return power(v.cell_current_min), power(i_max)
+        return battery_power_limits(self.open_circuit_voltage(soc), v.cells_in_series, v.cell_resistance,
+                                    v.cell_current_min, v.cell_current_max, minimum=np.minimum)
 
     # --- Eq. 16: the simplified model -----------------------------------------------
     def simplified_soc_rate(self, motor_speed, motor_torque):
@@ -176,7 +177,7 @@ class ScalarModel:
         self.motor_max_torque = model.motor_max_torque_table
         self.motor_min_torque = model.motor_min_torque_table
         self.cells, self.resistance, self.capacity_c = v.cells_in_series, v.cell_resistance, v.cell_capacity_c
-        self.aux_battery_power = v.aux_power * (2.0 - v.converter_efficiency)
+        self.aux_battery_power = v.auxiliary_battery_power()
         self.final_drive_ratio, self.final_drive_efficiency = v.final_drive_ratio, v.final_drive_efficiency
         self.gear_ratios, self.gear_efficiencies = list(v.gear_ratios), list(v.gear_efficiencies)
         self.cell_current_min, self.cell_current_max = v.cell_current_min, v.cell_current_max
@@ -187,6 +188,15 @@ class ScalarModel:
     def motor_power(self, motor_speed, motor_torque):
         d0, d1, d2 = (d(motor_speed) for d in self.d)
         return (d0 * motor_torque + d1) * motor_torque + d2
+
+    @staticmethod
+    def motor_torque_at_power(d0, d1, d2, power):
+        """Float path of ``QuasiStaticModel.motor_torque_at_power``; None where even the
+        least-power torque draws more than ``power``."""
+        disc = d1 * d1 - 4.0 * d0 * (d2 - power)
+        if disc < 0.0:
+            return None
+        return (-d1 + math.sqrt(disc)) / (2.0 * d0)
 
     def soc_rate(self, battery_power, soc):
         """-I/Q from Eq. 10 with the affine OCV; None beyond the cells' maximum power."""
@@ -224,7 +234,7 @@ def fit_quasi_static_model(vehicle, torque_points=41):
     soc_mid = 0.5 * (vehicle.soc_min + vehicle.soc_max)
     ocv_mid = a_fit[0] * soc_mid + a_fit[1]
     soc_errors = []
-    aux = vehicle.aux_power * (2.0 - vehicle.converter_efficiency)
+    aux = vehicle.auxiliary_battery_power()
     for speed in motor_speed:
         torque = np.linspace(motor.min_torque(speed), motor.max_torque(speed), torque_points)
         power = motor.electric_power_many(speed, torque)
@@ -233,9 +243,9 @@ def fit_quasi_static_model(vehicle, torque_points=41):
         motor_errors.append(error)
         # Eq. 16: SoC rate of the simple model (fitted motor power, constant OCV at mid-window)
         fitted_power = coefficients[0] * torque ** 2 + coefficients[1] * torque + coefficients[2] + aux
-        disc = ocv_mid ** 2 - 4.0 * vehicle.cell_resistance * fitted_power / vehicle.cells_in_series
-        ok = disc >= 0
-        current = (ocv_mid - np.sqrt(disc[ok])) / (2.0 * vehicle.cell_resistance)
+        current = cell_current_many(ocv_mid, fitted_power, vehicle.cells_in_series, vehicle.cell_resistance)
+        ok = np.isfinite(current)
+        current = current[ok]
         rate = -current / vehicle.cell_capacity_c
         coefficients_b, error_b = _least_squares((torque[ok] ** 2, torque[ok], np.ones(ok.sum())), rate)
         b.append(coefficients_b)

@@ -159,3 +159,12 @@ def with_standstill(trip, position_m, duration_s, window_m=300.0, deceleration=1
     jammed = Trip(trip.name, time[keep], speed[keep], hold(trip.latitude_deg), hold(trip.longitude_deg),
                   hold(trip.altitude_m), trip.start_time_ns, trip.source)
     return jammed, stop_start, float(trip.distance_m[i])
+
+
+def trip_segment(trip, duration_s):
+    """The first ``duration_s`` seconds of a trip (the whole trip for 0)."""
+    if duration_s <= 0 or duration_s >= trip.duration_s:
+        return trip
+    keep = trip.time_s <= duration_s
+    return Trip(trip.name, trip.time_s[keep], trip.speed_mps[keep], trip.latitude_deg[keep],
+                trip.longitude_deg[keep], trip.altitude_m[keep], trip.start_time_ns, trip.source)

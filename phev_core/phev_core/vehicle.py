@@ -102,6 +102,19 @@ class Vehicle:
     def pack_energy_wh(self):
         return self.cells_in_series * self.cell_nominal_voltage * self.cell_capacity_c / 3600.0
 
+    @property
+    def gear_count(self):
+        return len(self.gear_ratios)
+
+    @property
+    def capacity_ah(self):
+        return self.cell_capacity_c / 3600.0
+
+    def auxiliary_battery_power(self, aux_power=None):
+        """Eq. 9: the battery power an auxiliary load (default: the vehicle's own) draws
+        through the DC/DC converter, P_aux (2 - eta_pc)."""
+        return (self.aux_power if aux_power is None else aux_power) * (2.0 - self.converter_efficiency)
+
 
 class _Reader:
     """Reads typed values out of the nested YAML mapping, naming key paths in errors."""

@@ -5,7 +5,7 @@ field names (the plant library's snapshot or a phev_msgs/PlantState), so the sam
 runs in the library closed loop and in the ECMS node.
 """
 
-from phev_plant_sim.plant import Command
+from phev_core.command import Command
 
 
 class EcmsController:

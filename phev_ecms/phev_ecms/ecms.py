@@ -28,7 +28,7 @@ Plain floats throughout: this runs at 100 Hz.
 import math
 from dataclasses import dataclass
 
-from phev_core.components import cell_current
+from phev_core.components import battery_power_limits, cell_current
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG
 
 
@@ -60,10 +60,6 @@ class ECMS:
         self.engine_on = False
         self.next_decision = 0.0
 
-    def reset(self):
-        self.engine_on = False
-        self.next_decision = 0.0
-
     # --- pieces of Eq. 19 ----------------------------------------------------------
     def _battery(self, motor_power, ocv):
         """Cell current for a motor electric power; None beyond the cells' maximum power."""
@@ -74,26 +70,21 @@ class ECMS:
         (as the plant enforces them: no motor discharge at soc_min, no charging at soc_max)."""
         t_min = self.scalar.motor_min_torque(motor_speed)
         t_max = self.scalar.motor_max_torque(motor_speed)
-        i_peak = min(self.current_max, ocv / (2.0 * self.resistance))
-        p_high = self.cells * (ocv * i_peak - self.resistance * i_peak * i_peak) - self.aux
-        p_low = self.cells * (ocv * self.current_min - self.resistance * self.current_min ** 2) - self.aux
+        p_low, p_high = battery_power_limits(ocv, self.cells, self.resistance, self.current_min, self.current_max)
+        p_low, p_high = p_low - self.aux, p_high - self.aux
         if soc <= self.soc_min:
             p_high = min(p_high, 0.0)
         if soc >= self.soc_max:
             p_low = max(p_low, -self.aux)
         # P(T) = d0 T^2 + d1 T + d2 rises with T over the motor's range (its vertex lies far
         # on the generating side), so each power limit bounds T by the right-hand root
-        for power, is_upper in ((p_high, True), (p_low, False)):
-            disc = d1 * d1 - 4.0 * d0 * (d2 - power)
-            if disc < 0.0:
-                if is_upper:            # even the least-power torque exceeds the limit
-                    t_max = min(t_max, -d1 / (2.0 * d0))
-                continue
-            root = (-d1 + math.sqrt(disc)) / (2.0 * d0)
-            if is_upper:
-                t_max = min(t_max, root)
-            else:
-                t_min = max(t_min, root)
+        upper = self.scalar.motor_torque_at_power(d0, d1, d2, p_high)
+        # no root: even the least-power torque exceeds the discharge limit (take it), or
+        # every torque draws more than the charging limit (no bound)
+        t_max = min(t_max, -d1 / (2.0 * d0) if upper is None else upper)
+        lower = self.scalar.motor_torque_at_power(d0, d1, d2, p_low)
+        if lower is not None:
+            t_min = max(t_min, lower)
         return t_min, t_max
 
     def best_split(self, demand, motor_speed, gear, soc, lam, engine_on):
@@ -188,6 +179,15 @@ class ECMS:
             if b - a < tolerance:
                 break
         return 0.5 * (a + b)
+
+    def engine_only(self, demand, motor_speed, gear):
+        """A safe answer when the state cannot be trusted: the engine alone meeting the
+        demand within its full load in ``gear`` (an unknown gear counts as first), motor off."""
+        gear = gear if 1 <= gear <= len(self.gear_ratios) else 1
+        ratio = self.gear_ratios[gear - 1]
+        gain = ratio * self.gear_efficiencies[gear - 1] * self.final_drive_ratio * self.final_drive_efficiency
+        limit = self.scalar.engine_max_torque(max(motor_speed * ratio, self.idle_speed))
+        return True, min(max(demand / gain, 0.0), limit), 0.0
 
     def step(self, time_s, demand, motor_speed, gear, soc, lam):
         """The command for one step: (engine_on, engine torque, motor torque)."""

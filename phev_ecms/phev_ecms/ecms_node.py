@@ -16,31 +16,21 @@ demand within its limits) and flagged. It never stops answering states.
 import math
 import sys
 
-import rclpy
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from phev_core import topics
 from phev_core.errors import InputError
 from phev_core.node_support import declare_parameters, run_node
+from phev_core.plan import plan_from_msg
 from phev_core.quasi_static import fit_quasi_static_model
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.controller import EcmsController
 from phev_ecms.ecms import ECMS
-from phev_ecms.equivalence import CDCSLaw, CostToGoLaw, SoCReferenceLaw
+from phev_ecms.equivalence import FALLBACK_LAW, LAWS, LawSettings, plan_refusal
 from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand
-from phev_planner.plan import plan_from_msg
-
-PLAN_TOPIC = '/phev/plan'
-STATE_TOPIC = '/phev/plant/state'
-COMMAND_TOPIC = '/phev/ecms/command'
-STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-STRATEGIES = {'soc_reference': PowertrainCommand.STRATEGY_SOC_REFERENCE,
-              'cost_to_go': PowertrainCommand.STRATEGY_COST_TO_GO,
-              'cdcs': PowertrainCommand.STRATEGY_CDCS}
-PLAN_METHODS = {'soc_reference': ('detailed', 'simplified'), 'cost_to_go': ('dp',), 'cdcs': ()}
 
 PARAMETERS = (
-    ('strategy', 'soc_reference', 'soc_reference | cost_to_go | cdcs', None, True),
+    ('strategy', 'soc_reference', ' | '.join(LAWS), None, True),
     ('route_id', '', "accept plans of this route only ('' = any)", None, True),
     ('vehicle', '', "vehicle YAML ('' = phev_core's Table 1 vehicle)", None, True),
     ('kp', 600.0, 'PI proportional gain, EUR per unit SoC per unit SoC error', (0.0, 1e5), True),
@@ -52,7 +42,7 @@ PARAMETERS = (
 )
 
 
-def state_problem(msg):
+def state_problem(msg, gears):
     """Why a state cannot be used, or None."""
     for name in ('position_m', 'speed_mps', 'soc', 'wheel_torque_demand_nm', 'motor_speed_radps'):
         value = getattr(msg, name)
@@ -62,8 +52,8 @@ def state_problem(msg):
         return f'soc = {msg.soc} outside [0, 1]'
     if not 0.0 <= msg.speed_mps <= 100.0:
         return f'speed_mps = {msg.speed_mps} outside [0, 100]'
-    if not 1 <= msg.gear <= 5:
-        return f'gear = {msg.gear} outside 1..5'
+    if not 1 <= msg.gear <= gears:
+        return f'gear = {msg.gear} outside 1..{gears}'
     return None
 
 
@@ -73,33 +63,29 @@ class EcmsNode(Node):
         declare_parameters(self, PARAMETERS)
         get = lambda name: self.get_parameter(name).value
         self.strategy = get('strategy')
-        if self.strategy not in STRATEGIES:
-            raise InputError('parameter', 'strategy', self.strategy, f"expected one of {sorted(STRATEGIES)}")
+        if self.strategy not in LAWS:
+            raise InputError('parameter', 'strategy', self.strategy, f"expected one of {sorted(LAWS)}")
+        self.law = LAWS[self.strategy]
         self.route_id = get('route_id')
         self.kp, self.ki = get('kp'), get('ki')
+        self.settings = LawSettings(kp=self.kp, ki=self.ki, lambda0=get('cdcs_lambda0'), final_soc=get('final_soc'))
         self.model = fit_quasi_static_model(load_vehicle(get('vehicle') or default_vehicle_path()))
+        self.gears = len(self.model.vehicle.gear_ratios)
+        self.soc_window = (self.model.vehicle.soc_min, self.model.vehicle.soc_max)
         self.ecms = ECMS(self.model, start_penalty_eur=get('start_penalty_eur'),
                          decision_period_s=get('decision_period_s'))
-        self.default_lambda0, self.default_final_soc = get('cdcs_lambda0'), get('final_soc')
         self.plan = None
-        self.fallback_reason = '' if self.strategy == 'cdcs' else 'no plan received yet'
-        self.controller = EcmsController(self.ecms, self._cdcs_law(None))
+        self.fallback_reason = '' if self.law is FALLBACK_LAW else 'no plan received yet'
+        self.controller = EcmsController(self.ecms, FALLBACK_LAW.from_plan(None, self.settings))
         self.logged = set()
         self.last_stamp = None
         self.last_command = None
         self.states = 0
-        self.command_pub = self.create_publisher(PowertrainCommand, COMMAND_TOPIC, STREAM_QOS)
-        plan_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(DischargePlan, PLAN_TOPIC, self.on_plan, plan_qos)
-        self.create_subscription(PlantState, STATE_TOPIC, self.on_state, STREAM_QOS)
+        self.command_pub = self.create_publisher(PowertrainCommand, topics.COMMAND.name, topics.COMMAND.qos_profile())
+        self.create_subscription(DischargePlan, topics.PLAN.name, self.on_plan, topics.PLAN.qos_profile())
+        self.create_subscription(PlantState, topics.STATE.name, self.on_state, topics.STATE.qos_profile())
         self.out = PowertrainCommand()
         self.get_logger().info(f"strategy {self.strategy}, kp {self.kp}, ki {self.ki}")
-
-    def _cdcs_law(self, plan):
-        lambda0 = plan.lambda0 if plan is not None and plan.lambda0 < 0 else self.default_lambda0
-        final_soc = plan.final_soc if plan is not None else self.default_final_soc
-        return CDCSLaw(final_soc, lambda0, self.kp, self.ki)
 
     def log_once(self, text):
         if text not in self.logged:
@@ -108,25 +94,26 @@ class EcmsNode(Node):
 
     def on_plan(self, msg):
         try:
-            plan = plan_from_msg(msg)
+            plan = plan_from_msg(msg, self.soc_window)
         except InputError as error:
-            self.log_once(f"plan refused: {error}")
+            keeping = 'keeping the last valid plan' if self.plan is not None else 'running CDCS'
+            self.log_once(f"plan refused ({keeping}): {error}")
             return
         if self.route_id and plan.route_id != self.route_id:
-            self.fallback_reason = f"plan for route {plan.route_id!r}, not {self.route_id!r}"
-            self.log_once(f"{self.fallback_reason}: running CDCS")
+            reason = f"plan for route {plan.route_id!r}, not {self.route_id!r}"
+        else:
+            reason = plan_refusal(self.law, plan)
+        if reason is not None:
+            if self.plan is None:
+                self.fallback_reason = reason
+            self.log_once(f"{reason}: {'keeping the last valid plan' if self.plan is not None else 'running CDCS'}")
             return
-        if self.strategy != 'cdcs' and plan.method not in PLAN_METHODS[self.strategy]:
-            self.fallback_reason = f"plan method {plan.method!r} does not serve {self.strategy}"
-            self.log_once(f"{self.fallback_reason}: running CDCS")
+        try:
+            law = self.law.from_plan(plan, self.settings)
+        except (ValueError, IndexError) as error:      # validated plans build; say so if one does not
+            self.log_once(f"plan refused: {self.strategy} cannot be built from it ({error})")
             return
         self.plan = plan
-        if self.strategy == 'soc_reference':
-            law = SoCReferenceLaw(plan, self.kp, self.ki)
-        elif self.strategy == 'cost_to_go':
-            law = CostToGoLaw(plan)
-        else:
-            law = self._cdcs_law(plan)
         self.controller = EcmsController(self.ecms, law)
         self.fallback_reason = ''
         self.get_logger().info(f"using {plan.method} plan for {plan.route_id} ({plan.route.segments} segments)")
@@ -134,17 +121,17 @@ class EcmsNode(Node):
     def on_state(self, msg):
         self.states += 1
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        problem = state_problem(msg)
+        problem = state_problem(msg, self.gears)
         if problem is None and self.last_stamp is not None and stamp < self.last_stamp:
             problem = f'stamp {stamp:.3f} s older than the last state ({self.last_stamp:.3f} s)'
         out = self.out
         out.header = msg.header
         out.step = msg.step
+        strategy_id = FALLBACK_LAW.strategy_id if self.fallback_reason else self.law.strategy_id
         if problem is not None:
             self.log_once(f"invalid state answered with a safe command: {problem}")
             engine_on, engine, motor, lam = self.safe_command(msg)
             out.fallback, out.fallback_reason = True, f'invalid state: {problem}'
-            out.strategy = STRATEGIES['cdcs'] if self.fallback_reason else STRATEGIES[self.strategy]
         else:
             self.last_stamp = stamp
             command = self.controller(msg, time_s=stamp)
@@ -152,7 +139,7 @@ class EcmsNode(Node):
             lam = self.controller.last_lambda
             self.last_command = (engine_on, engine, motor, lam)
             out.fallback, out.fallback_reason = bool(self.fallback_reason), self.fallback_reason
-            out.strategy = STRATEGIES['cdcs'] if self.fallback_reason else STRATEGIES[self.strategy]
+        out.strategy = strategy_id
         out.engine_on = bool(engine_on)
         out.engine_torque_reference_nm = float(engine)
         out.motor_torque_reference_nm = float(motor)
@@ -160,16 +147,12 @@ class EcmsNode(Node):
         self.command_pub.publish(out)
 
     def safe_command(self, msg):
+        """The last valid command, or the engine alone meeting the demand."""
         if self.last_command is not None:
             return self.last_command
-        v = self.model.vehicle
-        demand = msg.wheel_torque_demand_nm if math.isfinite(msg.wheel_torque_demand_nm) else 0.0
-        gear = msg.gear if 1 <= msg.gear <= 5 else 1
-        gain = v.gear_ratios[gear - 1] * v.gear_efficiencies[gear - 1] * v.final_drive_ratio * v.final_drive_efficiency
-        motor_speed = msg.motor_speed_radps if math.isfinite(msg.motor_speed_radps) else 0.0
-        engine_speed = max(motor_speed * v.gear_ratios[gear - 1], v.engine_idle_speed)
-        limit = float(self.model.engine_max_torque(engine_speed))
-        return True, min(max(demand / gain, 0.0), limit), 0.0, 0.0
+        finite = lambda value: value if math.isfinite(value) else 0.0
+        return (*self.ecms.engine_only(finite(msg.wheel_torque_demand_nm), finite(msg.motor_speed_radps), msg.gear),
+                0.0)
 
 
 def main(args=None):

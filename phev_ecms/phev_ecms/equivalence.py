@@ -22,12 +22,19 @@ tuned on the training trips, see config/ecms.yaml.)
 
 The integrators have anti-windup: the integral is clamped to +-``integral_limit``
 (in units of SoC x s).
+
+``LAWS`` is the registry the node, the runner, the report and the launch file read: law
+name -> class, each with its PowertrainCommand.STRATEGY_* id, the plan methods it follows
+and ``from_plan``. Adding a law is one class with those four and one registry line (and
+its STRATEGY_* constant in PowertrainCommand.msg; tests/test_registries.py holds them).
 """
 
 import math
+from dataclasses import dataclass
+
 import numpy as np
 
-from phev_core.components import Table1D, locate
+from phev_core.components import Table1D, bilinear, locate
 
 
 class PI:
@@ -47,8 +54,24 @@ class PI:
         return self.kp * error + self.ki * self.integral
 
 
+@dataclass(frozen=True)
+class LawSettings:
+    """What a law takes besides the plan: the PI gains and CDCS's values without a plan."""
+
+    kp: float = 600.0
+    ki: float = 0.3
+    lambda0: float = -4.6          # EUR per unit SoC, CDCS's lambda0 when no plan gives one
+    final_soc: float = 0.30        # CDCS's x_f when no plan gives one
+
+
 class SoCReferenceLaw:
     name = 'soc_reference'
+    strategy_id = 0                # PowertrainCommand.STRATEGY_SOC_REFERENCE
+    plan_methods = ('detailed', 'simplified')
+
+    @classmethod
+    def from_plan(cls, plan, settings):
+        return cls(plan, settings.kp, settings.ki)
 
     def __init__(self, plan, kp, ki, integral_limit=50.0):
         self.reference_at = Table1D(plan.route.boundaries_m, plan.soc_reference)   # held past the ends
@@ -61,6 +84,14 @@ class SoCReferenceLaw:
 
 class CDCSLaw:
     name = 'cdcs'
+    strategy_id = 2                # PowertrainCommand.STRATEGY_CDCS
+    plan_methods = ()              # needs no plan; takes x_f and lambda0 from any plan it gets
+
+    @classmethod
+    def from_plan(cls, plan, settings):
+        lambda0 = plan.lambda0 if plan is not None and plan.lambda0 < 0 else settings.lambda0
+        final_soc = plan.final_soc if plan is not None else settings.final_soc
+        return cls(final_soc, lambda0, settings.kp, settings.ki)
 
     def __init__(self, final_soc, lambda0, kp, ki, integral_limit=50.0, margin=0.025):
         self.final_soc, self.switch_soc = final_soc, final_soc + margin
@@ -76,6 +107,12 @@ class CDCSLaw:
 
 class CostToGoLaw:
     name = 'cost_to_go'
+    strategy_id = 1                # PowertrainCommand.STRATEGY_COST_TO_GO
+    plan_methods = ('dp',)
+
+    @classmethod
+    def from_plan(cls, plan, settings):
+        return cls(plan)
 
     def __init__(self, plan, smoothing_points=5, lambda_floor=-50.0):
         grid = np.asarray(plan.soc_grid, float)
@@ -95,7 +132,15 @@ class CostToGoLaw:
         u = (soc - self.grid0) / self.grid_step
         j = min(max(int(math.floor(u)), 0), self.points - 2)
         b = min(max(u - j, 0.0), 1.0)
-        row0, row1 = self.slope[i], self.slope[i + 1]
-        low = row0[j] + b * (row0[j + 1] - row0[j])
-        high = row1[j] + b * (row1[j + 1] - row1[j])
-        return low + w * (high - low)
+        return bilinear(self.slope, i, w, j, b)
+
+
+LAWS = {law.name: law for law in (SoCReferenceLaw, CostToGoLaw, CDCSLaw)}
+FALLBACK_LAW = CDCSLaw          # what runs, flagged, while a law has no usable plan
+
+
+def plan_refusal(law, plan):
+    """Why ``law`` cannot follow ``plan`` (None if it can)."""
+    if law.plan_methods and plan.method not in law.plan_methods:
+        return f"plan method {plan.method!r} does not serve {law.name}"
+    return None

@@ -117,7 +117,7 @@ class ConvexPlanner:
             state = cp.Variable(n + 1, name='battery_energy_mj')
             motor_power = cp.Variable(n, name='motor_power_kw')
             d0, d1, d2 = model.motor_coefficients(inputs.motor_speed)
-            aux_kw = v.aux_power * (2.0 - v.converter_efficiency) / POWER_UNIT
+            aux_kw = v.auxiliary_battery_power() / POWER_UNIT
             battery_power = motor_power + aux_kw                                             # Eq. 9 (i)
             p_low, p_high = self._battery_power_limits()
             root_gain = 4.0 * resistance * charge_c / v_nom * POWER_UNIT / ENERGY_UNIT       # c, MJ per kW

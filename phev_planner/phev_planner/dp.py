@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from phev_core.components import cell_current_many
 from phev_core.quasi_static import ELECTRICITY_PRICE_EUR_PER_KWH, FUEL_PRICE_EUR_PER_KG
 from phev_planner.segments import segment_inputs
 
@@ -60,7 +61,7 @@ class DPProblem:
         self.initial_soc, self.final_soc = initial_soc, final_soc
         v = model.vehicle
         self.vehicle = v
-        self.inputs = inputs = segment_inputs(route, model)
+        self.inputs = segment_inputs(route, model)
         self.grid = np.linspace(v.soc_min - margin, v.soc_max + margin, soc_points)
         self.kappa, self.infeasible_cost, self.unreachable_slope = kappa, infeasible_cost, unreachable_slope
         self.grid_penalty = self.penalty(self.grid)
@@ -122,11 +123,9 @@ class DPProblem:
         """x_k+1 for states ``soc`` (shape (..., 1)) and every control of stage k; NaN if infeasible."""
         v, model = self.vehicle, self.model
         power = self.controls['battery_power'][k]
-        ocv = model.a0 * soc + model.a1
-        disc = ocv * ocv - 4.0 * v.cell_resistance * power / v.cells_in_series
-        current = (ocv - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * v.cell_resistance)
-        ok = (disc >= 0) & (current <= v.cell_current_max) & (current >= v.cell_current_min) \
-            & self.controls['feasible'][k]
+        current = cell_current_many(model.a0 * soc + model.a1, power, v.cells_in_series, v.cell_resistance)
+        # NaN (beyond the cells' power) fails both comparisons
+        ok = (current <= v.cell_current_max) & (current >= v.cell_current_min) & self.controls['feasible'][k]
         return np.where(ok, soc - self.inputs.time[k] * current / v.cell_capacity_c, np.nan)
 
     def interpolate(self, values, soc):
@@ -235,17 +234,12 @@ class DPProblem:
         soc[0] = self.initial_soc
         total = 0.0
         for k in range(n):
-            ocv = model.a0 * soc[k] + model.a1
-            disc = ocv * ocv - 4.0 * v.cell_resistance * power[k] / v.cells_in_series
-            if disc < 0:
+            current = float(cell_current_many(model.a0 * soc[k] + model.a1, power[k], v.cells_in_series,
+                                              v.cell_resistance))
+            if not np.isfinite(current):
                 return np.inf, soc
-            current = (ocv - np.sqrt(disc)) / (2.0 * v.cell_resistance)
             soc[k + 1] = soc[k] - inp.time[k] * current / v.cell_capacity_c
             total += FUEL_PRICE_EUR_PER_KG * inp.time[k] * fuel[k] + float(self.penalty(soc[k + 1]))
         if soc[-1] < self.final_soc - 1e-9:
             return np.inf, soc
         return total + float(self.recharge_cost(soc[-1])), soc
-
-
-def solve_dp(model, route, initial_soc, final_soc, **options):
-    return DPProblem(model, route, initial_soc, final_soc, **options).solve()

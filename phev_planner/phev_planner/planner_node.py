@@ -11,27 +11,23 @@ published.
 import sys
 import time
 
-import rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from phev_core import topics
 from phev_core.errors import InputError
 from phev_core.node_support import declare_parameters, run_node
+from phev_core.plan import METHOD_BY_ID, load_plan
 from phev_core.quasi_static import fit_quasi_static_model
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import DischargePlan
 from phev_msgs.srv import ComputePlan
-from phev_planner.plan import METHOD_NAMES, METHODS, compute_plan, load_plan
+from phev_planner.methods import PLANNER_METHODS, compute_plan
 from phev_planner.scenario_route import fit_scenario_route
-
-PLAN_TOPIC = '/phev/plan'
-SERVICE = '/phev/planner/compute_plan'
-PLAN_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMETERS = (
     ('scenario', '', 'scenario YAML: fit the route to its training trips and plan its SoC window', None, True),
     ('plan_file', '', 'plan bag to load and serve instead of computing one at start-up', None, True),
-    ('method', 'detailed', 'detailed | simplified | dp: the method computed at start-up', None, True),
+    ('method', 'detailed', ' | '.join(PLANNER_METHODS) + ': the method computed at start-up', None, True),
     ('vehicle', '', "vehicle YAML ('' = phev_core's Table 1 vehicle)", None, True),
     ('segment_m', 100.0, 'route model segment length', (10.0, 10000.0), True),
     ('soc_points', 400, 'DP SoC grid points M', (10, 5000), True),
@@ -45,15 +41,15 @@ class PlannerNode(Node):
         get = lambda name: self.get_parameter(name).value
         self.model = fit_quasi_static_model(load_vehicle(get('vehicle') or default_vehicle_path()))
         self.soc_points = get('soc_points')
-        self.publisher = self.create_publisher(DischargePlan, PLAN_TOPIC, PLAN_QOS)
+        self.publisher = self.create_publisher(DischargePlan, topics.PLAN.name, topics.PLAN.qos_profile())
         if get('plan_file'):
             self.plan = load_plan(get('plan_file'))
             self.route = self.plan.route
             self.get_logger().info(f"loaded {self.plan.method} plan for {self.plan.route_id} from {get('plan_file')}")
         elif get('scenario'):
             method = get('method')
-            if method not in METHODS:
-                raise InputError('parameter', 'method', method, f"expected one of {sorted(METHODS)}")
+            if method not in PLANNER_METHODS:
+                raise InputError('parameter', 'method', method, f"expected one of {sorted(PLANNER_METHODS)}")
             scenario, fit = fit_scenario_route(get('scenario'), get('segment_m'))
             self.route = fit.model
             self.get_logger().info(f"route {scenario.route_id}: {fit.model.segments} segments; planning {method}")
@@ -62,7 +58,7 @@ class PlannerNode(Node):
         else:
             raise InputError('parameter', 'scenario', '', 'give a scenario or a plan_file')
         self.publish(self.plan)
-        self.create_service(ComputePlan, SERVICE, self.on_compute_plan)
+        self.create_service(ComputePlan, topics.COMPUTE_PLAN_SERVICE, self.on_compute_plan)
 
     def publish(self, plan):
         plan.stamp_ns = self.get_clock().now().nanoseconds
@@ -72,11 +68,11 @@ class PlannerNode(Node):
             f"predicted cost {plan.predicted_cost_eur:.4f} EUR, {plan.size_bytes} bytes")
 
     def on_compute_plan(self, request, response):
-        method = METHOD_NAMES.get(request.method)
+        method = METHOD_BY_ID.get(request.method)
         route_id = request.route_id or self.route.route_id
         try:
             if method is None:
-                raise InputError('request', 'method', request.method, f"expected one of {sorted(METHOD_NAMES)}")
+                raise InputError('request', 'method', request.method, f"expected one of {sorted(METHOD_BY_ID)}")
             if route_id != self.route.route_id:
                 raise InputError('request', 'route_id', route_id, f"this planner serves {self.route.route_id!r}")
             start = time.perf_counter()

@@ -87,9 +87,7 @@ def powertrain_capability(model, inputs):
     _, motor_max = model.motor_torque_limits(inputs.motor_speed)
     d0, d1, d2 = model.motor_coefficients(inputs.motor_speed)
     _, battery_max = model.battery_power_limits(v.soc_min)
-    power = battery_max - v.aux_power * (2.0 - v.converter_efficiency)
-    root = np.sqrt(np.maximum(d1 * d1 - 4.0 * d0 * (d2 - power), 0.0))
-    motor_max = np.minimum(motor_max, (-d1 + root) / (2.0 * d0))
+    motor_max = np.minimum(motor_max, model.motor_torque_at_power(d0, d1, d2, battery_max - v.auxiliary_battery_power()))
     g = inputs.gear - 1
     engine_max = np.where(inputs.engine_usable, model.engine_max_torque(inputs.engine_speed), 0.0)
     return v.final_drive_efficiency * v.final_drive_ratio * (

@@ -34,8 +34,9 @@ Physics and rules (all limits hold in every step):
 import math
 from dataclasses import dataclass, field
 
+from phev_core.command import Command
 from phev_core.components import Battery, Engine, Motor
-from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG
+from phev_core.quasi_static import energy_cost_eur
 from phev_plant_sim.road import GradeProfile, SpeedReference
 
 GRAVITY = 9.81
@@ -48,13 +49,6 @@ FAULT_COMMAND_STALE = 4
 FAULT_COMMAND_TIMEOUT = 8
 FAULT_BATTERY_LIMIT = 16
 FAULT_SPEED_SHORTFALL = 32
-
-
-@dataclass(frozen=True)
-class Command:
-    engine_on: bool
-    engine_torque_nm: float
-    motor_torque_nm: float
 
 
 @dataclass(frozen=True)
@@ -158,7 +152,7 @@ class TripResult:
     fault_count: int
     energy: EnergyLedger
     electric_energy_j: float        # battery terminal energy out (net)
-    cost_eur: float
+    cost_eur: float                 # energy_cost_eur: fuel + net battery energy
     trace: dict = field(default_factory=dict)
 
 
@@ -176,10 +170,10 @@ class Plant:
         self._drag = 0.5 * v.air_density * v.drag_coefficient * v.frontal_area
         self._fr, self._rf, self._eta_f = v.rolling_resistance, v.final_drive_ratio, v.final_drive_efficiency
         self._gear_ratio, self._gear_eff = list(v.gear_ratios), list(v.gear_efficiencies)
-        self._base_aux = v.aux_power * (2.0 - v.converter_efficiency)   # Eq. 9
+        self._base_aux = v.auxiliary_battery_power()
         self._aux = self._base_aux
-        self._converter_factor = 2.0 - v.converter_efficiency
-        self._capacity_ah = v.cell_capacity_c / 3600.0
+        self._gears = v.gear_count
+        self._capacity_ah = v.capacity_ah
         self.reset()
 
     def reset(self):
@@ -227,7 +221,7 @@ class Plant:
             kickdown = self.demand > capability
         if kickdown or (gear > 1 and engine_speed < c.downshift_speed):
             gear -= 1
-        elif gear < 5 and engine_speed > c.upshift_speed and not self._kicked_down:
+        elif gear < self._gears and engine_speed > c.upshift_speed and not self._kicked_down:
             gear += 1
         self._kicked_down = kickdown
         self.gear = gear
@@ -275,8 +269,27 @@ class Plant:
         return Command(False, 0.0, self.demand / (self._rf * (self._eta_f if self.demand >= 0 else 1.0 / self._eta_f)))
 
     def step(self, command, extra_faults=0):
-        """Apply ``command`` within every limit and integrate from step k to k+1."""
-        c, dt = self.config, self.config.dt
+        """Apply ``command`` within every limit and integrate from step k to k+1, in the
+        named phases below (each enforces its own limits and returns the fault bits it set)."""
+        command, flags = self._accept_command(command, extra_faults)
+        self._update_aux()
+        v0 = self.speed
+        wheel_speed = v0 / self._rw
+        motor_speed = wheel_speed * self._rf
+        engine = self._engine_phase(command, motor_speed)
+        flags |= engine[-1]
+        electric = self._motor_and_battery_phase(command, motor_speed)
+        flags |= electric[-1]
+        wheels = self._wheels_phase(engine, electric[0])
+        flags |= wheels[-1]
+        motion = self._longitudinal_phase(wheels[3], v0)
+        self._book_ledger(engine, electric, wheels, motion, v0, wheel_speed, motor_speed)
+        self._advance(engine, electric, wheels, motion, v0, flags)
+        return flags
+
+    def _accept_command(self, command, extra_faults):
+        """The limp-home rule: a missing or non-finite command is replaced by the last valid
+        one (or, before any, by ``limp_home_command``)."""
         flags = extra_faults
         if command is None or not (math.isfinite(command.engine_torque_nm) and math.isfinite(command.motor_torque_nm)):
             if command is not None:
@@ -284,17 +297,21 @@ class Plant:
             command = self.last_valid or self.limp_home_command()
         else:
             self.last_valid = command
+        return command, flags
 
-        if c.extra_aux is not None:
-            start, end, power = c.extra_aux
-            inside = start <= self.k * dt < end
-            self._aux = self._base_aux + (power * self._converter_factor if inside else 0.0)
-        v0 = self.speed
-        wheel_speed = v0 / self._rw
-        motor_speed = wheel_speed * self._rf
+    def _update_aux(self):
+        """The auxiliary load of this step (Eq. 9), with the disturbance's extra load in its window."""
+        if self.config.extra_aux is not None:
+            start, end, power = self.config.extra_aux
+            inside = start <= self.k * self.config.dt < end
+            self._aux = self._base_aux + (self.vehicle.auxiliary_battery_power(power) if inside else 0.0)
+
+    def _engine_phase(self, command, motor_speed):
+        """Engine start/stop, clutch, torque lag within full load, fuel from the map.
+        Returns (speed, torque, fuel rate, clutch closed, gear engine speed, ratio, gearbox efficiency, faults)."""
+        flags = 0
+        dt = self.config.dt
         ratio, eta_gb = self._gear_ratio[self.gear - 1], self._gear_eff[self.gear - 1]
-
-        # engine
         if command.engine_on and not self.engine_on:
             self.engine_starts += 1
         self.engine_on = bool(command.engine_on)
@@ -317,8 +334,13 @@ class Plant:
             self.engine_torque = 0.0
         engine_torque = self.engine_torque
         fuel_rate = self.engine.fuel_rate(engine_speed, engine_torque) if self.engine_on else 0.0
+        return engine_speed, engine_torque, fuel_rate, clutch_closed, gear_engine_speed, ratio, eta_gb, flags
 
-        # motor and battery
+    def _motor_and_battery_phase(self, command, motor_speed):
+        """Motor torque within its limits, battery power within Eq. 7 and the SoC limits (the
+        motor torque is reduced until it is), cell current. Returns (motor torque, motor
+        electric power, cell current, battery power, OCV, faults)."""
+        flags = 0
         motor_torque = command.motor_torque_nm
         t_min, t_max = self.motor.min_torque(motor_speed), self.motor.max_torque(motor_speed)
         if motor_torque < t_min or motor_torque > t_max:
@@ -326,9 +348,7 @@ class Plant:
             motor_torque = min(max(motor_torque, t_min), t_max)
         battery = self.battery
         ocv = battery.ocv(self.soc)
-        p_low = battery.power(ocv, battery.current_min)
-        i_peak = min(battery.current_max, ocv / (2.0 * battery.resistance))
-        p_high = battery.power(ocv, i_peak)
+        p_low, p_high = battery.power_limits(ocv)
         if self.soc <= battery.soc_min:
             p_high = min(p_high, self._aux)      # the motor may not discharge; aux stays supplied
         if self.soc >= battery.soc_max:
@@ -342,22 +362,31 @@ class Plant:
             p_battery = p_motor + self._aux
         current = battery.current(ocv, p_battery)
         if current is None:     # only at the cells' maximum-power point; cap there
-            current = i_peak
+            current = min(battery.current_max, ocv / (2.0 * battery.resistance))
         current = min(max(current, battery.current_min), battery.current_max)
         p_battery = battery.power(ocv, current)
+        return motor_torque, p_motor, current, p_battery, ocv, flags
 
-        # wheels (Eq. 2) and brakes
+    def _wheels_phase(self, engine, motor_torque):
+        """Eq. 2 with the sign-dependent final-drive efficiency; friction brakes add what a
+        braking demand needs beyond the powertrain; a positive shortfall is flagged.
+        Returns (shaft torque, powertrain torque at the wheels, brake torque, wheel torque, faults)."""
+        flags = 0
+        _, engine_torque, _, clutch_closed, _, ratio, eta_gb, _ = engine
         shaft_torque = motor_torque + (eta_gb * ratio * engine_torque if clutch_closed else 0.0)
         eta_f = self._eta_f if shaft_torque >= 0.0 else 1.0 / self._eta_f
         powertrain_torque = eta_f * self._rf * shaft_torque
         demand = self.demand
         brake = powertrain_torque - demand if demand < 0.0 and powertrain_torque > demand else 0.0
-        if demand > 0.0 and powertrain_torque < demand - c.shortfall_tolerance_nm:
+        if demand > 0.0 and powertrain_torque < demand - self.config.shortfall_tolerance_nm:
             flags |= FAULT_SPEED_SHORTFALL
             self.shortfall_steps += 1
-        wheel_torque = powertrain_torque - brake
+        return shaft_torque, powertrain_torque, brake, powertrain_torque - brake, flags
 
-        # longitudinal dynamics (the car does not roll backwards: brakes hold it)
+    def _longitudinal_phase(self, wheel_torque, v0):
+        """m_e dv/dt = F_wheel - F_aero - F_roll - F_grade; the car does not roll backwards
+        (brakes hold it). Returns (acceleration, v1, v_mid, rolling force used, climbing force)."""
+        dt = self.config.dt
         grade = self.grade
         force = wheel_torque / self._rw
         aero = self._drag * v0 * v0
@@ -375,8 +404,17 @@ class Plant:
                 v1, acceleration = 0.0, -v0 / dt
         v_mid = 0.5 * (v0 + v1)
         self.position += v_mid * dt
+        return acceleration, v1, v_mid, rolling_used, climbing
 
-        # energy ledger (drivetrain powers at the step's start speed, road loads at mid speed)
+    def _book_ledger(self, engine, electric, wheels, motion, v0, wheel_speed, motor_speed):
+        """The energy ledger (drivetrain powers at the step's start speed, road loads at mid
+        speed; the force mismatch between the two lands in the ledger's residual)."""
+        dt = self.config.dt
+        engine_speed, engine_torque, fuel_rate, clutch_closed, gear_engine_speed, _, eta_gb, _ = engine
+        motor_torque, p_motor, current, _, ocv, _ = electric
+        shaft_torque, powertrain_torque, brake, _, _ = wheels
+        _, v1, v_mid, rolling_used, climbing = motion
+        battery = self.battery
         led = self.ledger
         led.fuel_chemical += fuel_rate * FUEL_LHV_J_PER_KG * dt
         led.engine_loss += (fuel_rate * FUEL_LHV_J_PER_KG - engine_torque * engine_speed) * dt
@@ -394,9 +432,15 @@ class Plant:
         led.rolling_loss += rolling_used * v_mid * dt
         led.climbing_work += climbing * v_mid * dt if (v0 > 0.0 or v1 > 0.0) else 0.0
         led.kinetic_change += 0.5 * self._me * (v1 * v1 - v0 * v0)
-        # force mismatch between start- and mid-speed accounting lands in the ledger's residual
 
-        # battery state and figures
+    def _advance(self, engine, electric, wheels, motion, v0, flags):
+        """Battery state and trip figures, then step k+1: driver integral, gear, demand."""
+        c, dt = self.config, self.config.dt
+        battery = self.battery
+        fuel_rate = engine[2]
+        motor_torque, _, current, p_battery, ocv, _ = electric
+        brake = wheels[2]
+        acceleration, v1 = motion[0], motion[1]
         self.soc -= current * dt / battery.capacity_c
         self.ah_throughput += abs(current) * dt / 3600.0
         self.electric_energy += p_battery * dt
@@ -410,8 +454,6 @@ class Plant:
         self.last = dict(current=current, voltage=battery.cells * ocv - battery.cells * battery.resistance * current,
                          power=p_battery, motor_torque=motor_torque, brake=brake, fuel_rate=fuel_rate,
                          acceleration=acceleration)
-
-        # advance to k+1: driver integral, gear, demand
         self.speed = v1
         self.k += 1
         k = min(self.k, self.steps - 1)
@@ -419,7 +461,6 @@ class Plant:
         self.driver_integral = min(max(integral, -c.driver_integral_limit), c.driver_integral_limit)
         self._update_gear()
         self._update_demand()
-        return flags
 
     def _torque_for_power(self, motor_speed, torque, power):
         """Motor torque between 0 and ``torque`` whose electric power is ``power`` (bisection)."""
@@ -440,7 +481,6 @@ class Plant:
         steps = max(self.k, 1)
         dt = self.config.dt
         duration = self.k * dt
-        electricity = max(self.electric_energy, 0.0) / 3.6e6 * 0.12
         return TripResult(
             duration_s=duration, distance_m=self.position, fuel_kg=self.fuel_used,
             ah_throughput=self.ah_throughput,
@@ -449,7 +489,7 @@ class Plant:
             speed_rms_error_mps=math.sqrt(self.squared_speed_error / steps),
             shortfall_steps=self.shortfall_steps, fault_steps=self.fault_steps, fault_count=self.fault_count,
             energy=self.ledger, electric_energy_j=self.electric_energy,
-            cost_eur=self.fuel_used * FUEL_PRICE_EUR_PER_KG + electricity, trace=trace or {})
+            cost_eur=energy_cost_eur(self.fuel_used, self.electric_energy), trace=trace or {})
 
 
 TRACE_FIELDS = ('time_s', 'position_m', 'speed_mps', 'speed_reference_mps', 'soc', 'battery_current_a',

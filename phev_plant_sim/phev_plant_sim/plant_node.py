@@ -18,24 +18,20 @@ The last state has trip_finished = true; then the node stops spinning and exits.
 import sys
 import time
 
-import rclpy
 from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.clock import Clock as SteadyClock, ClockType
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from phev_core import topics
+from phev_core.command import command_from_msg
 from phev_core.errors import InputError
 from phev_core.node_support import declare_parameters, run_node
-from phev_core.trip import Trip, with_standstill
+from phev_core.trip import trip_segment, with_standstill
 from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import PlantState, PowertrainCommand
-from phev_plant_sim.plant import FAULT_COMMAND_STALE, FAULT_COMMAND_TIMEOUT, Command, Plant, PlantConfig
-
-STATE_TOPIC = '/phev/plant/state'
-COMMAND_TOPIC = '/phev/ecms/command'
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+from phev_plant_sim.plant import FAULT_COMMAND_STALE, FAULT_COMMAND_TIMEOUT, Plant, PlantConfig
 
 _SNAPSHOT_FIELDS = ('position_m', 'speed_mps', 'speed_reference_mps', 'acceleration_mps2', 'grade_rad',
                     'wheel_torque_demand_nm', 'soc', 'battery_current_a', 'battery_voltage_v', 'battery_power_w',
@@ -57,19 +53,6 @@ def snapshot_to_msg(snapshot, stamp_ns, msg=None):
     msg.fault_count = snapshot.fault_count
     msg.trip_finished = bool(snapshot.trip_finished)
     return msg
-
-
-def command_from_msg(msg):
-    return Command(bool(msg.engine_on), msg.engine_torque_reference_nm, msg.motor_torque_reference_nm)
-
-
-def trip_segment(trip, duration_s):
-    """The first ``duration_s`` seconds of a trip (the whole trip for 0)."""
-    if duration_s <= 0 or duration_s >= trip.duration_s:
-        return trip
-    keep = trip.time_s <= duration_s
-    return Trip(trip.name, trip.time_s[keep], trip.speed_mps[keep], trip.latitude_deg[keep],
-                trip.longitude_deg[keep], trip.altitude_m[keep], trip.start_time_ns, trip.source)
 
 
 # name, default, description, (low, high) or None, read-only
@@ -118,8 +101,9 @@ class PlantNode(Node):
         self.stale_commands = 0
         self.timeouts = 0
 
-        self.state_pub = self.create_publisher(PlantState, STATE_TOPIC, STATE_QOS)
-        self.create_subscription(PowertrainCommand, COMMAND_TOPIC, self.on_command, STATE_QOS)
+        self.command_topic = self.resolve_topic_name(topics.COMMAND.name)
+        self.state_pub = self.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
+        self.create_subscription(PowertrainCommand, topics.COMMAND.name, self.on_command, topics.COMMAND.qos_profile())
         self.get_logger().info(
             f"replaying {trip.name} ({trip.length_m / 1000:.2f} km, {trip.duration_s:.0f} s, "
             f"{self.plant.steps} steps) in {self.mode} mode from SoC {get('initial_soc'):.3f}")
@@ -127,7 +111,7 @@ class PlantNode(Node):
         if self.mode == 'lockstep':
             # The plant is the sim-time source: it stamps from its step count and does not
             # subscribe to its own /clock (use_sim_time stays off for this node).
-            self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+            self.clock_pub = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.depth)
             self.started = False
             self.waiting_since = time.monotonic()
             # on the steady clock: sim time only moves when this node publishes /clock
@@ -201,12 +185,12 @@ class PlantNode(Node):
         if not self.started:
             # start once a controller listens and answers: a first state sent before the
             # subscriber is matched would be lost (volatile QoS)
-            if self.state_pub.get_subscription_count() and self.count_publishers(COMMAND_TOPIC):
+            if self.state_pub.get_subscription_count() and self.count_publishers(self.command_topic):
                 self.started = True
                 self.waiting_since = time.monotonic()
                 self.publish_state()
             else:
-                self.get_logger().info('waiting for a controller on ' + COMMAND_TOPIC, throttle_duration_sec=5.0)
+                self.get_logger().info('waiting for a controller on ' + self.command_topic, throttle_duration_sec=5.0)
             return
         timeout = self.get_parameter('command_timeout_s').value
         if time.monotonic() - self.waiting_since > timeout:

@@ -7,7 +7,7 @@ more than they allow, so it is a clean reference for tests and benchmarks.
 """
 
 from phev_core.components import Engine, Motor
-from phev_plant_sim.plant import Command
+from phev_core.command import Command
 
 
 class RuleController:

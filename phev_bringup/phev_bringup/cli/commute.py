@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from phev_bringup.report import report
-from phev_bringup.runner import DISTURBANCE_STRATEGIES, STRATEGIES, RunSpec, plan_scenario, run_all
+from phev_bringup.runner import DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, plan_scenario, run_all
 from phev_core.errors import InputError
 
 
@@ -21,7 +21,8 @@ def build_parser():
     parser.add_argument('--scenario', required=True, help='scenario YAML')
     parser.add_argument('--out', required=True, help='output directory (plans/, runs/, report.md, figures)')
     parser.add_argument('--force', action='store_true', help='replace an existing output directory')
-    parser.add_argument('--strategies', help=f"comma-separated of {', '.join(STRATEGIES)} (default: the four of "
+    parser.add_argument('--vehicle', default='', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
+    parser.add_argument('--strategies', help=f"comma-separated of {', '.join(RUN_STRATEGIES)} (default: the four of "
                                              "Table 3; with a disturbance: soc_ref_detailed, soc_ref_replan, cost_to_go)")
     parser.add_argument('--disturbance', metavar='POSITION_M:DURATION_S[:AUX_W]',
                         help="the traffic-jam experiment (Sec. 6): stand still for DURATION_S at the slowest point "
@@ -42,11 +43,11 @@ def main(argv=None):
     try:
         disturbance = parse_disturbance(args.disturbance) if args.disturbance else None
         default = DISTURBANCE_STRATEGIES if disturbance or scenario_disturbance(args.scenario) else \
-            ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cdcs')
+            TABLE3_STRATEGIES
         strategies = [s.strip() for s in (args.strategies or ','.join(default)).split(',') if s.strip()]
-        unknown = [s for s in strategies if s not in STRATEGIES]
+        unknown = [s for s in strategies if s not in RUN_STRATEGIES]
         if unknown or not strategies:
-            raise InputError('--strategies', 'strategies', args.strategies, f"unknown {unknown}; use {list(STRATEGIES)}")
+            raise InputError('--strategies', 'strategies', args.strategies, f"unknown {unknown}; use {list(RUN_STRATEGIES)}")
         out = Path(args.out)
         if out.exists():
             if not args.force:
@@ -54,16 +55,16 @@ def main(argv=None):
             shutil.rmtree(out)
         out.mkdir(parents=True)
         started = time.monotonic()
-        scenario, plans = plan_scenario(args.scenario, out, log)
+        scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle)
         disturbance = disturbance or scenario_disturbance(args.scenario)
         if disturbance:
             log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
                 f"{disturbance[2]:.0f} W extra aux load")
         trips = scenario.validation[:args.trips] if args.trips else scenario.validation
         specs = [RunSpec(name=f"{trip.name}_{strategy}", strategy=strategy, trip_bag=str(trip),
-                         plan_bag=str(plans[STRATEGIES[strategy][1]]), out_dir=str(out / 'runs' / f"{trip.name}_{strategy}"),
+                         plan_bag=str(plans[RUN_STRATEGIES[strategy].plan_method]), out_dir=str(out / 'runs' / f"{trip.name}_{strategy}"),
                          initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
-                         disturbance=disturbance, final_soc=scenario.final_soc)
+                         disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
                  for trip in trips for strategy in strategies]
         log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
         outcome = run_all(specs, jobs=args.jobs, log=log)

@@ -2,7 +2,6 @@
 
 import argparse
 import sys
-from pathlib import Path
 
 from phev_core.errors import InputError
 from phev_core.scenario import find_scenarios, load_scenario

@@ -1,0 +1,254 @@
+"""Plans: what the server ships to the car (a SoC reference, Sec. 3.1, or a cost-to-go,
+Sec. 3.2), with the route model they were computed on, as phev_msgs/DischargePlan and as
+a one-message MCAP plan bag.
+
+This is the contract between the planner (which computes plans) and the ECMS (which
+follows them): neither imports the other. ``validate_plan`` is the one check every plan
+passes at a boundary (a message from the network, a bag from disk), so that a malformed
+plan is refused with its reason instead of failing later inside a 100 Hz callback.
+"""
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from phev_core.errors import InputError
+from phev_core.route_model import RouteModel
+from phev_core.topics import PLAN
+
+
+@dataclass(frozen=True)
+class PlanMethod:
+    """A planner method as the plan message names it."""
+
+    name: str
+    msg_id: int            # the value of DischargePlan.<msg_constant>
+    msg_constant: str
+    cost_to_go: bool       # the plan carries J(z, x) on a SoC grid (else only a SoC reference)
+
+
+# The methods a plan can come from; phev_planner.methods registers how each is computed.
+PLAN_METHODS = {m.name: m for m in (
+    PlanMethod('detailed', 0, 'METHOD_CONVEX_DETAILED', cost_to_go=False),       # SOCP, Eqs. 14-15
+    PlanMethod('simplified', 1, 'METHOD_CONVEX_SIMPLIFIED', cost_to_go=False),   # QCLP, Eq. 16
+    PlanMethod('dp', 2, 'METHOD_DYNAMIC_PROGRAMMING', cost_to_go=True),          # DP, Eq. 17
+)}
+METHOD_BY_ID = {m.msg_id: m.name for m in PLAN_METHODS.values()}
+# How far a SoC reference may sit outside the vehicle's SoC window (DP grids extend 0.02 beyond it)
+SOC_WINDOW_TOLERANCE = 0.03
+
+
+@dataclass
+class Plan:
+    route_id: str
+    method: str
+    route: RouteModel
+    initial_soc: float
+    final_soc: float
+    soc_reference: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lambda0: float = 0.0
+    soc_grid: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    cost_to_go: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.float32))
+    predicted_fuel_kg: float = 0.0
+    predicted_cost_eur: float = 0.0
+    solver: str = ''
+    status: str = ''
+    solve_time_s: float = 0.0
+    stamp_ns: int = 0
+    log: list = field(default_factory=list)
+
+    def fields(self):
+        """DischargePlan fields (without the header) as plain values and arrays."""
+        route = self.route
+        values = dict(
+            route_id=self.route_id, method=PLAN_METHODS[self.method].msg_id,
+            segment_boundaries_m=np.asarray(route.boundaries_m, float),
+            boundary_altitude_m=np.asarray(route.boundary_altitude, float),
+            boundary_speed_mps=np.asarray(route.boundary_speed, float),
+            segment_speed_mps=np.asarray(route.speed, float), segment_grade_rad=np.asarray(route.grade, float),
+            segment_time_s=np.asarray(route.travel_time, float),
+            initial_soc=float(self.initial_soc), final_soc=float(self.final_soc),
+            soc_reference=np.asarray(self.soc_reference, float), lambda0=float(self.lambda0),
+            soc_grid=np.asarray(self.soc_grid, np.float32), cost_to_go=np.asarray(self.cost_to_go, np.float32).ravel(),
+            predicted_fuel_kg=float(self.predicted_fuel_kg), predicted_cost_eur=float(self.predicted_cost_eur),
+            solver=self.solver, status=self.status, solve_time_s=float(self.solve_time_s))
+        return {name: np.ascontiguousarray(value) if isinstance(value, np.ndarray) else value
+                for name, value in values.items()}
+
+    def to_msg(self, msg_class):
+        """An rclpy phev_msgs.msg.DischargePlan (pass the class: this module has no rclpy)."""
+        msg = msg_class()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(self.stamp_ns), 1_000_000_000)
+        msg.header.frame_id = 'route'
+        for name, value in self.fields().items():
+            setattr(msg, name, value.tolist() if isinstance(value, np.ndarray) and value.dtype == float else value)
+        return msg
+
+    def serialize(self):
+        """CDR bytes of the DischargePlan message (what goes over the wire and into bags)."""
+        from phev_core.bag_types import typestore
+
+        store = typestore()
+        types = store.types
+        header = types['std_msgs/msg/Header'](
+            stamp=types['builtin_interfaces/msg/Time'](sec=int(self.stamp_ns) // 1_000_000_000,
+                                                        nanosec=int(self.stamp_ns) % 1_000_000_000),
+            frame_id='route')
+        return bytes(store.serialize_cdr(types[PLAN.type](header=header, **self.fields()), PLAN.type))
+
+    @property
+    def size_bytes(self):
+        return len(self.serialize())
+
+    def save(self, path, force=False):
+        """Write the plan as a rosbag2 MCAP directory with one message on /phev/plan."""
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        from phev_core.bag_types import typestore
+
+        path = Path(path)
+        if path.exists():
+            if not force:
+                raise InputError(path, 'output', str(path), 'exists already; use --force to replace it')
+            import shutil
+            shutil.rmtree(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        store = typestore()
+        with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            writer.set_custom_data('phev.plan_method', self.method)
+            writer.set_custom_data('phev.route_id', self.route_id)
+            connection = writer.add_connection(PLAN.absolute, PLAN.type, typestore=store,
+                                               offered_qos_profiles=[PLAN.bag_qos()])
+            writer.write(connection, max(int(self.stamp_ns), 1), self.serialize())
+        return path
+
+
+def _problem(name, value, text):
+    raise InputError('plan', name, value, text)
+
+
+def _finite(name, values):
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        _problem(name, float(values[bad[0]]), f"not finite (element {int(bad[0])} of {values.size})")
+
+
+def validate_plan(plan, soc_window=None):
+    """Refuse a plan the ECMS could not follow: array lengths against the route, finite
+    values, increasing boundaries and SoC grid, SoC values within [0, 1] (and within
+    ``soc_window`` = (soc_min, soc_max) +- SOC_WINDOW_TOLERANCE when given). Raises
+    InputError naming the field and value; returns the plan."""
+    route = plan.route
+    boundaries = np.asarray(route.boundaries_m, float)
+    n = len(boundaries) - 1
+    if n < 1:
+        _problem('segment_boundaries_m', len(boundaries), 'a route needs at least 2 boundaries')
+    _finite('segment_boundaries_m', boundaries)
+    if np.any(np.diff(boundaries) <= 0.0):
+        k = int(np.flatnonzero(np.diff(boundaries) <= 0.0)[0])
+        _problem('segment_boundaries_m', float(boundaries[k + 1]), f"not increasing after {boundaries[k]:g} m (index {k + 1})")
+    for name, values in (('boundary_speed_mps', route.boundary_speed), ('boundary_altitude_m', route.boundary_altitude)):
+        values = np.asarray(values, float)
+        if len(values) != n + 1:
+            _problem(name, len(values), f"expected {n + 1} values, one per segment boundary")
+        _finite(name, values)
+    if np.any(np.asarray(route.boundary_speed) < 0.0):
+        _problem('boundary_speed_mps', float(np.min(route.boundary_speed)), 'negative speed')
+    for name in ('initial_soc', 'final_soc'):
+        value = getattr(plan, name)
+        if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+            _problem(name, value, 'expected a SoC in [0, 1]')
+    low, high = (0.0, 1.0) if soc_window is None else (max(0.0, soc_window[0] - SOC_WINDOW_TOLERANCE),
+                                                        min(1.0, soc_window[1] + SOC_WINDOW_TOLERANCE))
+    method = PLAN_METHODS[plan.method]
+    reference = np.asarray(plan.soc_reference, float)
+    if len(reference) != n + 1 and not (method.cost_to_go and len(reference) == 0):
+        _problem('soc_reference', len(reference), f"expected {n + 1} values, one per segment boundary")
+    _finite('soc_reference', reference)
+    if reference.size and (reference.min() < low or reference.max() > high):
+        worst = reference.min() if reference.min() < low else reference.max()
+        _problem('soc_reference', round(float(worst), 4), f"outside the SoC window [{low:.2f}, {high:.2f}]")
+    if not math.isfinite(plan.lambda0):
+        _problem('lambda0', plan.lambda0, 'expected a finite equivalence factor, EUR per unit SoC')
+    if method.cost_to_go:
+        grid = np.asarray(plan.soc_grid, float)
+        if len(grid) < 2:
+            _problem('soc_grid', len(grid), f"a {plan.method} plan needs a SoC grid of at least 2 points")
+        _finite('soc_grid', grid)
+        step = np.diff(grid)
+        if np.any(step <= 0.0):
+            _problem('soc_grid', float(grid[int(np.flatnonzero(step <= 0.0)[0]) + 1]), 'not increasing')
+        if np.ptp(step) > 1e-3 * step.mean() + 1e-7:
+            _problem('soc_grid', f"steps {step.min():.6g}..{step.max():.6g}", 'not uniform')
+        if grid[0] < -0.1 or grid[-1] > 1.1:
+            _problem('soc_grid', f"{grid[0]:.3f}..{grid[-1]:.3f}", 'outside [0, 1] by more than 0.1')
+        cost = np.asarray(plan.cost_to_go)
+        if cost.shape != (n + 1, len(grid)):
+            _problem('cost_to_go', 'x'.join(map(str, cost.shape)) or '0',
+                     f"expected {n + 1} x {len(grid)} values for the route and SoC grid")
+        _finite('cost_to_go', cost.ravel())
+    return plan
+
+
+def plan_from_msg(msg, soc_window=None):
+    """A validated Plan from a DischargePlan message (rclpy or rosbags); InputError if it
+    is malformed (see ``validate_plan``)."""
+    arrays = lambda name: np.asarray(getattr(msg, name), dtype=float)
+    boundaries = arrays('segment_boundaries_m')
+    grid = np.asarray(msg.soc_grid, dtype=np.float32)
+    cost = np.asarray(msg.cost_to_go, dtype=np.float32)
+    if grid.size:
+        rows = cost.size // grid.size
+        if rows * grid.size != cost.size or rows != len(boundaries):
+            raise InputError('plan', 'cost_to_go', cost.size,
+                             f"expected {len(boundaries)} x {grid.size} values for the route and SoC grid")
+        cost = cost.reshape(rows, grid.size)
+    else:
+        cost = np.zeros((0, 0), np.float32)
+    method = METHOD_BY_ID.get(int(msg.method))
+    if method is None:
+        raise InputError('plan', 'method', int(msg.method), f"unknown method; expected one of {sorted(METHOD_BY_ID)}")
+    route = RouteModel(msg.route_id, boundaries, arrays('boundary_speed_mps'), arrays('boundary_altitude_m'))
+    plan = Plan(route_id=msg.route_id, method=method, route=route, initial_soc=msg.initial_soc,
+                final_soc=msg.final_soc, soc_reference=arrays('soc_reference'), lambda0=msg.lambda0, soc_grid=grid,
+                cost_to_go=cost, predicted_fuel_kg=msg.predicted_fuel_kg, predicted_cost_eur=msg.predicted_cost_eur,
+                solver=msg.solver, status=msg.status, solve_time_s=msg.solve_time_s,
+                stamp_ns=msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+    return validate_plan(plan, soc_window)
+
+
+def load_plan(path, soc_window=None):
+    """Read and validate the (last) plan of a plan bag written by ``Plan.save`` or recorded
+    from /phev/plan."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.rosbag2.errors import ReaderError
+
+    from phev_core.bag_types import typestore
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, 'plan', str(path), 'does not exist')
+    store = typestore()
+    try:
+        with Reader(path) as reader:
+            connections = [c for c in reader.connections if PLAN.matches(c.topic)]
+            if not connections:
+                raise InputError(path, PLAN.absolute, sorted(c.topic for c in reader.connections), 'topic missing')
+            messages = [raw for _, _, raw in reader.messages(connections=connections)]
+    except InputError:
+        raise
+    except (ReaderError, OSError, ValueError, KeyError) as error:
+        raise InputError(path, 'plan', str(path), f"not a readable plan bag ({type(error).__name__}: {error})") from None
+    if not messages:
+        raise InputError(path, PLAN.absolute, 0, 'no plan message')
+    try:
+        msg = store.deserialize_cdr(messages[-1], PLAN.type)
+    except Exception as error:       # garbage bytes with the right type name
+        raise InputError(path, PLAN.absolute, f"{len(messages[-1])} bytes",
+                         f"not a DischargePlan message ({type(error).__name__}: {error})") from None
+    try:
+        return plan_from_msg(msg, soc_window)
+    except InputError as error:
+        raise InputError(path, error.field, error.value, error.problem) from None

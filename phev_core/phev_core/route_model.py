@@ -1,0 +1,56 @@
+"""The route model: the piecewise-linear drive cycle of the paper's Sec. 4 (Eq. 18) as the
+planner fits it and as a plan carries it to the car (segment boundaries, speed and
+altitude at each boundary).
+
+Per segment k (length dz): speed v_k = (v(z_k) + v(z_k+1)) / 2 (the paper's approximation
+on accelerating segments, exact on constant ones), acceleration from the kinematics
+(v_k+1^2 - v_k^2) / (2 dz), grade atan of the altitude slope, and travel time
+t_k = dz / max(v_k, stop_speed): near a stop the average speed of the fitted profile tends
+to zero and the time would blow up, so it is clamped at ``stop_speed`` (default 2 m/s,
+i.e. at most 50 s per 100 m).
+
+The fit itself (cvxpy) stays in phev_planner.route_model; this module is numpy only.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RouteModel:
+    route_id: str
+    boundaries_m: np.ndarray      # N+1
+    boundary_speed: np.ndarray    # N+1, m/s
+    boundary_altitude: np.ndarray  # N+1, m
+    stop_speed: float = 2.0
+
+    @property
+    def segments(self):
+        return len(self.boundaries_m) - 1
+
+    @property
+    def segment_length(self):
+        return np.diff(self.boundaries_m)
+
+    @property
+    def speed(self):
+        return 0.5 * (self.boundary_speed[1:] + self.boundary_speed[:-1])
+
+    @property
+    def acceleration(self):
+        return (self.boundary_speed[1:] ** 2 - self.boundary_speed[:-1] ** 2) / (2.0 * self.segment_length)
+
+    @property
+    def grade(self):
+        return np.arctan(np.diff(self.boundary_altitude) / self.segment_length)
+
+    @property
+    def travel_time(self):
+        return self.segment_length / np.maximum(self.speed, self.stop_speed)
+
+    def remaining(self, position_m):
+        """The route from the boundary at or just before ``position_m`` to the end."""
+        start = int(np.clip(np.searchsorted(self.boundaries_m, position_m, side='right') - 1, 0, self.segments - 1))
+        return RouteModel(self.route_id, self.boundaries_m[start:], self.boundary_speed[start:],
+                                 self.boundary_altitude[start:], self.stop_speed)

@@ -1,0 +1,61 @@
+"""The topic table: every topic and service between the nodes, with its type and QoS.
+
+One place for the names the nodes, the recorder, the report and the runner use (design
+brief, "Topics, QoS and modes"). Names are relative, as in ros2/demos, so that a user can
+start the stack in a namespace or remap a topic; /clock is absolute by ROS convention.
+Recorded bags carry the resolved (absolute) names; ``Topic.matches`` accepts them in any
+namespace.
+
+No rclpy at import: ``Topic.qos_profile()`` and ``Topic.msg_class()`` import lazily, so
+the plain-Python parts of the project (report, bag tools) can read this table.
+"""
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str                 # relative (or absolute for /clock)
+    type: str                 # rosbag2 / rosidl type name, e.g. phev_msgs/msg/PlantState
+    depth: int
+    transient_local: bool = False
+
+    @property
+    def absolute(self):
+        """The name as resolved in the root namespace (what a bag records)."""
+        return self.name if self.name.startswith('/') else '/' + self.name
+
+    def matches(self, recorded_name):
+        """True for this topic's recorded name in the root or any namespace."""
+        return recorded_name == self.absolute or recorded_name.endswith('/' + self.name.lstrip('/'))
+
+    def qos_profile(self, depth=None):
+        """The rclpy QoSProfile (reliable; transient_local where a late joiner needs the last message)."""
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        return QoSProfile(depth=self.depth if depth is None else depth, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL if self.transient_local
+                          else DurabilityPolicy.VOLATILE)
+
+    def bag_qos(self):
+        """The QoS as rosbag2 metadata records it (offered_qos_profiles)."""
+        from phev_core.bag_types import qos
+
+        return qos(transient_local=self.transient_local, depth=self.depth)
+
+    def msg_class(self):
+        """The rclpy message class of this topic."""
+        import importlib
+
+        package, kind, name = self.type.split('/')
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+PLAN = Topic('phev/plan', 'phev_msgs/msg/DischargePlan', depth=1, transient_local=True)
+STATE = Topic('phev/plant/state', 'phev_msgs/msg/PlantState', depth=10)
+COMMAND = Topic('phev/ecms/command', 'phev_msgs/msg/PowertrainCommand', depth=10)
+CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', depth=10)
+COMPUTE_PLAN_SERVICE = 'phev/planner/compute_plan'
+
+# What a run bag holds (recorder) and what the report reads.
+RUN_TOPICS = (PLAN, STATE, COMMAND)

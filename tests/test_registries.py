@@ -1,0 +1,91 @@
+"""The registries and the layering: law and planner-method tables against the message
+constants, the runner's strategies against both, and which package imports which."""
+
+import ast
+import subprocess
+import sys
+import xml.etree.ElementTree as ElementTree
+
+import pytest
+
+from conftest import ROOT
+from phev_bringup.runner import RUN_STRATEGIES
+from phev_core.plan import PLAN_METHODS
+from phev_ecms.equivalence import LAWS
+from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand
+from phev_planner.methods import PLANNER_METHODS
+from phev_core import topics
+
+
+def message_constants(msg_class, prefix):
+    return {name: getattr(msg_class, name) for name in dir(msg_class) if name.startswith(prefix)}
+
+
+def test_plan_methods_are_the_message_constants():
+    constants = message_constants(DischargePlan, 'METHOD_')
+    assert {m.msg_constant: m.msg_id for m in PLAN_METHODS.values()} == constants
+    assert list(PLANNER_METHODS) == list(PLAN_METHODS)
+
+
+def test_laws_are_the_strategy_constants():
+    constants = message_constants(PowertrainCommand, 'STRATEGY_')
+    assert {f'STRATEGY_{law.name.upper()}': law.strategy_id for law in LAWS.values()} == constants
+    for law in LAWS.values():
+        assert set(law.plan_methods) <= set(PLAN_METHODS), law.name
+
+
+def test_run_strategies_follow_plans_their_law_accepts():
+    for strategy in RUN_STRATEGIES.values():
+        law = LAWS[strategy.law]
+        assert strategy.plan_method in PLAN_METHODS
+        assert not law.plan_methods or strategy.plan_method in law.plan_methods, strategy.name
+
+
+def test_topic_table_types_are_the_messages():
+    assert topics.STATE.msg_class() is PlantState
+    assert topics.COMMAND.msg_class() is PowertrainCommand
+    assert topics.PLAN.msg_class() is DischargePlan
+    assert all(not t.name.startswith('/') for t in topics.RUN_TOPICS)       # relative: remappable
+    assert topics.STATE.matches('/phev/plant/state') and topics.STATE.matches('/car7/phev/plant/state')
+    assert not topics.STATE.matches('/phev/plant/state_raw')
+
+
+def test_importing_the_ecms_node_loads_neither_the_optimisers_nor_the_plant():
+    code = ("import sys, phev_ecms.ecms_node; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'cvxpy', 'scipy', 'phev_planner', 'phev_plant_sim'}))")
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == '[]'
+
+
+SIBLINGS = ('phev_planner', 'phev_ecms', 'phev_plant_sim')
+PROJECT = ('phev_core', 'phev_msgs') + SIBLINGS + ('phev_bringup',)
+
+
+def imported_packages(package):
+    found = set()
+    for path in (ROOT / package / package).rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                found |= {alias.name.split('.')[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                found.add(node.module.split('.')[0])
+    return found
+
+
+def declared_dependencies(package):
+    tree = ElementTree.parse(ROOT / package / 'package.xml')
+    return {e.text for tag in ('depend', 'exec_depend') for e in tree.getroot().iter(tag)}
+
+
+@pytest.mark.parametrize('package', SIBLINGS + ('phev_core',))
+def test_layering(package):
+    uses = imported_packages(package) & set(PROJECT)
+    allowed = {'phev_core', 'phev_msgs', package}
+    assert uses <= allowed, f"{package} imports {sorted(uses - allowed)}"
+    assert declared_dependencies(package) & set(PROJECT) <= allowed
+
+
+@pytest.mark.parametrize('package', PROJECT[1:])
+def test_package_xml_declares_the_project_packages_it_imports(package):
+    uses = (imported_packages(package) & set(PROJECT)) - {package}
+    assert uses <= declared_dependencies(package), f"{package}/package.xml misses {sorted(uses - declared_dependencies(package))}"
