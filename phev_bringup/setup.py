@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'commute = phev_bringup.cli.commute:main',
             'report = phev_bringup.cli.report_cli:main',
+            'recorder = phev_bringup.recorder:main',
         ],
     },
 )

@@ -87,7 +87,7 @@ def test_shipped_bags_are_exactly_what_the_import_script_makes(tmp_path):
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     for route, trip in (('hilly_cd', 'trip_021'), ('expressway_ab', 'trip_026')):
-        for name in (f'{trip}.mcap', 'metadata.yaml'):
+        for name in (f'{trip}_0.mcap', 'metadata.yaml'):
             assert (tmp_path / route / trip / name).read_bytes() == (BAGS / route / trip / name).read_bytes()
     assert read_trip_bag(BAGS / 'expressway_ab' / 'trip_026').start_time_ns is None
     assert read_trip_bag(BAGS / 'hilly_cd' / 'trip_021').start_time_ns == 1683699262340281000

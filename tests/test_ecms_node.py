@@ -39,7 +39,8 @@ def run(bag, strategy='soc_reference', with_plan=True, method='detailed'):
             executor.add_node(planner)
             for _ in range(5):
                 executor.spin_once(timeout_sec=0.05)      # the plan is out before the ECMS starts
-        ecms = EcmsNode(context=context, parameter_overrides=[Parameter('strategy', value=strategy)])
+        ecms = EcmsNode(context=context, parameter_overrides=[Parameter('strategy', value=strategy),
+                                                             Parameter('plan_wait_s', value=1.0)])
         plant = PlantNode(context=context, parameter_overrides=[
             Parameter('trip_bag', value=str(bag)), Parameter('initial_soc', value=0.40)])
         commands = []

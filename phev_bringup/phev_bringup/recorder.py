@@ -1,118 +1,85 @@
-"""Recorder: raw CDR from rclpy subscriptions into one rosbag2 MCAP directory per run.
+"""recorder: records a run's topics (plan, plant state, commands) into a rosbag2 MCAP bag.
 
-The bag is a rosbag2 directory (metadata.yaml + .mcap, storage 'mcap', version 9) with
-the message definitions (ros2msg schemas) and QoS of every topic, readable by
-`ros2 bag info`, Foxglove and the `mcap` reader. It flushes as it goes: small MCAP
-chunks (64 KiB, a few hundred 100 Hz messages) are written and flushed to the file as
-they fill, and metadata.yaml is written when the bag opens and rewritten at close, so
-after Ctrl-C (SIGINT/SIGTERM close the bag) or when another node dies, the bag is
-closed and readable up to the last message. Log times are the messages' header stamps
-(sim time in lockstep), so a replay runs at the simulated pace.
+    ros2 run phev_bringup recorder --ros-args -p out:=runs/my_run -p use_sim_time:=true
+
+Raw CDR from rclpy subscriptions goes into a phev_core.bag_writer.BagWriter (rosbag2
+directory, ``<name>_0.mcap`` + metadata.yaml, readable by `ros2 bag info`, Foxglove and
+the mcap reader). One clock per bag: the log time of a message is the time on this node's
+clock when it was received (as `ros2 bag record` does), so with use_sim_time (lockstep)
+the plan, the states and the commands share the plant's sim time from 0, and in
+realtime the wall clock. Deep, reliable queues (in lockstep nothing waits for the
+recorder, so it must not drop); the plan topic is transient_local, so a plan published
+before the recorder started is still recorded.
+
+The bag closes on SIGINT and SIGTERM (rclpy turns both into a shutdown; the callback in
+progress finishes first, so no write is cut half-way) and, with
+``stop_on_trip_finished``, after the state that ends the trip. After SIGKILL the bag's
+complete chunks (64 KiB, flushed as they fill) are recovered by `report`.
 """
 
-import struct
-from pathlib import Path
+import sys
 
-import yaml
-from mcap.writer import CompressionType, Writer
-from rosbags.rosbag2.metadata import dump_qos_v9
+from rclpy.node import Node
+from rclpy.task import Future
 
-from phev_core.bag_types import typestore
-from phev_core.topics import RUN_TOPICS
+from phev_core.bag_writer import BagWriter
+from phev_core.errors import InputError
+from phev_core.node_support import declare_parameters, run_node
+from phev_core.topics import RUN_TOPICS, STATE
 
-CHUNK_BYTES = 64 * 1024
-
-
-def header_stamp_ns(raw):
-    """The std_msgs/Header stamp at the start of a CDR message (after the 4-byte encapsulation)."""
-    sec, nanosec = struct.unpack_from('<iI', raw, 4)
-    return sec * 1_000_000_000 + nanosec
+PARAMETERS = (
+    ('out', '', 'bag directory to create (must not exist yet)', None, True),
+    ('stop_on_trip_finished', True, 'close the bag and exit after the state with trip_finished', None, True),
+)
+QUEUE_DEPTH = 1000
 
 
-class BagRecorder:
-    """Writes serialized messages of known types to a rosbag2 MCAP directory."""
+class RecorderNode(Node):
+    def __init__(self, custom_data=None, recorded=RUN_TOPICS, **kwargs):
+        super().__init__('recorder', **kwargs)
+        declare_parameters(self, PARAMETERS)
+        out = self.get_parameter('out').value
+        if not out:
+            raise InputError('parameter', 'out', '', 'give the bag directory to create')
+        self.stop_on_finish = self.get_parameter('stop_on_trip_finished').value
+        names = {topic: self.resolve_topic_name(topic.name) for topic in recorded}
+        try:
+            self.bag = BagWriter(out, {names[topic]: (topic.type, topic.bag_qos()) for topic in recorded},
+                                 custom_data, library='phev_bringup recorder')
+        except FileExistsError:
+            raise InputError(out, 'out', out, 'exists already: the recorder never overwrites a bag') from None
+        except OSError as error:
+            raise InputError(out, 'out', out, f"cannot create the bag: {error.strerror or error}") from None
+        self.done = False
+        self.finished = Future()
+        self.clock = self.get_clock()
+        for topic in recorded:
+            callback = self._state_callback(names[topic]) if topic is STATE else self._callback(names[topic])
+            self.create_subscription(topic.msg_class(), names[topic], callback,
+                                     topic.qos_profile(depth=max(topic.depth, QUEUE_DEPTH)), raw=True)
+        self.get_logger().info(f"recording {', '.join(names.values())} into {out}")
 
-    def __init__(self, path, topics, custom_data=None):
-        """``topics``: topic -> (type name, QoS for the metadata, as phev_core.bag_types.qos)."""
-        self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=False)
-        self.file_name = f'{self.path.name}.mcap'
-        self.stream = open(self.path / self.file_name, 'wb')
-        self.writer = Writer(self.stream, chunk_size=CHUNK_BYTES, compression=CompressionType.NONE)
-        self.writer.start(profile='ros2', library='phev_bringup recorder')
-        store = typestore()
-        self.topics = {}
-        self.counts = {}
-        self.custom_data = dict(custom_data or {})
-        for topic, (msgtype, qos) in topics.items():
-            definition, _ = store.generate_msgdef(msgtype, ros_version=2)
-            schema = self.writer.register_schema(msgtype, 'ros2msg', definition.encode())
-            qos_text = yaml.safe_dump(dump_qos_v9([qos]), default_flow_style=False)
-            channel = self.writer.register_channel(topic, 'cdr', schema, {'offered_qos_profiles': qos_text})
-            self.topics[topic] = (channel, msgtype, qos, store.hash_rihs01(msgtype))
-            self.counts[topic] = 0
-        self.first, self.last = None, None
-        self.closed = False
-        self._chunks_seen = 0
-        self.write_metadata()
+    def _callback(self, name):
+        return lambda raw: self.bag.write(name, raw, self.clock.now().nanoseconds)
 
-    def write(self, topic, raw, log_time_ns=None):
-        if self.closed:
-            return
-        channel = self.topics[topic][0]
-        stamp = header_stamp_ns(raw) if log_time_ns is None else log_time_ns
-        self.writer.add_message(channel, log_time=stamp, data=bytes(raw), publish_time=stamp,
-                                sequence=self.counts[topic])
-        self.counts[topic] += 1
-        self.first = stamp if self.first is None else min(self.first, stamp)
-        self.last = stamp if self.last is None else max(self.last, stamp)
-        position = self.stream.tell()
-        if position // CHUNK_BYTES != self._chunks_seen:   # a chunk went to the file: push it out
-            self._chunks_seen = position // CHUNK_BYTES
-            self.stream.flush()
-
-    def write_metadata(self):
-        start = self.first or 0
-        duration = (self.last - self.first) if self.first is not None else 0
-        count = sum(self.counts.values())
-        info = {
-            'version': 9, 'storage_identifier': 'mcap', 'relative_file_paths': [self.file_name],
-            'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
-            'message_count': count,
-            'topics_with_message_count': [
-                {'topic_metadata': {'name': topic, 'type': msgtype, 'serialization_format': 'cdr',
-                                    'offered_qos_profiles': dump_qos_v9([qos]), 'type_description_hash': rihs},
-                 'message_count': self.counts[topic]}
-                for topic, (_, msgtype, qos, rihs) in self.topics.items()],
-            'compression_format': '', 'compression_mode': '',
-            'files': [{'path': self.file_name, 'starting_time': {'nanoseconds_since_epoch': start},
-                       'duration': {'nanoseconds': duration}, 'message_count': count}],
-            'custom_data': self.custom_data or None, 'ros_distro': 'jazzy',
-        }
-        temporary = self.path / 'metadata.yaml.tmp'
-        temporary.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, default_flow_style=False))
-        temporary.replace(self.path / 'metadata.yaml')
+    def _state_callback(self, name):
+        def on_state(raw):
+            self.bag.write(name, raw, self.clock.now().nanoseconds)
+            # trip_finished is PlantState's last field, a bool: the last byte of its CDR
+            if self.stop_on_finish and raw[-1] == 1 and not self.finished.done():
+                self.done = True
+                self.finished.set_result(True)
+        return on_state
 
     def close(self):
-        if self.closed:
-            return
-        self.closed = True
-        self.writer.finish()
-        self.stream.close()
-        self.write_metadata()
+        if not self.bag.closed:
+            self.bag.close()
+            self.get_logger().info(f"closed {self.bag.path}: {sum(self.bag.counts.values())} messages")
 
 
-def make_recorder_node(context, path, custom_data=None, recorded=RUN_TOPICS):
-    """A node that records the ``recorded`` topics (phev_core.topics.Topic) raw into a
-    BagRecorder at ``path``, under their resolved names (namespace and remapping applied)."""
-    from rclpy.node import Node
+def main(args=None):
+    return run_node('recorder', __doc__, PARAMETERS, RecorderNode, args, finished=lambda node: node.done)
 
-    node = Node('recorder', context=context)
-    names = {topic: node.resolve_topic_name(topic.name) for topic in recorded}
-    recorder = BagRecorder(path, {names[topic]: (topic.type, topic.bag_qos()) for topic in recorded}, custom_data)
-    for topic in recorded:
-        # a deep queue: in lockstep nothing waits for the recorder, so it must not drop
-        node.create_subscription(topic.msg_class(), names[topic], lambda raw, t=names[topic]: recorder.write(t, raw),
-                                 topic.qos_profile(depth=max(topic.depth, 1000)), raw=True)
-    node.bag = recorder
-    return node
+
+if __name__ == '__main__':
+    sys.exit(main())

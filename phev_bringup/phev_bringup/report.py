@@ -65,8 +65,7 @@ def vehicle_capacity_ah(vehicle_path=''):
 
 def read_run(bag_dir, capacity_ah=None):
     """Figures of one run bag; ``capacity_ah`` None: of the vehicle the run recorded."""
-    from rosbags.rosbag2 import Reader
-
+    from phev_core.bag_reader import BagMessages
     from phev_core.bag_types import typestore
 
     store = typestore()
@@ -77,7 +76,8 @@ def read_run(bag_dir, capacity_ah=None):
     info = yaml.safe_load(metadata_path.read_text())['rosbag2_bagfile_information']
     custom = info.get('custom_data') or {}
     if capacity_ah is None:
-        capacity_ah = vehicle_capacity_ah(custom.get('phev.vehicle', ''))
+        vehicle = custom.get('phev.vehicle', '')        # relative to the bag (absolute in older bags)
+        capacity_ah = vehicle_capacity_ah(str(bag_dir / vehicle) if vehicle else '')
     name = custom.get('phev.run', bag_dir.name)
     figures = RunFigures(name=name, strategy=custom.get('phev.strategy', '?'),
                          trip=Path(custom.get('phev.trip_bag', '?')).name, complete=False, capacity_ah=capacity_ah)
@@ -88,19 +88,21 @@ def read_run(bag_dir, capacity_ah=None):
               'fuel_used_kg', 'engine_on')
     columns = {k: [] for k in fields + ('time',)}
     last, plan = None, None
+    messages = BagMessages(bag_dir)
     try:
-        with Reader(bag_dir) as reader:
-            for connection, _, raw in reader.messages():
-                if topics.STATE.matches(connection.topic):
-                    msg = store.deserialize_cdr(raw, connection.msgtype)
-                    columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-                    for k in fields:
-                        columns[k].append(getattr(msg, k))
-                    last = msg
-                elif topics.PLAN.matches(connection.topic):
-                    plan = (store.deserialize_cdr(raw, connection.msgtype), len(raw))
+        for topic, msgtype, _, raw in messages:
+            if topics.STATE.matches(topic):
+                msg = store.deserialize_cdr(raw, msgtype)
+                columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                for k in fields:
+                    columns[k].append(getattr(msg, k))
+                last = msg
+            elif topics.PLAN.matches(topic):
+                plan = (store.deserialize_cdr(raw, msgtype), len(raw))
     except Exception as error:     # a bag cut short: report what was read
         figures.problem = f'bag ends early ({type(error).__name__}: {error})'
+    if messages.recovered:
+        figures.problem = messages.recovered
     if last is None:
         figures.problem = figures.problem or 'no plant state recorded'
         return figures

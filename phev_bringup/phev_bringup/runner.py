@@ -108,10 +108,10 @@ def run_one(spec, progress=None):
     from rclpy.clock import Clock, ClockType
     from rclpy.signals import SignalHandlerOptions
 
-    from phev_bringup.recorder import make_recorder_node
+    from phev_bringup.recorder import RecorderNode
     from phev_ecms.ecms_node import EcmsNode
     from phev_planner.planner_node import PlannerNode
-    from phev_core.node_support import make_executor
+    from phev_core.node_support import StopSignals, make_executor
     from phev_plant_sim.plant_node import PlantNode
 
     law = RUN_STRATEGIES[spec.strategy].law
@@ -129,25 +129,33 @@ def run_one(spec, progress=None):
         plant_parameters.update(standstill_position_m=float(position), standstill_duration_s=float(duration),
                                 standstill_aux_power_w=float(aux))
     overrides = lambda values: [Parameter(name, value=value) for name, value in values.items()]
+    sim_time = Parameter('use_sim_time', value=True)
     context = rclpy.Context()
     domain = claim_domain(spec.domain_id)
+    # SIGINT/SIGTERM (StopSignals): the spin returns between callbacks and the bag is
+    # closed below, never cut in the middle of a write
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
     recorder = None
+    relative = lambda path: os.path.relpath(path, spec.out_dir) if path else ''
     try:
         executor = make_executor(context)
-        recorder = make_recorder_node(context, spec.out_dir, custom_data={
-            'phev.run': spec.name, 'phev.strategy': spec.strategy, 'phev.trip_bag': spec.trip_bag,
-            'phev.plan_bag': spec.plan_bag, 'phev.initial_soc': str(spec.initial_soc), 'phev.vehicle': spec.vehicle})
+        recorder = RecorderNode(context=context, custom_data={
+            'phev.run': spec.name, 'phev.strategy': spec.strategy, 'phev.trip_bag': relative(spec.trip_bag),
+            'phev.plan_bag': relative(spec.plan_bag), 'phev.initial_soc': str(spec.initial_soc),
+            'phev.vehicle': relative(spec.vehicle)},
+            parameter_overrides=[Parameter('out', value=spec.out_dir), Parameter('stop_on_trip_finished', value=False),
+                                 sim_time])
         nodes.append(recorder)
         executor.add_node(recorder)
         planner = PlannerNode(context=context, parameter_overrides=[Parameter('plan_file', value=spec.plan_bag),
-                                                                    Parameter('vehicle', value=spec.vehicle)])
+                                                                    Parameter('vehicle', value=spec.vehicle),
+                                                                    sim_time])
         nodes.append(planner)
         executor.add_node(planner)
         for _ in range(10):
             executor.spin_once(timeout_sec=0.02)
-        ecms = EcmsNode(context=context, parameter_overrides=overrides(ecms_parameters))
+        ecms = EcmsNode(context=context, parameter_overrides=overrides(ecms_parameters) + [sim_time])
         plant = PlantNode(context=context, parameter_overrides=overrides(plant_parameters))
         nodes += [ecms, plant]
         executor.add_node(ecms)
@@ -172,17 +180,20 @@ def run_one(spec, progress=None):
         watcher.create_timer(1.0, report_progress, clock=Clock(clock_type=ClockType.STEADY_TIME))
         nodes.append(watcher)
         executor.add_node(watcher)
-        plant.run_to_end(executor)
+        with StopSignals() as stop:
+            plant.run_to_end(executor, stop=stop)
+        if not plant.done:
+            raise RuntimeError(f"interrupted at step {plant.plant.k} of {steps}; the bag is closed up to there")
         for _ in range(50):                     # let the recorder take the last messages
             executor.spin_once(timeout_sec=0.01)
         executor.shutdown()
         return plant.plant.result(), time.monotonic() - start
     finally:
         if recorder is not None:
-            recorder.bag.close()
+            recorder.close()
         for node in nodes:
             node.destroy_node()
-        rclpy.shutdown(context=context)
+        rclpy.try_shutdown(context=context)
 
 
 def make_replanner(context, after_s, final_soc, log=None):
@@ -211,7 +222,20 @@ def make_replanner(context, after_s, final_soc, log=None):
     return node
 
 
+def _die_with_parent():
+    """Linux: SIGTERM this worker when the commute process dies, even by SIGKILL (the
+    worker then closes its bag like on any SIGTERM)."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)     # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _worker(spec, queue):
+    _die_with_parent()
     try:
         result, wall = run_one(spec, progress=lambda text: queue.put(('progress', text)))
         queue.put(('done', spec.name, f"fuel {result.fuel_kg:.3f} kg, final SoC {result.final_soc:.3f}, "
@@ -227,11 +251,41 @@ def run_all(specs, jobs=2, log=print, domain_base=None):
     preferred one is ``domain_base`` + slot (default from PHEV_RUN_DOMAIN_BASE or 50),
     and ``claim_domain`` moves to a free one if another run on the machine holds it.
     """
+    import signal
+
+    if jobs < 1:
+        raise ValueError(f'jobs = {jobs}: at least one run at a time')
     if domain_base is None:
         domain_base = int(os.environ.get('PHEV_RUN_DOMAIN_BASE', '50'))
     context = multiprocessing.get_context('spawn')
     queue = context.Queue()
     pending, running, outcome, slots = list(specs), {}, {}, {}
+
+    def interrupted(signum, frame):
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, interrupted)
+    try:
+        _run_queue(pending, running, outcome, slots, jobs, domain_base, context, queue, log)
+    except KeyboardInterrupt:
+        # SIGINT or SIGTERM: every running worker closes its bag (SIGTERM -> rclpy shutdown)
+        log(f"interrupted: stopping {len(running)} running run(s); their bags are closed where they stopped")
+        for process in running.values():
+            if process.is_alive():
+                os.kill(process.pid, signal.SIGTERM)
+        for name, process in running.items():
+            process.join(timeout=20.0)
+            if process.is_alive():
+                process.kill()
+            outcome[name] = 'interrupted'
+        for spec in pending:
+            outcome[spec.name] = 'not started (interrupted)'
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return outcome
+
+
+def _run_queue(pending, running, outcome, slots, jobs, domain_base, context, queue, log):
     while pending or running:
         while pending and len(running) < jobs:
             slot = min(set(range(jobs)) - set(slots.values()))
@@ -250,7 +304,6 @@ def run_all(specs, jobs=2, log=print, domain_base=None):
         slots.pop(name)
         outcome[name] = None if kind == 'done' else text
         log(f"{'finished' if kind == 'done' else 'FAILED'} {name}: {text}")
-    return outcome
 
 
 def plan_scenario(scenario_path, out_dir, log=print, vehicle=''):

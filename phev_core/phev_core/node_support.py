@@ -42,7 +42,13 @@ def print_node_help(executable, docstring, table):
 
 def make_executor(context=None):
     """EventsExecutor where this rclpy has it (a publish/reply round trip is several times
-    faster than with the SingleThreadedExecutor), else the SingleThreadedExecutor."""
+    faster than with the SingleThreadedExecutor), else the SingleThreadedExecutor.
+
+    Spin it with ``spin_slices``, never with ``spin()``: with this rclpy (the Jazzy PyPI
+    wheel) the EventsExecutor's ``spin()`` and an unbounded ``spin_until_future_complete``
+    busy-loop at 100 % CPU without dispatching a single callback and ignore SIGINT
+    (reproduced with a bare subscriber; the same calls with a finite timeout work), so
+    the project always spins it in bounded slices."""
     try:
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)
@@ -51,9 +57,64 @@ def make_executor(context=None):
         return SingleThreadedExecutor(context=context)
 
 
+SPIN_SLICE_S = 0.2
+
+
+class StopSignals:
+    """SIGINT and SIGTERM as a request to stop, checked between spin slices.
+
+    rclpy's own handlers are not used (nodes call rclpy.init with SignalHandlerOptions.NO):
+    with this rclpy they shut down only the default context, and for SIGTERM they then
+    chain to the default action, which kills the process before any bag is closed. Here a
+    signal sets ``received`` and completes the futures the spin loop waits on (a busy
+    EventsExecutor does not return at the end of a slice while callbacks keep coming,
+    but it does when its future completes); the callback in progress finishes, and the
+    node closes what it has open."""
+
+    def __init__(self):
+        self.received = None
+        self.futures = []
+        self._previous = {}
+
+    def __enter__(self):
+        import signal
+
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self._previous[signum] = signal.signal(signum, self._on_signal)
+        return self
+
+    def _on_signal(self, signum, frame):
+        self.received = signum
+        for future in self.futures:
+            if not future.done():
+                future.set_result(None)
+
+    def __exit__(self, *exc):
+        import signal
+
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+
+
+def spin_slices(executor, context=None, until=None, done=None, stop=None):
+    """Spin ``executor`` in slices of SPIN_SLICE_S until the context shuts down, ``until()``
+    is true, the future ``done`` completes or ``stop`` (StopSignals) got a signal (see
+    ``make_executor`` for why in slices)."""
+    import rclpy
+    from rclpy.task import Future
+
+    done = done if done is not None else Future()
+    if stop is not None:
+        stop.futures.append(done)
+    while (rclpy.ok(context=context) and not done.done() and not (until is not None and until())
+           and not (stop is not None and stop.received)):
+        executor.spin_until_future_complete(done, timeout_sec=SPIN_SLICE_S)
+
+
 def run_node(executable, docstring, table, node_class, args=None, finished=None):
     """main() of a node: --help from the parameter table, a one-line error for bad input
-    (exit 2), spin until Ctrl-C or until ``finished(node)``, clean shutdown."""
+    (exit 2), spin until SIGINT/SIGTERM or until ``finished(node)``, clean shutdown
+    (StopSignals: the spin returns, the node's ``close()`` runs; no traceback)."""
     import sys
 
     import rclpy
@@ -64,25 +125,27 @@ def run_node(executable, docstring, table, node_class, args=None, finished=None)
     if help_requested(sys.argv if args is None else args):
         print_node_help(executable, docstring, table)
         return 0
-    rclpy.init(args=args)
-    try:
-        node = node_class()
-    except InputError as error:
-        print(f"{executable}: error: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = make_executor()
-    executor.add_node(node)
-    try:
-        if finished is None:
-            executor.spin()
-        else:
-            while rclpy.ok() and not finished(node):
-                executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        node.get_logger().info('interrupted')
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    from rclpy.signals import SignalHandlerOptions
+
+    with StopSignals() as stop:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            node = node_class()
+        except InputError as error:
+            print(f"{executable}: error: {error}", file=sys.stderr)
+            rclpy.try_shutdown()
+            return 2
+        executor = make_executor()
+        executor.add_node(node)
+        try:
+            spin_slices(executor, until=None if finished is None else lambda: finished(node),
+                        done=getattr(node, 'finished', None), stop=stop)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            if hasattr(node, 'close'):
+                node.close()
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
     return 0

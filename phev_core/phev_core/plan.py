@@ -103,10 +103,9 @@ class Plan:
         return len(self.serialize())
 
     def save(self, path, force=False):
-        """Write the plan as a rosbag2 MCAP directory with one message on /phev/plan."""
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
-        from phev_core.bag_types import typestore
+        """Write the plan as a rosbag2 MCAP directory with one message on /phev/plan, logged
+        at the plan's stamp."""
+        from phev_core.bag_writer import BagWriter
 
         path = Path(path)
         if path.exists():
@@ -115,13 +114,9 @@ class Plan:
             import shutil
             shutil.rmtree(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        store = typestore()
-        with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            writer.set_custom_data('phev.plan_method', self.method)
-            writer.set_custom_data('phev.route_id', self.route_id)
-            connection = writer.add_connection(PLAN.absolute, PLAN.type, typestore=store,
-                                               offered_qos_profiles=[PLAN.bag_qos()])
-            writer.write(connection, max(int(self.stamp_ns), 1), self.serialize())
+        custom = {'phev.plan_method': self.method, 'phev.route_id': self.route_id}
+        with BagWriter(path, {PLAN.absolute: (PLAN.type, PLAN.bag_qos())}, custom, library='phev_core plan') as writer:
+            writer.write(PLAN.absolute, self.serialize(), int(self.stamp_ns))
         return path
 
 

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.errors import ReaderError
 
 from phev_core.bag_types import qos, typestore
+from phev_core.bag_writer import BagWriter
 from phev_core.errors import InputError
 from phev_core.trip import Trip, validate_trip_samples
 
@@ -62,15 +63,10 @@ def _write(trip, bag_dir, custom_data):
     no_covariance = np.zeros(9)
     fix_status = NavSatStatus(status=NavSatStatus.STATUS_FIX, service=NavSatStatus.SERVICE_GPS)
 
-    with Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        writer.set_custom_data(KEY_TRIP_NAME, trip.name)
-        writer.set_custom_data(KEY_START_TIME_KNOWN, 'true' if trip.start_time_ns is not None else 'false')
-        for key, value in custom_data.items():
-            writer.set_custom_data(str(key), str(value))
-        twist_conn = writer.add_connection(TWIST_TOPIC, TWIST_TYPE, typestore=store,
-                                           offered_qos_profiles=[qos()])
-        gps_conn = writer.add_connection(GPS_TOPIC, GPS_TYPE, typestore=store,
-                                         offered_qos_profiles=[qos()])
+    custom = {KEY_TRIP_NAME: trip.name, KEY_START_TIME_KNOWN: 'true' if trip.start_time_ns is not None else 'false',
+              **custom_data}
+    topics = {TWIST_TOPIC: (TWIST_TYPE, qos()), GPS_TOPIC: (GPS_TYPE, qos())}
+    with BagWriter(bag_dir, topics, custom, library='phev_core trip_bag') as writer:
         for stamp, speed, lat, lon, alt in zip(trip.stamps_ns().tolist(), trip.speed_mps.tolist(),
                                                trip.latitude_deg.tolist(), trip.longitude_deg.tolist(),
                                                trip.altitude_m.tolist()):
@@ -82,8 +78,8 @@ def _write(trip, bag_dir, custom_data):
                 header=Header(stamp=time, frame_id='gps'), status=fix_status,
                 latitude=lat, longitude=lon, altitude=alt, position_covariance=no_covariance,
                 position_covariance_type=NavSatFix.COVARIANCE_TYPE_UNKNOWN)
-            writer.write(twist_conn, stamp, store.serialize_cdr(twist, TWIST_TYPE))
-            writer.write(gps_conn, stamp, store.serialize_cdr(fix, GPS_TYPE))
+            writer.write(TWIST_TOPIC, store.serialize_cdr(twist, TWIST_TYPE), stamp)
+            writer.write(GPS_TOPIC, store.serialize_cdr(fix, GPS_TYPE), stamp)
 
 
 def read_trip_bag(path, name=None):

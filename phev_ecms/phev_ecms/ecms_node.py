@@ -6,9 +6,12 @@ with the same stamp and step, the equivalence factor used, the strategy and a fa
 flag. Time is the state's stamp, so the node works alike in lockstep (sim time) and
 realtime.
 
-Faults: without a valid plan for the configured strategy (none yet, another route, the
-wrong method) it runs CDCS, flags every command and logs once, and switches to the plan
-when a valid one arrives. A state with NaN or out-of-range fields, or older than the last
+Start: the command publisher is created once the node has a usable plan (or, for CDCS,
+at once); a plant starts its trip only when it sees that publisher, so the plan is used
+from the first step in any start order. Without a usable plan after ``plan_wait_s``
+(none, another route, the wrong method, a malformed plan: refused with the reason) it
+answers with CDCS, flags every command and logs once, and switches to the plan when a
+valid one arrives; a later bad plan is refused and the last valid one kept. A state with NaN or out-of-range fields, or older than the last
 one, is answered with a safe command (the last valid one, or the engine alone meeting the
 demand within its limits) and flagged. It never stops answering states.
 """
@@ -16,6 +19,7 @@ demand within its limits) and flagged. It never stops answering states.
 import math
 import sys
 
+from rclpy.clock import Clock as SteadyClock, ClockType
 from rclpy.node import Node
 
 from phev_core import topics
@@ -39,6 +43,7 @@ PARAMETERS = (
     ('decision_period_s', 2.0, 'engine on/off decision period (0.5 Hz in the paper)', (0.01, 60.0), True),
     ('cdcs_lambda0', -4.6, 'lambda0 of CDCS when no plan gives one, EUR per unit SoC', (-1000.0, 0.0), True),
     ('final_soc', 0.30, 'x_f of CDCS when no plan gives one', (0.0, 1.0), True),
+    ('plan_wait_s', 10.0, 'wait this long for a plan before answering states with CDCS (flagged)', (0.0, 3600.0), True),
 )
 
 
@@ -81,11 +86,31 @@ class EcmsNode(Node):
         self.last_stamp = None
         self.last_command = None
         self.states = 0
-        self.command_pub = self.create_publisher(PowertrainCommand, topics.COMMAND.name, topics.COMMAND.qos_profile())
+        # The command publisher is created when the node is ready (its plan received, or
+        # plan_wait_s passed): a plant starts its trip only when it sees a publisher, so the
+        # first state is answered with the plan, whatever the start order of the nodes.
+        self.command_pub = None
         self.create_subscription(DischargePlan, topics.PLAN.name, self.on_plan, topics.PLAN.qos_profile())
         self.create_subscription(PlantState, topics.STATE.name, self.on_state, topics.STATE.qos_profile())
         self.out = PowertrainCommand()
         self.get_logger().info(f"strategy {self.strategy}, kp {self.kp}, ki {self.ki}")
+        if self.law is FALLBACK_LAW:
+            self.become_ready()
+        else:
+            self.plan_timer = self.create_timer(get('plan_wait_s'), self.on_plan_wait,
+                                                clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
+
+    def become_ready(self):
+        if self.command_pub is None:
+            self.command_pub = self.create_publisher(PowertrainCommand, topics.COMMAND.name,
+                                                     topics.COMMAND.qos_profile())
+
+    def on_plan_wait(self):
+        self.plan_timer.cancel()
+        if self.command_pub is None:
+            self.log_once(f"no usable plan after {self.get_parameter('plan_wait_s').value:g} s "
+                          f"({self.fallback_reason}): answering with CDCS, flagged")
+            self.become_ready()
 
     def log_once(self, text):
         if text not in self.logged:
@@ -117,8 +142,12 @@ class EcmsNode(Node):
         self.controller = EcmsController(self.ecms, law)
         self.fallback_reason = ''
         self.get_logger().info(f"using {plan.method} plan for {plan.route_id} ({plan.route.segments} segments)")
+        self.become_ready()
 
     def on_state(self, msg):
+        if self.command_pub is None:       # not ready: no plan yet and plan_wait_s not over
+            self.log_once('state received before the plan: not answered until ready')
+            return
         self.states += 1
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         problem = state_problem(msg, self.gears)

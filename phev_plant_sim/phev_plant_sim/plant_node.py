@@ -8,9 +8,12 @@ phev_msgs/PowertrainCommand on /phev/ecms/command, in one of two modes:
   command for an older step is stale (ignored, flagged); no answer within
   ``command_timeout_s`` of wall time makes the plant go on with its limp-home rule
   (flagged). Deterministic: the same inputs give the same states, bit for bit.
-- realtime: wall clock. A 100 Hz timer publishes the state and integrates with the
-  latest command held (zero-order hold); a command older than ``command_timeout_s``,
-  or none yet, is a fault (flagged, limp-home rule).
+- realtime: wall clock. A 100 Hz timer integrates the last step with the latest command
+  held (zero-order hold) and publishes the next state; a command older than
+  ``command_timeout_s``, or none, is a fault (flagged, limp-home rule).
+
+Both modes start when a controller is ready: a subscriber on the state topic and a
+publisher on the command topic (the ECMS creates its publisher once it has its plan).
 
 The last state has trip_finished = true; then the node stops spinning and exits.
 """
@@ -26,7 +29,7 @@ from rosgraph_msgs.msg import Clock
 from phev_core import topics
 from phev_core.command import command_from_msg
 from phev_core.errors import InputError
-from phev_core.node_support import declare_parameters, run_node
+from phev_core.node_support import declare_parameters, run_node, spin_slices
 from phev_core.trip import trip_segment, with_standstill
 from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
@@ -108,21 +111,22 @@ class PlantNode(Node):
             f"replaying {trip.name} ({trip.length_m / 1000:.2f} km, {trip.duration_s:.0f} s, "
             f"{self.plant.steps} steps) in {self.mode} mode from SoC {get('initial_soc'):.3f}")
         self.state_msg, self.clock_msg = PlantState(), Clock()   # re-used: message __init__ is costly
+        self.started = False
+        self.waiting_since = time.monotonic()
+        self.latest = None
+        self.latest_time = None
+        self.timer = None
+        self.ticks = 0
         if self.mode == 'lockstep':
             # The plant is the sim-time source: it stamps from its step count and does not
             # subscribe to its own /clock (use_sim_time stays off for this node).
             self.clock_pub = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK.depth)
-            self.started = False
-            self.waiting_since = time.monotonic()
-            # on the steady clock: sim time only moves when this node publishes /clock
-            self.timeout_timer = self.create_timer(0.05, self.check_timeout,
-                                                   clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
-        else:
-            self.latest = None
-            self.latest_time = None
-            self.timer = self.create_timer(self.plant.config.dt, self.on_realtime_tick)
+        # Both modes start once a controller is ready (see check_timeout); on the steady
+        # clock: sim time only moves when this node publishes /clock.
+        self.timeout_timer = self.create_timer(0.05, self.check_timeout,
+                                               clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
 
-    def run_to_end(self, executor, timeout_sec=None):
+    def run_to_end(self, executor, timeout_sec=None, stop=None):
         """Drive a lockstep trip on ``executor`` (this node already added): the start
         handshake with spin_once (it runs on the node's steady-clock timer), then the
         executor's own loop until the last state. Returns the wall time after the start."""
@@ -131,7 +135,8 @@ class PlantNode(Node):
         while not self.started:
             executor.spin_once(timeout_sec=0.05)
         start = time.monotonic()
-        executor.spin_until_future_complete(self.finished, timeout_sec=timeout_sec)
+        spin_slices(executor, context=self.context, done=self.finished, stop=stop,
+                    until=None if timeout_sec is None else lambda: time.monotonic() - start > timeout_sec)
         return time.monotonic() - start
 
     # --- both modes -----------------------------------------------------------------
@@ -166,7 +171,7 @@ class PlantNode(Node):
 
     # --- lockstep -------------------------------------------------------------------
     def on_command(self, msg):
-        if self.done or (self.mode == 'lockstep' and not self.started):
+        if self.done or not self.started:
             return
         if self.mode == 'realtime':
             self.latest, self.latest_time = msg, time.monotonic()
@@ -184,13 +189,22 @@ class PlantNode(Node):
             return
         if not self.started:
             # start once a controller listens and answers: a first state sent before the
-            # subscriber is matched would be lost (volatile QoS)
+            # subscriber is matched would be lost (volatile QoS), and the ECMS creates its
+            # command publisher only when it is ready (its plan received), so the first
+            # state is already answered with the plan
             if self.state_pub.get_subscription_count() and self.count_publishers(self.command_topic):
                 self.started = True
                 self.waiting_since = time.monotonic()
-                self.publish_state()
+                if self.mode == 'lockstep':
+                    self.publish_state()
+                else:
+                    self.timeout_timer.cancel()
+                    self.timer = self.create_timer(self.plant.config.dt, self.on_realtime_tick)
+                self.get_logger().info(f"controller ready on {self.command_topic}: driving the trip")
             else:
                 self.get_logger().info('waiting for a controller on ' + self.command_topic, throttle_duration_sec=5.0)
+            return
+        if self.mode != 'lockstep':
             return
         timeout = self.get_parameter('command_timeout_s').value
         if time.monotonic() - self.waiting_since > timeout:
@@ -203,17 +217,19 @@ class PlantNode(Node):
 
     # --- realtime -------------------------------------------------------------------
     def on_realtime_tick(self):
+        """Integrate the step whose state went out on the last tick with the latest command
+        (zero-order hold; the ECMS answers within the 10 ms), then publish the new state."""
         if self.done:
             return
+        if self.ticks:
+            timeout = self.get_parameter('command_timeout_s').value
+            if self.latest is None or time.monotonic() - self.latest_time > timeout:
+                self.timeouts += 1
+                self.integrate(None, FAULT_COMMAND_TIMEOUT)
+            else:
+                self.integrate(command_from_msg(self.latest))
+        self.ticks += 1
         self.publish_state()
-        if self.done:
-            return
-        timeout = self.get_parameter('command_timeout_s').value
-        if self.latest is None or time.monotonic() - self.latest_time > timeout:
-            self.timeouts += 1
-            self.integrate(None, FAULT_COMMAND_TIMEOUT)
-        else:
-            self.integrate(command_from_msg(self.latest))
 
 
 def main(args=None):

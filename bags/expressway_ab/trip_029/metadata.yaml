@@ -6,8 +6,7 @@ rosbag2_bagfile_information:
     phev.importer: phev_core/import_trip 1
     phev.start_time_known: 'true'
     phev.trip_name: trip_029
-    source: MOTIVES-LAB real-world trip 029 (data/motives/trip_029.csv), MIT 
-      license
+    source: MOTIVES-LAB real-world trip 029 (data/motives/trip_029.csv), MIT license
     synthetic: 'false'
   duration:
     nanoseconds: 1141000000000
@@ -15,13 +14,13 @@ rosbag2_bagfile_information:
   - duration:
       nanoseconds: 1141000000000
     message_count: 2284
-    path: trip_029.mcap
+    path: trip_029_0.mcap
     starting_time:
       nanoseconds_since_epoch: 1683695735810280000
   message_count: 2284
   relative_file_paths:
-  - trip_029.mcap
-  ros_distro: rosbags
+  - trip_029_0.mcap
+  ros_distro: jazzy
   starting_time:
     nanoseconds_since_epoch: 1683695735810280000
   storage_identifier: mcap
@@ -47,8 +46,7 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: geometry_msgs/msg/TwistStamped
-      type_description_hash: 
-        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+      type_description_hash: RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
   - message_count: 1142
     topic_metadata:
       name: /gps/fix
@@ -70,6 +68,5 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: sensor_msgs/msg/NavSatFix
-      type_description_hash: 
-        RIHS01_62223ab3fe210a15976021da7afddc9e200dc9ec75231c1b6a557fc598a65404
+      type_description_hash: RIHS01_62223ab3fe210a15976021da7afddc9e200dc9ec75231c1b6a557fc598a65404
   version: 9

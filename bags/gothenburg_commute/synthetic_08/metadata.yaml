@@ -17,13 +17,13 @@ rosbag2_bagfile_information:
   - duration:
       nanoseconds: 2696000000000
     message_count: 5394
-    path: synthetic_08.mcap
+    path: synthetic_08_0.mcap
     starting_time:
       nanoseconds_since_epoch: 0
   message_count: 5394
   relative_file_paths:
-  - synthetic_08.mcap
-  ros_distro: rosbags
+  - synthetic_08_0.mcap
+  ros_distro: jazzy
   starting_time:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
@@ -49,8 +49,7 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: geometry_msgs/msg/TwistStamped
-      type_description_hash: 
-        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+      type_description_hash: RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
   - message_count: 2697
     topic_metadata:
       name: /gps/fix
@@ -72,6 +71,5 @@ rosbag2_bagfile_information:
         reliability: reliable
       serialization_format: cdr
       type: sensor_msgs/msg/NavSatFix
-      type_description_hash: 
-        RIHS01_62223ab3fe210a15976021da7afddc9e200dc9ec75231c1b6a557fc598a65404
+      type_description_hash: RIHS01_62223ab3fe210a15976021da7afddc9e200dc9ec75231c1b6a557fc598a65404
   version: 9

@@ -31,7 +31,7 @@ def build_parser():
     parser.add_argument('--trips', type=int, default=0, help='only the first N validation trips (0 = all)')
     parser.add_argument('--max-duration', type=float, default=0.0,
                         help='drive only the first seconds of each trip (0 = whole trips)')
-    parser.add_argument('--jobs', type=int, default=2, help='runs at a time (default %(default)s: both cores)')
+    parser.add_argument('--jobs', type=positive_int, default=2, help='runs at a time (default %(default)s: both cores)')
     parser.add_argument('--kp', type=float, help='PI gain of the SoC-reference and CDCS laws (default: config/commute.yaml)')
     parser.add_argument('--ki', type=float, help='PI integral gain, same laws (default: config/commute.yaml)')
     return parser
@@ -67,7 +67,12 @@ def main(argv=None):
                          disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
                  for trip in trips for strategy in strategies]
         log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
-        outcome = run_all(specs, jobs=args.jobs, log=log)
+        try:
+            outcome = run_all(specs, jobs=args.jobs, log=log)
+        except KeyboardInterrupt:
+            print(f"commute: interrupted; the bags in {out / 'runs'} are closed where the runs stopped "
+                  f"(`report {out}` shows what ran)", file=sys.stderr)
+            return 130
         text, runs, table = report(out, scenario=scenario.route_id)
     except InputError as error:
         print(f"commute: error: {error}", file=sys.stderr)
@@ -81,6 +86,16 @@ def main(argv=None):
     print(f"\nreport: {out / 'report.md'}, {out / 'report.csv'}, figures in {out}; "
           f"{len(specs) - len(failed)} of {len(specs)} runs complete in {time.monotonic() - started:.0f} s")
     return 1 if failed else 0
+
+
+def positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value}: at least 1")
+    return value
 
 
 def parse_disturbance(text, source='--disturbance'):
