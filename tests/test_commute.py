@@ -118,15 +118,24 @@ def test_a_run_killed_mid_trip_leaves_a_readable_bag(tmp_path):
     assert not run.complete and 'stopped before the end' in run.problem
 
 
-def test_launch_file_describes_the_three_nodes():
+def test_launch_file_describes_the_nodes_with_the_scenario_soc():
     launch = pytest.importorskip('launch', reason='ROS 2 launch is not installed here (no launch wheel on PyPI)')
     pytest.importorskip('launch_ros')
-    from launch.launch_description_sources import PythonLaunchDescriptionSource
+    import importlib.util
 
     path = Path(get_package_prefix('phev_bringup')) / 'share' / 'phev_bringup' / 'launch' / 'commute.launch.py'
-    description = PythonLaunchDescriptionSource(str(path)).get_launch_description(launch.LaunchContext())
-    executables = sorted(e.node_executable for e in description.entities if hasattr(e, 'node_executable'))
-    assert executables == ['ecms_node', 'planner_node', 'plant_node']
+    spec = importlib.util.spec_from_file_location('commute_launch', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    context = launch.LaunchContext()
+    for name, value in (('scenario', str(SCENARIO)), ('trip_bag', str(BAGS / 'hilly_cd' / 'trip_024')),
+                        ('strategy', 'soc_reference'), ('method', 'detailed'), ('initial_soc', ''),
+                        ('record', '/tmp/x')):
+        context.launch_configurations[name] = value
+    nodes = module.nodes(context)
+    assert sorted(n.node_executable for n in nodes) == ['ecms_node', 'planner_node', 'plant_node', 'recorder']
+    plant = next(n for n in nodes if n.node_executable == 'plant_node')
+    assert {'initial_soc': 0.40}.items() <= plant._Node__parameters[1].items()
 
 
 def test_disturbance_experiment_replans_after_the_jam(tmp_path):

@@ -34,6 +34,24 @@ PARAMETERS = (
 QUEUE_DEPTH = 1000
 
 
+def trip_finished_offset(raw, cache):
+    """Where PlantState.trip_finished (its last field, a bool) sits in a CDR message: every
+    field after the header's frame_id string has a fixed size, so the offset depends on
+    that string's length only (the writer may pad the end, so it is not the last byte).
+    Found once per length from a serialized template in which it is the last non-zero byte."""
+    length = int.from_bytes(raw[12:16], 'little')       # after encapsulation (4) and stamp (8)
+    if length not in cache:
+        from rclpy.serialization import serialize_message
+
+        from phev_msgs.msg import PlantState
+
+        template = PlantState(trip_finished=True)
+        template.header.frame_id = 'x' * max(length - 1, 0)
+        data = serialize_message(template)
+        cache[length] = max(i for i, byte in enumerate(data) if byte and i >= 16)
+    return cache[length]
+
+
 class RecorderNode(Node):
     def __init__(self, custom_data=None, recorded=RUN_TOPICS, **kwargs):
         super().__init__('recorder', **kwargs)
@@ -63,10 +81,11 @@ class RecorderNode(Node):
         return lambda raw: self.bag.write(name, raw, self.clock.now().nanoseconds)
 
     def _state_callback(self, name):
+        finished_at = {}
+
         def on_state(raw):
             self.bag.write(name, raw, self.clock.now().nanoseconds)
-            # trip_finished is PlantState's last field, a bool: the last byte of its CDR
-            if self.stop_on_finish and raw[-1] == 1 and not self.finished.done():
+            if self.stop_on_finish and raw[trip_finished_offset(raw, finished_at)] and not self.finished.done():
                 self.done = True
                 self.finished.set_result(True)
         return on_state

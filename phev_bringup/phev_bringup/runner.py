@@ -18,6 +18,7 @@ PLAN_METHODS); tests/test_registries.py holds the table against both registries.
 
 import multiprocessing
 import os
+import queue as queue_module
 import time
 import traceback
 from dataclasses import dataclass, replace
@@ -102,7 +103,15 @@ _held_locks = []
 
 
 def run_one(spec, progress=None):
-    """Compose the nodes for one run, drive the trip in lockstep, close the bag."""
+    """Compose the nodes for one run, drive the trip in lockstep, close the bag. SIGINT
+    and SIGTERM (any number, at any time) stop the trip and still close the bag."""
+    from phev_core.node_support import StopSignals
+
+    with StopSignals() as stop:
+        return _run_one(spec, progress, stop)
+
+
+def _run_one(spec, progress, stop):
     import rclpy
     from rclpy.parameter import Parameter
     from rclpy.clock import Clock, ClockType
@@ -111,7 +120,7 @@ def run_one(spec, progress=None):
     from phev_bringup.recorder import RecorderNode
     from phev_ecms.ecms_node import EcmsNode
     from phev_planner.planner_node import PlannerNode
-    from phev_core.node_support import StopSignals, make_executor
+    from phev_core.node_support import make_executor
     from phev_plant_sim.plant_node import PlantNode
 
     law = RUN_STRATEGIES[spec.strategy].law
@@ -180,8 +189,7 @@ def run_one(spec, progress=None):
         watcher.create_timer(1.0, report_progress, clock=Clock(clock_type=ClockType.STEADY_TIME))
         nodes.append(watcher)
         executor.add_node(watcher)
-        with StopSignals() as stop:
-            plant.run_to_end(executor, stop=stop)
+        plant.run_to_end(executor, stop=stop)
         if not plant.done:
             raise RuntimeError(f"interrupted at step {plant.plant.k} of {steps}; the bag is closed up to there")
         for _ in range(50):                     # let the recorder take the last messages
@@ -295,7 +303,17 @@ def _run_queue(pending, running, outcome, slots, jobs, domain_base, context, que
             process.start()
             running[spec.name] = process
             log(f"started {spec.name}")
-        kind, *rest = queue.get()
+        try:
+            kind, *rest = queue.get(timeout=1.0)
+        except queue_module.Empty:
+            # a worker that died without a word (killed): its run failed, the others go on
+            for name, process in list(running.items()):
+                if not process.is_alive() and process.exitcode is not None:
+                    running.pop(name)
+                    slots.pop(name)
+                    outcome[name] = f'the run process died (exit code {process.exitcode})'
+                    log(f"FAILED {name}: {outcome[name]}")
+            continue
         if kind == 'progress':
             log(f"  {rest[0]}")
             continue

@@ -165,6 +165,13 @@ class PlantNode(Node):
         if not self.finished.done():
             self.finished.set_result(True)
 
+    def close(self):
+        """Before the process exits: let the subscribers acknowledge the last states (a
+        reliable message still in the writer's queue would be lost with the process)."""
+        from rclpy.duration import Duration
+
+        self.state_pub.wait_for_all_acked(Duration(seconds=2.0))
+
     def integrate(self, command, faults=0):
         self.plant.step(command, faults | self.pending_faults)
         self.pending_faults = 0

@@ -1,0 +1,224 @@
+"""The ROS 2 path as a user takes it: planner, ECMS, plant and recorder as separate
+processes through their installed executables (what `ros2 run` starts), started in the
+worst order (plant first, planner last); bags with one clock; clean stops on SIGINT and
+SIGTERM; a killed runner's bags closed, a killed writer's bag recovered by `report`."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from ament_index_python.packages import get_package_prefix
+
+from conftest import BAGS
+from phev_core.bag_reader import BagMessages
+from phev_core.bag_types import typestore
+from phev_core.quasi_static import fit_quasi_static_model
+from phev_core.trip import trip_segment
+from phev_core.trip_bag import read_trip_bag, write_trip_bag
+from phev_core.vehicle import default_vehicle_path, load_vehicle
+from phev_msgs.msg import PlantState, PowertrainCommand
+from phev_planner.methods import compute_plan
+from phev_planner.scenario_route import fit_scenario_route
+
+
+def executable(package, name):
+    return str(Path(get_package_prefix(package)) / 'lib' / package / name)
+
+
+@pytest.fixture(scope='module')
+def inputs(tmp_path_factory):
+    """A 60 s segment of a real hilly_cd validation trip and the detailed plan of the route."""
+    root = tmp_path_factory.mktemp('ros_path')
+    trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 60.0)
+    bag = write_trip_bag(trip, root / 'trip_024_60s')
+    scenario, fit = fit_scenario_route(BAGS / 'hilly_cd' / 'scenario.yaml')
+    plan = compute_plan(fit_quasi_static_model(load_vehicle(default_vehicle_path())), fit.model,
+                        scenario.initial_soc, scenario.final_soc, 'detailed')
+    plan.stamp_ns = 1
+    return root, bag, plan.save(root / 'plan_detailed'), trip
+
+
+def start(package, name, domain, *ros_args):
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    return subprocess.Popen([executable(package, name), '--ros-args', *ros_args], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def stop(process, signum):
+    """Send ``signum``; the node must exit by itself within a second, without a traceback."""
+    process.send_signal(signum)
+    try:
+        out, err = process.communicate(timeout=1.5)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        pytest.fail(f'{process.args[0]} still running 1.5 s after signal {signum}')
+    assert process.returncode == 0, err[-2000:]
+    assert 'Traceback' not in err
+    return out, err
+
+
+def read_bag(bag_dir):
+    store = typestore()
+    topics, log_times = {}, {}
+    messages = BagMessages(bag_dir)
+    for topic, msgtype, log_time, raw in messages:
+        topics.setdefault(topic, []).append(store.deserialize_cdr(raw, msgtype))
+        log_times.setdefault(topic, []).append(log_time)
+    assert not messages.recovered, messages.recovered
+    info = yaml.safe_load((Path(bag_dir) / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return info, topics, log_times
+
+
+def mcap_log_times_in_file_order(path):
+    from mcap.reader import make_reader
+
+    times = {}
+    with open(path, 'rb') as stream:
+        for _, channel, message in make_reader(stream).iter_messages(log_time_order=False):
+            times.setdefault(channel.topic, []).append(message.log_time)
+    return times
+
+
+def run_stack(inputs, mode, domain, run_dir):
+    root, bag, plan_bag, trip = inputs
+    sim_time = 'true' if mode == 'lockstep' else 'false'
+    plant = start('phev_plant_sim', 'plant_node', domain, '-p', f'trip_bag:={bag}', '-p', f'mode:={mode}',
+                  '-p', 'initial_soc:=0.40')
+    recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', f'use_sim_time:={sim_time}')
+    ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', f'use_sim_time:={sim_time}')
+    time.sleep(1.0)                                   # the ECMS is up long before the plan exists
+    planner = start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}',
+                    '-p', f'use_sim_time:={sim_time}')
+    try:
+        plant_out, plant_err = plant.communicate(timeout=150)
+        assert plant.returncode == 0, plant_err[-3000:]
+        recorder.communicate(timeout=20)              # stops after the last state, bag closed
+        assert recorder.returncode == 0
+        stop(ecms, signal.SIGINT)
+        stop(planner, signal.SIGTERM)
+    finally:
+        for process in (plant, recorder, ecms, planner):
+            if process.poll() is None:
+                process.kill()
+    return plant_err
+
+
+def check_run(run_dir, trip, realtime):
+    info, topics, log_times = read_bag(run_dir)
+    assert info['ros_distro'] == 'jazzy' and info['relative_file_paths'] == [f'{run_dir.name}_0.mcap']
+    states, commands = topics['/phev/plant/state'], topics['/phev/ecms/command']
+    assert len(topics['/phev/plan']) == 1
+    steps = [s.step for s in states]
+    assert steps == list(range(len(steps))) and states[-1].trip_finished
+    assert len(steps) == int(round(trip.duration_s / 0.01)) + 1
+    answered = {c.step for c in commands}
+    assert set(steps[:-1]) <= answered                        # every state answered (the last may end the run)
+    # the plan from the first step: no command ran the CDCS fallback, every one the SoC reference
+    assert commands[0].step == 0 and not any(c.fallback for c in commands)
+    assert all(c.strategy == PowertrainCommand.STRATEGY_SOC_REFERENCE for c in commands)
+    timeouts = [s.step for s in states if s.fault_flags & 8]   # FAULT_COMMAND_TIMEOUT: limp-home
+    assert not timeouts
+    # one clock: log times non-decreasing per channel in the file, and the bag spans the trip
+    for topic, times in mcap_log_times_in_file_order(run_dir / f'{run_dir.name}_0.mcap').items():
+        assert np.all(np.diff(times) >= 0), topic
+    if realtime:
+        stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
+        period = (stamps[-1] - stamps[0]) / (len(stamps) - 1)
+        assert period == pytest.approx(0.01, rel=0.02)
+        assert abs(info['starting_time']['nanoseconds_since_epoch'] * 1e-9 - time.time()) < 600   # wall clock
+    else:
+        assert info['starting_time']['nanoseconds_since_epoch'] == 0             # sim time from 0, plan included
+        assert info['duration']['nanoseconds'] == pytest.approx(trip.duration_s * 1e9, abs=1e7)
+        assert log_times['/phev/plant/state'][-1] == pytest.approx(trip.duration_s * 1e9, abs=1e7)
+    return states, commands
+
+
+def test_separate_processes_in_lockstep(inputs, tmp_path):
+    run_dir = tmp_path / 'lockstep_run'
+    run_stack(inputs, 'lockstep', 140 + os.getpid() % 40, run_dir)
+    check_run(run_dir, inputs[3], realtime=False)
+
+
+def test_separate_processes_in_realtime(inputs, tmp_path):
+    root, bag, plan_bag, trip = inputs
+    short = write_trip_bag(trip_segment(trip, 15.0), tmp_path / 'trip_15s')
+    run_dir = tmp_path / 'realtime_run'
+    run_stack((root, short, plan_bag, trip_segment(trip, 15.0)), 'realtime', 180 + os.getpid() % 40, run_dir)
+    check_run(run_dir, trip_segment(trip, 15.0), realtime=True)
+
+
+def test_recorder_refuses_an_existing_bag_in_one_line(tmp_path):
+    result = subprocess.run([executable('phev_bringup', 'recorder'), '--ros-args', '-p', f'out:={tmp_path}'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert f"{tmp_path}: out = '{tmp_path}': exists already" in result.stderr
+
+
+COMMUTE = executable('phev_bringup', 'commute')
+REPORT = executable('phev_bringup', 'report')
+
+
+def start_commute(out):
+    return subprocess.Popen([COMMUTE, '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'), '--out', str(out),
+                             '--trips', '1', '--strategies', 'cdcs', '--jobs', '1'], text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+
+
+def wait_for_recording(bag, process, size=300_000):
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        files = list(bag.glob('*.mcap')) if bag.is_dir() else []
+        if files and files[0].stat().st_size > size:
+            return files[0]
+        time.sleep(0.2)
+    process.kill()
+    pytest.fail('the run did not start recording')
+
+
+def worker_pids(parent):
+    out = subprocess.run(['pgrep', '-P', str(parent), '-f', 'multiprocessing.spawn'], capture_output=True, text=True)
+    return [int(pid) for pid in out.stdout.split()]
+
+
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGKILL])
+def test_a_stopped_or_killed_runner_leaves_closed_bags_and_no_orphans(tmp_path, signum):
+    out = tmp_path / 'out'
+    process = start_commute(out)
+    bag = out / 'runs' / 'trip_024_cdcs'
+    wait_for_recording(bag, process)
+    workers = worker_pids(process.pid)
+    assert workers
+    os.kill(process.pid, signum)                       # to the runner only, not its process group
+    process.communicate(timeout=60)
+    deadline = time.monotonic() + 30
+    while any(os.path.exists(f'/proc/{pid}') for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(os.path.exists(f'/proc/{pid}') for pid in workers), 'workers outlived the runner'
+    info, topics, _ = read_bag(bag)                    # closed: summary and metadata complete
+    states = topics['/phev/plant/state']
+    assert len(states) > 500 and not states[-1].trip_finished
+    assert info['message_count'] == sum(len(v) for v in topics.values())
+
+
+def test_a_killed_writer_is_recovered_by_the_report(tmp_path):
+    out = tmp_path / 'out'
+    process = start_commute(out)
+    bag = out / 'runs' / 'trip_024_cdcs'
+    wait_for_recording(bag, process)
+    for pid in worker_pids(process.pid):
+        os.kill(pid, signal.SIGKILL)                   # the process that writes the bag
+    process.communicate(timeout=60)
+    result = subprocess.run([REPORT, str(out)], capture_output=True, text=True, timeout=120)
+    assert 'Traceback' not in result.stderr
+    assert 'recovered' in result.stdout and 'up to the last complete chunk' in result.stdout
+    messages = BagMessages(bag)
+    states = [m for m in messages if m[0] == '/phev/plant/state']
+    assert messages.recovered and len(states) > 500
