@@ -48,6 +48,7 @@ class RunFigures:
     duration_s: float = math.nan
     distance_km: float = math.nan
     problem: str = ''
+    route_id: str = ''
     capacity_ah: float = math.nan
     jam: tuple = None            # (start s, end s, position m) of a disturbance
     after_jam: dict = field(default_factory=dict)
@@ -125,6 +126,7 @@ def read_run(bag_dir, capacity_ah=None):
     figures.fault_steps = int(last.fault_count)
     if plan is not None:
         figures.plan_solve_s, figures.plan_bytes = float(plan[0].solve_time_s), plan[1]
+        figures.route_id = plan[0].route_id
         figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0,
                              'soc': np.asarray(plan[0].soc_reference)}
     if figures.jam is not None:
@@ -190,9 +192,15 @@ def format_table(table, scenario=''):
     return '\n'.join(lines)
 
 
-def write_report(out_dir, runs, table, scenario=''):
+def write_report(out_dir, runs, table, scenario='', never_ran=()):
     out_dir = Path(out_dir)
     text = format_table(table, scenario)
+    strategies_missing = [s for s in STRATEGY_ORDER if any(r.strategy == s for r in runs) and s not in table]
+    if never_ran or strategies_missing:
+        text += '\n\n' + '\n'.join(
+            ([f"NOT IN THE TABLE: {', '.join(STRATEGY_LABELS[s] for s in strategies_missing)} (no complete run)"]
+             if strategies_missing else []) +
+            ([f"NEVER RAN: {', '.join(never_ran)}"] if never_ran else []))
     failed = [r for r in runs if not r.complete]
     details = ['', '## Runs', '', '| run | trip | km | min | fuel kg | final SoC | Ah | C-rate | cost EUR | starts '
                '| speed RMS km/h | faults | status |', '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
@@ -272,11 +280,38 @@ def plot_figures(out_dir, runs):
            title='simulated SoC per strategy (all validation trips)')
 
 
+MANIFEST = 'runs.yaml'
+
+
+def write_manifest(out_dir, route_id, specs):
+    """What the comparison set out to run (the report lists what never ran)."""
+    entries = [{'name': spec.name, 'strategy': spec.strategy, 'trip': Path(spec.trip_bag).name} for spec in specs]
+    (Path(out_dir) / MANIFEST).write_text(yaml.safe_dump({'route_id': route_id, 'runs': entries}, sort_keys=False))
+
+
+def read_manifest(out_dir):
+    path = Path(out_dir) / MANIFEST
+    if not path.is_file():
+        return None
+    try:
+        data = yaml.safe_load(path.read_text())
+        return data['route_id'], [entry['name'] for entry in data['runs']]
+    except (yaml.YAMLError, KeyError, TypeError) as error:
+        raise InputError(path, 'runs', str(path), f"not a run manifest ({type(error).__name__}: {error})") from None
+
+
 def report(out_dir, capacity_ah=None, scenario=''):
     runs_dir = Path(out_dir) / 'runs'
     bags = sorted(p for p in runs_dir.iterdir() if (p / 'metadata.yaml').is_file()) if runs_dir.is_dir() else []
     if not bags:
         raise InputError(out_dir, 'runs', str(runs_dir), 'no run bags to report on')
     runs = [read_run(bag, capacity_ah) for bag in bags]
+    manifest = read_manifest(out_dir)
+    routes = sorted({r.route_id for r in runs if r.route_id} | ({manifest[0]} if manifest else set()))
+    if len(routes) > 1:
+        by_route = {route: [r.name for r in runs if r.route_id == route] for route in routes}
+        raise InputError(runs_dir, 'route_id', routes, f"runs of different routes cannot share one table: {by_route}")
+    never_ran = [name for name in manifest[1] if name not in {r.name for r in runs}] if manifest else []
     table = summarise(runs)
-    return write_report(out_dir, runs, table, scenario), runs, table
+    text = write_report(out_dir, runs, table, scenario, never_ran)
+    return text, runs, table

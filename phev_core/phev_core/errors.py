@@ -16,17 +16,38 @@ class InputError(ValueError):
         super().__init__(f"{self.source}: {field} = {value!r}: {problem}")
 
 
+MAX_YAML_BYTES = 1 << 20
+
+
 def load_yaml_mapping(path, what):
-    """A YAML file that must hold a mapping; errors name the file (``what``: 'scenario keys'...)."""
+    """A YAML file that must hold a mapping; errors name the file (``what``: 'scenario keys'...).
+
+    Hostile files are refused before they cost anything: more than MAX_YAML_BYTES, not
+    UTF-8 text, or with aliases (``*name``; an alias bomb expands a few lines into
+    gigabytes, and the project's files never need one)."""
     from pathlib import Path
 
     import yaml
 
+    class NoAliasLoader(yaml.SafeLoader):
+        def compose_node(self, parent, index):
+            if self.check_event(yaml.AliasEvent):
+                event = self.peek_event()
+                raise yaml.YAMLError(f"alias *{event.anchor} at line {event.start_mark.line + 1}: aliases are not "
+                                     "accepted in this file")
+            return super().compose_node(parent, index)
+
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        size = path.stat().st_size
+        if size > MAX_YAML_BYTES:
+            raise InputError(path, 'file', f'{size} bytes', f"larger than {MAX_YAML_BYTES} bytes")
+        text = path.read_bytes().decode('utf-8')
+        data = yaml.load(text, Loader=NoAliasLoader)
     except OSError as error:
-        raise InputError(path, 'file', str(path), f"cannot be read: {error}") from None
+        raise InputError(path, 'file', str(path), f"cannot be read: {error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise InputError(path, 'file', str(path), f"not UTF-8 text (byte {error.start})") from None
     except yaml.YAMLError as error:
         raise InputError(path, 'file', str(path), f"not valid YAML: {error}") from None
     if not isinstance(data, dict):

@@ -107,16 +107,18 @@ class Plan:
         at the plan's stamp."""
         from phev_core.bag_writer import BagWriter
 
+        from phev_core.output import ReplacedOutput
+
         path = Path(path)
-        if path.exists():
-            if not force:
-                raise InputError(path, 'output', str(path), 'exists already; use --force to replace it')
-            import shutil
-            shutil.rmtree(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         custom = {'phev.plan_method': self.method, 'phev.route_id': self.route_id}
-        with BagWriter(path, {PLAN.absolute: (PLAN.type, PLAN.bag_qos())}, custom, library='phev_core plan') as writer:
-            writer.write(PLAN.absolute, self.serialize(), int(self.stamp_ns))
+        with ReplacedOutput(path, force, 'bag'):
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                with BagWriter(path, {PLAN.absolute: (PLAN.type, PLAN.bag_qos())}, custom,
+                               library='phev_core plan') as writer:
+                    writer.write(PLAN.absolute, self.serialize(), int(self.stamp_ns))
+            except OSError as error:
+                raise InputError(path, 'output', str(path), f"cannot be written: {error.strerror or error}") from None
         return path
 
 

@@ -168,3 +168,67 @@ def trip_segment(trip, duration_s):
     keep = trip.time_s <= duration_s
     return Trip(trip.name, trip.time_s[keep], trip.speed_mps[keep], trip.latitude_deg[keep],
                 trip.longitude_deg[keep], trip.altitude_m[keep], trip.start_time_ns, trip.source)
+
+
+EARTH_RADIUS_M = 6371e3
+
+
+def haversine_m(lat1, lon1, lat2, lon2):
+    """Great-circle distance in m between points in degrees (floats or arrays)."""
+    p1, p2 = np.radians(lat1), np.radians(lat2)
+    dp, dl = p2 - p1, np.radians(np.asarray(lon2) - np.asarray(lon1))
+    a = np.sin(dp / 2) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(dl / 2) ** 2
+    return 2 * EARTH_RADIUS_M * np.arcsin(np.sqrt(a))
+
+
+@dataclass(frozen=True)
+class Plausibility:
+    """Limits a logged trip must meet to be trained on or driven (each check names what
+    it found). The real MOTIVES logs: 1 s samples, speed-integrated distance 1.3-1.5 %
+    shorter than the GPS path, |dv/dt| <= 3.7 m/s^2; the synthetic Gothenburg route's
+    GPS polyline is a simplified geometry, 13 % shorter than its driven length."""
+
+    max_sample_interval_s: float = 5.0
+    distance_tolerance: float = 0.25        # |speed distance - GPS distance| <= this x GPS distance + slack
+    distance_slack_m: float = 100.0         # GPS noise on short segments
+    max_duration_s: float = 6 * 3600.0
+    max_length_m: float = 500e3
+    max_acceleration_mps2: float = 8.0      # implied by consecutive speeds, either sign
+
+
+PLAUSIBLE = Plausibility()
+
+
+def check_plausible(trip, limits=PLAUSIBLE, source=None):
+    """InputError if the trip is implausible: a gap between samples (a lost hour, ms
+    labelled as s), a speed-integrated distance that disagrees with the GPS path (m/s in a
+    km/h column, a wrong time unit), an implied acceleration no car has, or a duration or
+    length beyond a commute. ``limits`` None: no check. Returns the trip."""
+    if limits is None:
+        return trip
+    source = source or trip.source or trip.name
+    dt = np.diff(trip.time_s)
+    k = int(np.argmax(dt))
+    if dt[k] > limits.max_sample_interval_s:
+        raise InputError(source, 'sample interval', round(float(dt[k]), 3),
+                         f"s between samples at t = {trip.time_s[k]:.1f} s exceeds {limits.max_sample_interval_s:g} s "
+                         "(a gap in the log, or a wrong time unit)")
+    if trip.duration_s > limits.max_duration_s:
+        raise InputError(source, 'duration', round(trip.duration_s / 3600.0, 2),
+                         f"h exceeds {limits.max_duration_s / 3600.0:g} h for one trip")
+    if trip.length_m > limits.max_length_m:
+        raise InputError(source, 'length', round(trip.length_m / 1000.0, 1),
+                         f"km exceeds {limits.max_length_m / 1000.0:g} km for one trip")
+    acceleration = np.diff(trip.speed_mps) / dt
+    a = int(np.argmax(np.abs(acceleration)))
+    if abs(acceleration[a]) > limits.max_acceleration_mps2:
+        raise InputError(source, 'acceleration', round(float(acceleration[a]), 2),
+                         f"m/s^2 implied by the speeds at t = {trip.time_s[a]:.1f} s exceeds "
+                         f"{limits.max_acceleration_mps2:g} m/s^2 (a wrong speed unit?)")
+    gps = float(np.sum(haversine_m(trip.latitude_deg[:-1], trip.longitude_deg[:-1],
+                                   trip.latitude_deg[1:], trip.longitude_deg[1:])))
+    if abs(trip.length_m - gps) > limits.distance_tolerance * gps + limits.distance_slack_m:
+        raise InputError(source, 'distance from speed', round(trip.length_m / 1000.0, 2),
+                         f"km disagrees with the GPS path of {gps / 1000.0:.2f} km by more than "
+                         f"{limits.distance_tolerance:.0%} (a wrong speed or time unit, or a gap)")
+    return trip

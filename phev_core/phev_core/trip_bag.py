@@ -20,7 +20,8 @@ from rosbags.rosbag2.errors import ReaderError
 from phev_core.bag_types import qos, typestore
 from phev_core.bag_writer import BagWriter
 from phev_core.errors import InputError
-from phev_core.trip import Trip, validate_trip_samples
+from phev_core.output import is_bag
+from phev_core.trip import PLAUSIBLE, Trip, check_plausible, validate_trip_samples
 
 TWIST_TOPIC = '/vehicle/twist'
 GPS_TOPIC = '/gps/fix'
@@ -40,7 +41,13 @@ def write_trip_bag(trip, path, *, custom_data=None, force=False):
     path = Path(path)
     if path.exists() and not force:
         raise InputError(path, 'output', str(path), "exists already; use --force to replace it")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists() and not is_bag(path):
+        raise InputError(path, 'output', str(path), "is not a rosbag2 bag; --force replaces only bags, "
+                                                    "so it is left as it is")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(path, 'output', str(path), f"cannot create its folder: {error.strerror or error}") from None
     scratch = Path(tempfile.mkdtemp(prefix=f'.{path.name}.', dir=path.parent))
     try:
         staged = scratch / path.name
@@ -82,11 +89,12 @@ def _write(trip, bag_dir, custom_data):
             writer.write(GPS_TOPIC, store.serialize_cdr(fix, GPS_TYPE), stamp)
 
 
-def read_trip_bag(path, name=None):
+def read_trip_bag(path, name=None, plausibility=PLAUSIBLE):
     """Read a trip bag (rosbag2 directory, or a bare .mcap file) into a Trip.
 
     Speed comes from /vehicle/twist; GPS position and altitude from /gps/fix, fixes
-    without a valid fix dropped, interpolated onto the speed samples' stamps.
+    without a valid fix dropped, interpolated onto the speed samples' stamps. The trip
+    must pass ``check_plausible`` with ``plausibility`` (None: not checked).
     """
     path = Path(path)
     if not path.exists():
@@ -142,8 +150,9 @@ def read_trip_bag(path, name=None):
                           where=lambda i: f"{TWIST_TOPIC} message {i} (t = {time_s[i]:.3f} s)")
     custom = bag_custom_data(path)
     known = custom.get(KEY_START_TIME_KNOWN, 'true') != 'false'
-    return Trip(name=name or custom.get(KEY_TRIP_NAME) or path.stem, start_time_ns=start if known else None,
+    trip = Trip(name=name or custom.get(KEY_TRIP_NAME) or path.stem, start_time_ns=start if known else None,
                 source=str(path), **arrays)
+    return check_plausible(trip, plausibility)
 
 
 def bag_custom_data(path):

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from phev_core.errors import InputError
-from phev_core.trip import Trip, validate_trip_samples
+from phev_core.trip import PLAUSIBLE, Trip, check_plausible, validate_trip_samples
 
 TIME_UNITS = {'s': 1.0, 'ms': 1e-3}
 SPEED_UNITS = {'km/h': 1 / 3.6, 'm/s': 1.0, 'mph': 0.44704}
@@ -74,7 +74,7 @@ def parse_start_time(source, text, utc_offset):
     return (delta.days * 86400 + delta.seconds) * 1_000_000_000 + delta.microseconds * 1000
 
 
-def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto'):
+def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto', plausibility=PLAUSIBLE):
     """Read and check one CSV trip log.
 
     start_time: 'auto' takes it from a ``# ... logged start YYYY-MM-DD HH:MM:SS`` comment
@@ -130,7 +130,7 @@ def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto'):
     else:
         start_ns = parse_start_time(path, start_time, layout.utc_offset)
 
-    return Trip(
+    return check_plausible(Trip(
         name=name or path.stem,
         time_s=raw['time_s'] * units['time_s'][1],
         speed_mps=raw['speed_mps'] * units['speed_mps'][1],
@@ -139,7 +139,7 @@ def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto'):
         altitude_m=raw['altitude_m'] * units['altitude_m'][1],
         start_time_ns=start_ns,
         source=str(path),
-    )
+    ), plausibility)
 
 
 def _start_time_from_comments(path, comments, utc_offset):

@@ -163,11 +163,20 @@ class EcmsNode(Node):
             out.fallback, out.fallback_reason = True, f'invalid state: {problem}'
         else:
             self.last_stamp = stamp
-            command = self.controller(msg, time_s=stamp)
-            engine_on, engine, motor = command.engine_on, command.engine_torque_nm, command.motor_torque_nm
-            lam = self.controller.last_lambda
-            self.last_command = (engine_on, engine, motor, lam)
-            out.fallback, out.fallback_reason = bool(self.fallback_reason), self.fallback_reason
+            try:
+                command = self.controller(msg, time_s=stamp)
+                engine_on, engine, motor = command.engine_on, command.engine_torque_nm, command.motor_torque_nm
+                lam = self.controller.last_lambda
+                problem = None if all(math.isfinite(x) for x in (engine, motor, lam)) else 'non-finite command'
+            except Exception as error:    # never let a callback die: answer safely, say why
+                problem = f"{type(error).__name__}: {error}"
+            if problem is None:
+                self.last_command = (engine_on, engine, motor, lam)
+                out.fallback, out.fallback_reason = bool(self.fallback_reason), self.fallback_reason
+            else:
+                self.log_once(f"controller failed, answered with a safe command: {problem}")
+                engine_on, engine, motor, lam = self.safe_command(msg)
+                out.fallback, out.fallback_reason = True, f'controller failed: {problem}'
         out.strategy = strategy_id
         out.engine_on = bool(engine_on)
         out.engine_torque_reference_nm = float(engine)

@@ -8,6 +8,7 @@ that fails is answered with success = false and the reason; the last good plan s
 published.
 """
 
+import math
 import sys
 import time
 
@@ -67,21 +68,36 @@ class PlannerNode(Node):
             f"published {plan.method} plan for {plan.route_id}: {plan.route.segments} segments, "
             f"predicted cost {plan.predicted_cost_eur:.4f} EUR, {plan.size_bytes} bytes")
 
-    def on_compute_plan(self, request, response):
+    def check_request(self, request):
+        """The method, route and SoC window of a re-plan request; InputError naming the field."""
         method = METHOD_BY_ID.get(request.method)
+        if method is None:
+            raise InputError('request', 'method', request.method, f"expected one of {sorted(METHOD_BY_ID)}")
         route_id = request.route_id or self.route.route_id
+        if route_id != self.route.route_id:
+            raise InputError('request', 'route_id', route_id, f"this planner serves {self.route.route_id!r}")
+        v = self.model.vehicle
+        for name in ('soc', 'final_soc'):
+            value = getattr(request, name)
+            if not (math.isfinite(value) and v.soc_min <= value <= v.soc_max):
+                raise InputError('request', name, value, f"expected a SoC within the vehicle's window "
+                                                         f"[{v.soc_min:g}, {v.soc_max:g}]")
+        end = float(self.route.boundaries_m[-1])
+        if not (math.isfinite(request.position_m) and 0.0 <= request.position_m < end):
+            raise InputError('request', 'position_m', request.position_m, f"not on the route [0, {end:.0f}) m")
+        return method
+
+    def on_compute_plan(self, request, response):
         try:
-            if method is None:
-                raise InputError('request', 'method', request.method, f"expected one of {sorted(METHOD_BY_ID)}")
-            if route_id != self.route.route_id:
-                raise InputError('request', 'route_id', route_id, f"this planner serves {self.route.route_id!r}")
+            method = self.check_request(request)
             start = time.perf_counter()
             plan = compute_plan(self.model, self.route, request.soc, request.final_soc, method,
                                 soc_points=self.soc_points, log=self.get_logger().info,
                                 start_position_m=request.position_m)
-        except InputError as error:
-            self.get_logger().error(f"re-plan failed, keeping the last plan: {error}")
-            response.success, response.message = False, str(error)
+        except Exception as error:     # InputError, or a solver failure: answered, never raised
+            reason = str(error) if isinstance(error, InputError) else f"planner failed ({type(error).__name__}: {error})"
+            self.get_logger().error(f"re-plan failed, keeping the last plan: {reason}")
+            response.success, response.message = False, reason
             response.plan = self.plan.to_msg(DischargePlan)
             return response
         self.plan = plan

@@ -31,9 +31,7 @@ import scipy.sparse as sp
 
 from phev_core.errors import InputError
 from phev_core.route_model import RouteModel
-
-EARTH_RADIUS_M = 6371e3
-
+from phev_core.trip import haversine_m
 
 @dataclass(frozen=True)
 class RouteFit:
@@ -47,13 +45,6 @@ class RouteFit:
     altitude_rms: float
     solve_time_s: float
     trip_names: tuple
-
-
-def haversine_m(lat1, lon1, lat2, lon2):
-    p1, p2 = math.radians(lat1), math.radians(lat2)
-    dp, dl = p2 - p1, math.radians(lon2 - lon1)
-    a = math.sin(dp / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(dl / 2) ** 2
-    return 2 * EARTH_RADIUS_M * math.asin(math.sqrt(a))
 
 
 def check_same_route(trips, tolerance_m=1000.0):

@@ -6,14 +6,15 @@ simplified plan, DP cost-to-go, CDCS) by the planner, ECMS and plant nodes in lo
 over real topics, recorded to one MCAP bag per run; then the report, read from the bags."""
 
 import argparse
-import shutil
 import sys
 import time
 from pathlib import Path
 
-from phev_bringup.report import report
+from phev_bringup.report import report, write_manifest
 from phev_bringup.runner import DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, plan_scenario, run_all
-from phev_core.errors import InputError
+from phev_core.errors import InputError, load_yaml_mapping
+from phev_core.output import ReplacedOutput
+from phev_core.scenario import load_scenario
 
 
 def build_parser():
@@ -49,34 +50,42 @@ def main(argv=None):
         if unknown or not strategies:
             raise InputError('--strategies', 'strategies', args.strategies, f"unknown {unknown}; use {list(RUN_STRATEGIES)}")
         out = Path(args.out)
-        if out.exists():
-            if not args.force:
-                raise InputError(out, 'output', str(out), 'exists already; use --force to replace it')
-            shutil.rmtree(out)
-        out.mkdir(parents=True)
-        started = time.monotonic()
-        scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle)
-        disturbance = disturbance or scenario_disturbance(args.scenario)
-        if disturbance:
-            log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
-                f"{disturbance[2]:.0f} W extra aux load")
-        trips = scenario.validation[:args.trips] if args.trips else scenario.validation
-        specs = [RunSpec(name=f"{trip.name}_{strategy}", strategy=strategy, trip_bag=str(trip),
-                         plan_bag=str(plans[RUN_STRATEGIES[strategy].plan_method]), out_dir=str(out / 'runs' / f"{trip.name}_{strategy}"),
-                         initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
-                         disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
-                 for trip in trips for strategy in strategies]
-        log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
-        try:
-            outcome = run_all(specs, jobs=args.jobs, log=log)
-        except KeyboardInterrupt:
-            print(f"commute: interrupted; the bags in {out / 'runs'} are closed where the runs stopped "
-                  f"(`report {out}` shows what ran)", file=sys.stderr)
-            return 130
-        text, runs, table = report(out, scenario=scenario.route_id)
+        load_scenario(args.scenario)        # every input read and checked before anything is replaced
+        replaced = ReplacedOutput(out, args.force, 'folder', 'phev_bringup commute')
+        with replaced:
+            return _compare(args, out, strategies, disturbance, log, replaced)
     except InputError as error:
         print(f"commute: error: {error}", file=sys.stderr)
         return 2
+
+
+def _compare(args, out, strategies, disturbance, log, replaced):
+    """Plans, runs and the report into ``out`` (a fresh, marked folder)."""
+    started = time.monotonic()
+    scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle)
+    disturbance = disturbance or scenario_disturbance(args.scenario)
+    if disturbance:
+        log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
+            f"{disturbance[2]:.0f} W extra aux load")
+    trips = scenario.validation[:args.trips] if args.trips else scenario.validation
+    names = run_trip_names(trips)
+    specs = [RunSpec(name=f"{names[trip]}_{strategy}", strategy=strategy, trip_bag=str(trip),
+                     plan_bag=str(plans[RUN_STRATEGIES[strategy].plan_method]),
+                     out_dir=str(out / 'runs' / f"{names[trip]}_{strategy}"),
+                     initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
+                     disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
+             for trip in trips for strategy in strategies]
+    write_manifest(out, scenario.route_id, specs)
+    log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
+    try:
+        outcome = run_all(specs, jobs=args.jobs, log=log)
+    except KeyboardInterrupt:
+        kept = f"; the output it replaces is kept in {replaced.aside}" if replaced.aside else ''
+        print(f"commute: interrupted; the bags in {out / 'runs'} are closed where the runs stopped "
+              f"(`report {out}` shows what ran){kept}", file=sys.stderr)
+        replaced.aside = None            # kept: the user decides
+        return 130
+    text, runs, table = report(out, scenario=scenario.route_id)
     print('\n' + text)
     for run in runs:
         if run.strategy == 'cdcs' and run.complete and run.final_soc > scenario.final_soc + 0.025 + 0.005:
@@ -86,6 +95,23 @@ def main(argv=None):
     print(f"\nreport: {out / 'report.md'}, {out / 'report.csv'}, figures in {out}; "
           f"{len(specs) - len(failed)} of {len(specs)} runs complete in {time.monotonic() - started:.0f} s")
     return 1 if failed else 0
+
+
+def run_trip_names(trips):
+    """A unique name per validation trip: its folder name, with as many parent folders as
+    it takes where trips share one (runs of same-named trips must not share a bag)."""
+    parts = {trip: Path(trip).parts for trip in trips}
+    depth = {trip: 1 for trip in trips}
+    while True:
+        names = {trip: '_'.join(parts[trip][-depth[trip]:]) for trip in trips}
+        clashes = [t for t in trips if list(names.values()).count(names[t]) > 1 and depth[t] < len(parts[t])]
+        if not clashes:
+            break
+        for trip in clashes:
+            depth[trip] += 1
+    if len(set(names.values())) < len(names):
+        raise InputError('scenario', 'validation', [str(t) for t in trips], 'the same trip is listed twice')
+    return names
 
 
 def positive_int(text):
@@ -111,13 +137,11 @@ def parse_disturbance(text, source='--disturbance'):
 
 def scenario_disturbance(path):
     """The scenario's optional 'disturbance' key: {position_m, duration_s, aux_power_w}."""
-    import yaml
-
     try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError):
+        data = load_yaml_mapping(path, 'scenario keys')
+    except InputError:
         return None                       # load_scenario reports the file's problem
-    entry = data.get('disturbance') if isinstance(data, dict) else None
+    entry = data.get('disturbance')
     if entry is None:
         return None
     if not isinstance(entry, dict) or 'position_m' not in entry or 'duration_s' not in entry:

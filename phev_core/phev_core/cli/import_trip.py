@@ -1,9 +1,11 @@
 """import_trip: turn a CSV trip log into a rosbag2 MCAP trip bag (/vehicle/twist, /gps/fix)."""
 
 import argparse
+import dataclasses
 import sys
 
 from phev_core.errors import InputError
+from phev_core.trip import PLAUSIBLE
 from phev_core.trip_bag import write_trip_bag
 from phev_core.trip_csv import ALTITUDE_UNITS, MOTIVES_LAYOUT, SPEED_UNITS, TIME_UNITS, CsvLayout, read_trip_csv
 
@@ -40,6 +42,15 @@ def build_parser():
     stamps.add_argument('--utc-offset', default=layout.utc_offset,
                         help='time zone of start times without an offset (default %(default)s, '
                              'China Standard Time of the MOTIVES logs)')
+    checks = parser.add_argument_group('plausibility (the log is refused, naming what it found, beyond these)')
+    checks.add_argument('--max-gap', type=float, default=PLAUSIBLE.max_sample_interval_s, metavar='S',
+                        help='longest interval between samples (default %(default)s s)')
+    checks.add_argument('--distance-tolerance', type=float, default=PLAUSIBLE.distance_tolerance, metavar='FRACTION',
+                        help='speed-integrated vs GPS distance (default %(default)s)')
+    checks.add_argument('--max-duration', type=float, default=PLAUSIBLE.max_duration_s / 3600.0, metavar='H',
+                        help='longest trip (default %(default)s h)')
+    checks.add_argument('--no-plausibility-check', action='store_true',
+                        help='import a log that fails these checks anyway')
     parser.add_argument('--provenance', action='append', default=[], metavar='KEY=VALUE',
                         help='extra custom_data for metadata.yaml (repeatable)')
     return parser
@@ -57,7 +68,10 @@ def main(argv=None):
             if not sep or not key:
                 raise InputError('--provenance', 'KEY=VALUE', item, "expected KEY=VALUE")
             custom[key] = value
-        trip = read_trip_csv(args.csv, layout=layout, name=args.name, start_time=args.start_time)
+        limits = None if args.no_plausibility_check else dataclasses.replace(
+            PLAUSIBLE, max_sample_interval_s=args.max_gap, distance_tolerance=args.distance_tolerance,
+            max_duration_s=args.max_duration * 3600.0)
+        trip = read_trip_csv(args.csv, layout=layout, name=args.name, start_time=args.start_time, plausibility=limits)
         write_trip_bag(trip, args.output, custom_data=custom, force=args.force)
     except InputError as error:
         print(f"import_trip: error: {error}", file=sys.stderr)

@@ -3,7 +3,6 @@ as trip bags in the format of the real logs, with a scenario file, and print how
 driving statistics compare with the real trips."""
 
 import argparse
-import shutil
 import sys
 from pathlib import Path
 
@@ -11,6 +10,7 @@ import numpy as np
 import yaml
 
 from phev_core.errors import InputError
+from phev_core.output import ReplacedOutput
 from phev_core.synthetic import GENERATOR_VERSION, driving_statistics, load_route_description, synthetic_trip
 from phev_core.trip_bag import read_trip_bag, write_trip_bag
 
@@ -39,15 +39,16 @@ def main(argv=None):
         route_path = Path(args.route) if args.route else default_route()
         route = load_route_description(route_path)
         out = Path(args.out)
-        if out.exists() and not args.force:
-            raise InputError(out, 'output', str(out), 'exists already; use --force to replace it')
         if args.trips < 2:
             raise InputError('--trips', 'trips', args.trips, 'at least two (training and validation)')
+        with ReplacedOutput(out, args.force, 'folder', 'phev_core synth_trips'):
+            return _generate(args, route, route_path, out)
     except InputError as error:
         print(f"synth_trips: error: {error}", file=sys.stderr)
         return 2
-    if out.exists():
-        shutil.rmtree(out)
+
+
+def _generate(args, route, route_path, out):
     rng = np.random.default_rng(args.seed)
     departures = rng.choice(['free', 'dense', 'queue'], size=args.trips, p=[0.5, 0.3, 0.2])
     trips = []

@@ -1,0 +1,83 @@
+"""Output folders the project writes, replaced only with --force and only when the
+project wrote them: a rosbag2 bag (metadata.yaml with rosbag2_bagfile_information), or a
+folder that carries the project's marker file. The old output is moved aside first and
+deleted only once the new one is complete; on a failure it is put back."""
+
+import os
+import shutil
+from pathlib import Path
+
+import yaml
+
+from phev_core.errors import InputError
+
+MARKER = '.phev_output'
+
+
+def is_bag(path):
+    metadata = Path(path) / 'metadata.yaml'
+    try:
+        return metadata.is_file() and 'rosbag2_bagfile_information' in (yaml.safe_load(metadata.read_text()) or {})
+    except (OSError, yaml.YAMLError, TypeError):
+        return False
+
+
+def written_by_project(path, kind):
+    path = Path(path)
+    if kind == 'bag':
+        return is_bag(path)
+    return (path / MARKER).is_file() or (path.is_dir() and not any(path.iterdir()))
+
+
+class ReplacedOutput:
+    """``with ReplacedOutput(path, force, kind, tool):`` around writing ``path``.
+
+    kind 'bag': a rosbag2 directory; kind 'folder': an output folder, marked with MARKER
+    (written on entry). Refuses (InputError, nothing touched) an existing path without
+    ``force``, or one the project did not write. On success the moved-aside old output is
+    deleted; on InputError the new, partial output is removed and the old one restored;
+    on any other exit (Ctrl-C) both are kept and ``aside`` says where the old one is."""
+
+    def __init__(self, path, force, kind='folder', tool=''):
+        self.path, self.force, self.kind, self.tool = Path(path), force, kind, tool
+        self.aside = None
+
+    def __enter__(self):
+        path = self.path
+        if path.exists() or path.is_symlink():
+            if not self.force:
+                raise InputError(path, 'output', str(path), 'exists already; use --force to replace it')
+            if not path.is_dir() or not written_by_project(path, self.kind):
+                what = 'a rosbag2 bag' if self.kind == 'bag' else f'an output folder of {self.tool or "this project"}'
+                raise InputError(path, 'output', str(path), f"is not {what}; --force replaces only what the project "
+                                                            "wrote, so it is left as it is")
+            self.aside = path.with_name(f'.{path.name}.replaced-{os.getpid()}')
+            try:
+                os.replace(path, self.aside)
+            except OSError as error:
+                raise InputError(path, 'output', str(path), f"cannot be moved aside: {error.strerror}") from None
+        if self.kind == 'folder':
+            try:
+                path.mkdir(parents=True)
+                (path / MARKER).write_text(f'written by {self.tool}\n')
+            except OSError as error:
+                self._restore()
+                raise InputError(path, 'output', str(path), f"cannot be created: {error.strerror or error}") from None
+        return self
+
+    def _restore(self):
+        if self.aside is not None:
+            shutil.rmtree(self.path, ignore_errors=True)
+            os.replace(self.aside, self.path)
+            self.aside = None
+
+    def __exit__(self, kind, error, traceback):
+        if kind is None:
+            if self.aside is not None:
+                shutil.rmtree(self.aside, ignore_errors=True)
+                self.aside = None
+        elif issubclass(kind, InputError):
+            if self.kind == 'folder' or self.aside is not None:
+                shutil.rmtree(self.path, ignore_errors=True)
+            self._restore()
+        return False

@@ -1,0 +1,183 @@
+"""Careless and hostile files and folders: --force replaces only what the project wrote
+and only after every input was read; implausible logs are refused naming what was found;
+hostile YAML costs nothing; the report never mixes routes and lists what never ran."""
+
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ament_index_python.packages import get_package_prefix
+
+from conftest import BAGS, real_rows, write_csv
+from phev_bringup.cli.commute import run_trip_names
+from phev_bringup.report import report, write_manifest
+from phev_bringup.runner import RunSpec
+from phev_core.bag_types import typestore
+from phev_core.bag_writer import BagWriter
+from phev_core.errors import InputError
+from phev_core.plan import Plan
+from phev_core.route_model import RouteModel
+from phev_core.scenario import load_scenario
+from phev_core.topics import PLAN, STATE
+from phev_core.trip import Trip
+from phev_core.trip_bag import read_trip_bag, write_trip_bag
+from phev_core.trip_csv import read_trip_csv
+
+
+def executable(package, name):
+    return str(Path(get_package_prefix(package)) / 'lib' / package / name)
+
+
+def segment_rows(count=300):
+    rows = real_rows(count=count)
+    t0 = float(rows[0][0])
+    return [[f"{float(row[0]) - t0:g}"] + row[1:] for row in rows]
+
+
+def folder_listing(path):
+    return sorted(str(p.relative_to(path)) for p in path.rglob('*'))
+
+
+def test_commute_force_with_a_typo_in_the_scenario_deletes_nothing(tmp_path):
+    out = tmp_path / 'out'
+    (out / 'plans').mkdir(parents=True)
+    (out / 'plans' / 'keep.txt').write_text('results of yesterday')
+    (out / '.phev_output').write_text('written by phev_bringup commute\n')
+    before = folder_listing(out)
+    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario', str(tmp_path / 'scenaro.yaml'),
+                             '--out', str(out), '--force'], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert 'scenaro.yaml' in result.stderr
+    assert folder_listing(out) == before
+
+
+def test_commute_force_refuses_a_folder_it_did_not_write(tmp_path):
+    out = tmp_path / 'thesis'
+    out.mkdir()
+    (out / 'chapter1.tex').write_text('months of work')
+    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'),
+                             '--out', str(out), '--force'], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert 'is not an output folder of phev_bringup commute' in result.stderr
+    assert (out / 'chapter1.tex').read_text() == 'months of work'
+
+
+def test_import_force_replaces_bags_only(tmp_path):
+    csv = write_csv(tmp_path / 'trip.csv', segment_rows())
+    folder = tmp_path / 'photos'
+    folder.mkdir()
+    (folder / 'holiday.jpg').write_bytes(b'\xff\xd8 jpeg')
+    result = subprocess.run([executable('phev_core', 'import_trip'), str(csv), '-o', str(folder), '--force'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'is not a rosbag2 bag; --force replaces only bags' in result.stderr
+    assert (folder / 'holiday.jpg').read_bytes() == b'\xff\xd8 jpeg'
+    bag = tmp_path / 'bag'
+    for _ in range(2):                                   # a bag is replaced with --force
+        result = subprocess.run([executable('phev_core', 'import_trip'), str(csv), '-o', str(bag), '--force'],
+                                capture_output=True, text=True, timeout=60)
+        assert result.returncode == 0, result.stderr
+    assert read_trip_bag(bag).length_m > 100
+
+
+def implausible(tmp_path, kind):
+    rows = segment_rows()
+    if kind == 'gap':                                     # the logger lost an hour
+        rows = rows[:150] + [[f"{float(r[0]) + 3600:g}"] + r[1:] for r in rows[150:]]
+    elif kind == 'ms_as_s':                               # milliseconds in a seconds column
+        rows = [[f"{float(r[0]) * 1000:g}"] + r[1:] for r in rows]
+    elif kind == 'mps_as_kmh':                            # m/s written into the km/h column
+        rows = [[r[0], f"{float(r[1]) / 3.6:.3f}"] + r[2:] for r in rows]
+    elif kind == 'too_long':                              # a week-long "trip" (parked, 1 Hz)
+        rows = [[str(t), '0', rows[0][2], rows[0][3], rows[0][4]] for t in range(0, 7 * 3600, 1)]
+    return write_csv(tmp_path / f'{kind}.csv', rows)
+
+
+@pytest.mark.parametrize('kind, field, words', [
+    ('gap', 'sample interval', 'exceeds 5 s'),
+    ('ms_as_s', 'sample interval', 'a wrong time unit'),
+    ('mps_as_kmh', 'distance from speed', 'disagrees with the GPS path'),
+    ('too_long', 'duration', 'exceeds 6 h'),
+])
+def test_implausible_logs_are_refused_naming_what_was_found(tmp_path, kind, field, words):
+    path = implausible(tmp_path, kind)
+    with pytest.raises(InputError) as error:
+        read_trip_csv(path, start_time='none')
+    assert error.value.field == field and words in str(error.value) and str(path) in str(error.value)
+    result = subprocess.run([executable('phev_core', 'import_trip'), str(path), '-o', str(tmp_path / 'bag'),
+                             '--start-time', 'none'], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and field in result.stderr and 'Traceback' not in result.stderr
+    assert not (tmp_path / 'bag').exists()
+    if kind == 'gap':                                     # the user may insist
+        result = subprocess.run([executable('phev_core', 'import_trip'), str(path), '-o', str(tmp_path / 'bag'),
+                                 '--start-time', 'none', '--no-plausibility-check'], capture_output=True, text=True,
+                                timeout=60)
+        assert result.returncode == 0, result.stderr
+
+
+def test_a_bag_with_a_time_jump_is_not_trained_on_or_driven(tmp_path):
+    trip = read_trip_bag(BAGS / 'hilly_cd' / 'trip_021')
+    jumped = Trip(trip.name, trip.time_s * 10.0, trip.speed_mps, trip.latitude_deg, trip.longitude_deg,
+                  trip.altitude_m, trip.start_time_ns, trip.source)
+    bag = write_trip_bag(jumped, tmp_path / 'jumped')
+    with pytest.raises(InputError, match=r'jumped: sample interval = 10.0: s between samples'):
+        read_trip_bag(bag)
+
+
+@pytest.mark.parametrize('content, words', [
+    (b'a: &x ["lol","lol","lol"]\nb: &y [*x,*x,*x,*x]\nc: [*y,*y,*y,*y]\n', 'aliases are not accepted'),
+    (b'\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR', 'not UTF-8 text'),
+    (b'route_id: x\n' + b'#' * (2 << 20), 'larger than'),
+])
+def test_hostile_yaml_is_refused_at_once(tmp_path, content, words):
+    path = tmp_path / 'scenario.yaml'
+    path.write_bytes(content)
+    start = time.monotonic()
+    with pytest.raises(InputError, match=words):
+        load_scenario(path)
+    assert time.monotonic() - start < 2.0
+
+
+def test_same_named_trips_get_unique_run_names():
+    trips = [Path('/data/monday/trip_01'), Path('/data/tuesday/trip_01'), Path('/data/monday/trip_02')]
+    names = run_trip_names(trips)
+    assert len(set(names.values())) == 3 and names[trips[2]] == 'trip_02'
+    assert names[trips[0]] == 'monday_trip_01' and names[trips[1]] == 'tuesday_trip_01'
+
+
+def tiny_run_bag(path, route_id, name):
+    """A minimal complete run bag: a plan of ``route_id`` and two plant states."""
+    store = typestore()
+    route = RouteModel(route_id, np.array([0.0, 100.0]), np.array([10.0, 10.0]), np.array([0.0, 0.0]))
+    plan = Plan(route_id, 'detailed', route, 0.5, 0.3, soc_reference=np.array([0.5, 0.49]), lambda0=-4.0)
+    types = store.types
+    with BagWriter(path, {PLAN.absolute: (PLAN.type, PLAN.bag_qos()), STATE.absolute: (STATE.type, STATE.bag_qos())},
+                   {'phev.run': name, 'phev.strategy': name.split('_', 2)[-1], 'phev.trip_bag': 'trip_x'}) as bag:
+        bag.write(PLAN.absolute, plan.serialize(), 0)
+        for step in range(2):
+            state = types[STATE.type](**{**{f: 0.0 for f in types[STATE.type].__dataclass_fields__
+                                             if f not in ('header', 'step', 'engine_on', 'gear', 'engine_starts',
+                                                          'fault_flags', 'fault_count', 'trip_finished')},
+                                         'header': types['std_msgs/msg/Header'](
+                                             stamp=types['builtin_interfaces/msg/Time'](sec=step, nanosec=0),
+                                             frame_id='base_link'),
+                                         'step': step, 'engine_on': False, 'gear': 1, 'engine_starts': 0,
+                                         'fault_flags': 0, 'fault_count': 0, 'trip_finished': step == 1,
+                                         'soc': 0.5, 'position_m': 10.0 * step})
+            bag.write(STATE.absolute, bytes(store.serialize_cdr(state, STATE.type)), step * 1_000_000_000)
+
+
+def test_report_refuses_runs_of_two_routes_and_lists_what_never_ran(tmp_path):
+    mixed = tmp_path / 'mixed'
+    tiny_run_bag(mixed / 'runs' / 'trip_x_cdcs', 'hilly_cd', 'trip_x_cdcs')
+    tiny_run_bag(mixed / 'runs' / 'trip_y_cdcs', 'expressway_ab', 'trip_y_cdcs')
+    with pytest.raises(InputError, match=r"route_id = \['expressway_ab', 'hilly_cd'\]: runs of different routes"):
+        report(mixed)
+    partial = tmp_path / 'partial'
+    tiny_run_bag(partial / 'runs' / 'trip_x_cdcs', 'hilly_cd', 'trip_x_cdcs')
+    specs = [RunSpec(name=f'trip_x_{s}', strategy=s, trip_bag='trip_x', plan_bag='', out_dir='', initial_soc=0.5)
+             for s in ('cdcs', 'soc_ref_detailed')]
+    write_manifest(partial, 'hilly_cd', specs)
+    text, runs, _ = report(partial)
+    assert 'NEVER RAN: trip_x_soc_ref_detailed' in text and 'NEVER RAN' in (partial / 'report.md').read_text()
