@@ -181,3 +181,41 @@ def test_report_refuses_runs_of_two_routes_and_lists_what_never_ran(tmp_path):
     write_manifest(partial, 'hilly_cd', specs)
     text, runs, _ = report(partial)
     assert 'NEVER RAN: trip_x_soc_ref_detailed' in text and 'NEVER RAN' in (partial / 'report.md').read_text()
+
+
+@pytest.mark.parametrize('arguments, words', [
+    (['-p', 'initial_soc:=1.5'], 'parameter: Parameter initial_soc out of range Min: 0.0, Max: 1.0, value: 1.5'),
+    (['-p', 'initial_soc:=abc'], "parameter: Trying to set parameter 'initial_soc' to 'abc' of type 'STRING', "
+                                 "expecting type 'DOUBLE'"),
+    (['--params-file', '/nonexistent/plant.yaml'], "bad ROS arguments: Couldn't parse params file"),
+    (['-p', 'trip_bag:=/nonexistent/bag'], "/nonexistent/bag: bag = '/nonexistent/bag': does not exist"),
+])
+def test_bad_node_parameters_are_one_line_errors(arguments, words):
+    result = subprocess.run([executable('phev_plant_sim', 'plant_node'), '--ros-args', *arguments],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert f'plant_node: error: {words}' in result.stderr
+
+
+@pytest.mark.parametrize('extra, words', [
+    (['--utc-offset', '+25:00'], "utc_offset = '+25:00': outside the time zones of the world"),
+    (['-o', '/etc/hostname/trip'], "output = '/etc/hostname/trip': cannot create its folder"),
+])
+def test_bad_import_options_are_one_line_errors(tmp_path, extra, words):
+    csv = write_csv(tmp_path / 'trip.csv', segment_rows())
+    arguments = [str(csv), '-o', str(tmp_path / 'bag'), '--start-time', '2023-05-10T14:14:22'] + extra
+    result = subprocess.run([executable('phev_core', 'import_trip'), *arguments],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert words in result.stderr
+
+
+@pytest.mark.parametrize('metadata', ['rosbag2_bagfile_information: [1, 2', 'something_else: 1\n',
+                                      'rosbag2_bagfile_information:\n  custom_data: [a, b]\n'])
+def test_an_edited_run_metadata_is_a_one_line_error(tmp_path, metadata):
+    tiny_run_bag(tmp_path / 'out' / 'runs' / 'trip_x_cdcs', 'hilly_cd', 'trip_x_cdcs')
+    (tmp_path / 'out' / 'runs' / 'trip_x_cdcs' / 'metadata.yaml').write_text(metadata)
+    result = subprocess.run([executable('phev_bringup', 'report'), str(tmp_path / 'out')],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert 'metadata.yaml: rosbag2_bagfile_information' in result.stderr and 'not a rosbag2 metadata file' in result.stderr

@@ -74,8 +74,15 @@ def read_run(bag_dir, capacity_ah=None):
     metadata_path = bag_dir / 'metadata.yaml'
     if not metadata_path.is_file():
         raise InputError(bag_dir, 'metadata.yaml', str(metadata_path), 'not a run bag')
-    info = yaml.safe_load(metadata_path.read_text())['rosbag2_bagfile_information']
-    custom = info.get('custom_data') or {}
+    try:
+        info = yaml.safe_load(metadata_path.read_text())['rosbag2_bagfile_information']
+        custom = info.get('custom_data') or {}
+        if not isinstance(custom, dict):
+            raise TypeError(f"custom_data is a {type(custom).__name__}, not a mapping")
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError) as error:
+        raise InputError(metadata_path, 'rosbag2_bagfile_information', str(metadata_path),
+                         f"not a rosbag2 metadata file ({type(error).__name__}: {error})") from None
+    custom = {str(key): str(value) for key, value in custom.items()}
     if capacity_ah is None:
         vehicle = custom.get('phev.vehicle', '')        # relative to the bag (absolute in older bags)
         capacity_ah = vehicle_capacity_ah(str(bag_dir / vehicle) if vehicle else '')

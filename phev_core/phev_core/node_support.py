@@ -111,6 +111,27 @@ def spin_slices(executor, context=None, until=None, done=None, stop=None):
         executor.spin_until_future_complete(done, timeout_sec=SPIN_SLICE_S)
 
 
+def ros_argument_problem(error):
+    """One line for an rcl argument error (its text carries C source locations)."""
+    text = str(error).split(', at /')[0]
+    return text.replace('failed to initialize rcl: ', 'bad ROS arguments: ')
+
+
+def parameter_problem(error):
+    """One line naming the parameter and value for rclpy's parameter exceptions."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    if isinstance(error, InvalidParameterValueException):
+        text = str(error)
+        reason = text.split('Reason: ', 1)[-1].rsplit(':', 1)[0]
+        return f"parameter: {reason}"
+    if isinstance(error, InvalidParameterTypeException):
+        return f"parameter: {str(error).rsplit(':', 1)[0]}"
+    if isinstance(error, OSError):
+        return f"{error.filename or 'file'}: {error.strerror or error}"
+    return str(error)
+
+
 def run_node(executable, docstring, table, node_class, args=None, finished=None):
     """main() of a node: --help from the parameter table, a one-line error for bad input
     (exit 2), spin until SIGINT/SIGTERM or until ``finished(node)``, clean shutdown
@@ -125,14 +146,19 @@ def run_node(executable, docstring, table, node_class, args=None, finished=None)
     if help_requested(sys.argv if args is None else args):
         print_node_help(executable, docstring, table)
         return 0
+    from rclpy.exceptions import ParameterException
     from rclpy.signals import SignalHandlerOptions
 
     with StopSignals() as stop:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as error:        # rcl rejects the arguments: a bad --ros-args or params file
+            print(f"{executable}: error: {ros_argument_problem(error)}", file=sys.stderr)
+            return 2
         try:
             node = node_class()
-        except InputError as error:
-            print(f"{executable}: error: {error}", file=sys.stderr)
+        except (InputError, ParameterException, OSError) as error:
+            print(f"{executable}: error: {parameter_problem(error)}", file=sys.stderr)
             rclpy.try_shutdown()
             return 2
         executor = make_executor()

@@ -48,13 +48,18 @@ def write_trip_bag(trip, path, *, custom_data=None, force=False):
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise InputError(path, 'output', str(path), f"cannot create its folder: {error.strerror or error}") from None
-    scratch = Path(tempfile.mkdtemp(prefix=f'.{path.name}.', dir=path.parent))
+    try:
+        scratch = Path(tempfile.mkdtemp(prefix=f'.{path.name}.', dir=path.parent))
+    except OSError as error:
+        raise InputError(path, 'output', str(path), f"cannot write beside it: {error.strerror or error}") from None
     try:
         staged = scratch / path.name
         _write(trip, staged, custom_data or {})
         if path.exists():
             os.replace(path, scratch / 'replaced')
         os.replace(staged, path)
+    except OSError as error:          # disk full, permissions: nothing half-written is left
+        raise InputError(path, 'output', str(path), f"cannot be written: {error.strerror or error}") from None
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return path

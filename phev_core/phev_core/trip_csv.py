@@ -54,7 +54,10 @@ def parse_utc_offset(text):
     if not match:
         raise InputError('layout', 'utc_offset', text, "expected +HH:MM or -HH:MM")
     sign = 1 if match.group(1) == '+' else -1
-    return dt.timezone(sign * dt.timedelta(hours=int(match.group(2)), minutes=int(match.group(3))))
+    hours, minutes = int(match.group(2)), int(match.group(3))
+    if hours > 14 or minutes > 59 or (hours == 14 and minutes):
+        raise InputError('layout', 'utc_offset', text, "outside the time zones of the world, -14:00..+14:00")
+    return dt.timezone(sign * dt.timedelta(hours=hours, minutes=minutes))
 
 
 MOTIVES_LAYOUT = CsvLayout()
