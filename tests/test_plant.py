@@ -155,3 +155,24 @@ def test_validation_trips_exceed_the_electric_range_of_their_scenario(vehicle, r
     depleted_at = position[np.argmax(soc <= scenario.final_soc)]
     assert soc.min() <= scenario.final_soc             # the battery reaches x_f before the end
     assert 0.2 < depleted_at / result.distance_m < 0.8  # electric range: a fair part of the trip
+
+
+def test_the_soc_floor_holds_while_moving_under_engine_only_commands(vehicle):
+    """At soc_min the motor may not discharge: engine-only driving at 25 m/s for 300 s
+    costs the battery the auxiliary load and nothing else (the motor's spin loss must not
+    come from the battery)."""
+    trip = synthetic_trip(np.full(301, 25.0))
+    plant = Plant(vehicle, trip, PlantConfig(initial_soc=vehicle.soc_min))
+    gains = [r * e * vehicle.final_drive_ratio * vehicle.final_drive_efficiency
+             for r, e in zip(vehicle.gear_ratios, vehicle.gear_efficiencies)]
+    while not plant.finished:
+        state = plant.observe()
+        engine = max(state.wheel_torque_demand_nm, 0.0) / gains[state.gear - 1]
+        plant.step(Command(True, engine, 0.0))
+    duration = plant.k * plant.config.dt
+    # aux drain by hand: P_aux (2 - eta) through the cells at their OCV near soc_min, Q = 37 Ah
+    cells_ocv = vehicle.cells_in_series * plant.battery.ocv(vehicle.soc_min)
+    aux_drain = vehicle.aux_power * (2.0 - vehicle.converter_efficiency) * duration / cells_ocv / vehicle.cell_capacity_c
+    assert plant.soc >= vehicle.soc_min - aux_drain * 1.01
+    assert plant.soc <= vehicle.soc_min                      # the drain is there: the aux load is supplied
+    assert plant.position > 0.99 * 25.0 * duration            # and the car kept its speed

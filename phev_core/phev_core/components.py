@@ -154,6 +154,10 @@ class Motor:
         loss = np.vstack((loss[0], loss))
         grid_torque = np.concatenate(([0.0], t))
         self.loss_map = Table2D(grid_speed, grid_torque, loss)
+        # Spin loss with the inverter idle (iron and friction): P = a w + b w^2 fitted to the
+        # zero-torque losses of the measured rows, so its drag torque a + b w stays finite at
+        # standstill (the 0 rpm row of the map is a copy, not a measurement)
+        (self.spin_a, self.spin_b), *_ = np.linalg.lstsq(np.column_stack((w, w * w)), loss_zero, rcond=None)
 
         curve_w = vehicle.motor_max_torque.x
         curve_t = vehicle.motor_max_torque.y
@@ -177,6 +181,10 @@ class Motor:
 
     def electric_power(self, speed, torque):
         return torque * speed + self.loss_map(speed, abs(torque))
+
+    def spin_drag_torque(self, speed):
+        """Shaft torque the spin loss costs with the inverter idle (0 at standstill)."""
+        return max(self.spin_a + self.spin_b * speed, 0.0) if speed > 0.0 else 0.0
 
     def electric_power_many(self, speed, torque):
         torque = np.asarray(torque, float)

@@ -20,8 +20,10 @@ Physics and rules (all limits hold in every step):
 - motor: torque within its speed-dependent limits; electric power from the loss map.
 - battery: nonlinear cell OCV, constant resistance, cell current within [I_min, I_max];
   no discharge of the motor below soc_min and no charging above soc_max: the motor
-  torque is reduced until the battery power meets the limit. The auxiliary load is
-  always supplied (so at standstill at soc_min the SoC can drop by the aux drain only).
+  torque is reduced until the battery power meets the limit, and where even zero torque
+  would draw power (the spin loss), the inverter idles and the spin loss drags on the
+  driveline instead. The auxiliary load is always supplied, so at soc_min the SoC drops
+  by the aux drain only, moving or not.
 - wheels: Eq. 2 with the sign-dependent final-drive efficiency; when the driver brakes
   (negative demand), friction brakes add what the powertrain does not; a positive demand
   the powertrain cannot meet is a shortfall (flagged; the car follows as closely as its
@@ -357,8 +359,14 @@ class Plant:
         p_battery = p_motor + self._aux
         if p_battery > p_high or p_battery < p_low:
             flags |= FAULT_BATTERY_LIMIT
-            motor_torque = self._torque_for_power(motor_speed, motor_torque, (p_high if p_battery > p_high else p_low) - self._aux)
-            p_motor = self.motor.electric_power(motor_speed, motor_torque)
+            allowed = (p_high if p_battery > p_high else p_low) - self._aux
+            if p_battery > p_high and self.motor.electric_power(motor_speed, 0.0) > allowed:
+                # even zero torque draws more than the battery may give (at soc_min): the
+                # inverter idles, and the spin loss is a drag on the driveline, not a draw
+                motor_torque, p_motor = -self.motor.spin_drag_torque(motor_speed), 0.0
+            else:
+                motor_torque = self._torque_for_power(motor_speed, motor_torque, allowed)
+                p_motor = self.motor.electric_power(motor_speed, motor_torque)
             p_battery = p_motor + self._aux
         current = battery.current(ocv, p_battery)
         if current is None:     # only at the cells' maximum-power point; cap there
