@@ -62,7 +62,7 @@ def test_all_four_strategies_run_through_the_real_nodes(commute_run):
 def test_report_numbers_match_the_bags(commute_run):
     out, stdout = commute_run
     text = (out / 'report.md').read_text()
-    assert 'SoC-ref detailed' in text and 'CDCS' in text and 'fuel vs CDCS' in text
+    assert 'SoC-ref detailed' in text and 'CDCS' in text and 'fuel at x_f vs CDCS' in text
     for png in ('fig_speed.png', 'fig_soc_reference.png', 'fig_soc.png'):
         assert (out / png).stat().st_size > 10000
     csv_rows = (out / 'report.csv').read_text().splitlines()[1:]

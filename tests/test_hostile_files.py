@@ -146,14 +146,15 @@ def test_same_named_trips_get_unique_run_names():
     assert names[trips[0]] == 'monday_trip_01' and names[trips[1]] == 'tuesday_trip_01'
 
 
-def tiny_run_bag(path, route_id, name):
-    """A minimal complete run bag: a plan of ``route_id`` and two plant states."""
+def tiny_run_bag(path, route_id, name, trip='trip_x', final_soc=0.5, fuel_kg=0.0, lambda0=-4.0, final_soc_target=0.3):
+    """A minimal complete run bag: a plan of ``route_id`` and two plant states, the last
+    with ``final_soc`` and ``fuel_kg``."""
     store = typestore()
     route = RouteModel(route_id, np.array([0.0, 100.0]), np.array([10.0, 10.0]), np.array([0.0, 0.0]))
-    plan = Plan(route_id, 'detailed', route, 0.5, 0.3, soc_reference=np.array([0.5, 0.49]), lambda0=-4.0)
+    plan = Plan(route_id, 'detailed', route, 0.5, final_soc_target, soc_reference=np.array([0.5, 0.49]), lambda0=lambda0)
     types = store.types
     with BagWriter(path, {PLAN.absolute: (PLAN.type, PLAN.bag_qos()), STATE.absolute: (STATE.type, STATE.bag_qos())},
-                   {'phev.run': name, 'phev.strategy': name.split('_', 2)[-1], 'phev.trip_bag': 'trip_x'}) as bag:
+                   {'phev.run': name, 'phev.strategy': name[len(trip) + 1:], 'phev.trip_bag': trip}) as bag:
         bag.write(PLAN.absolute, plan.serialize(), 0)
         for step in range(2):
             state = types[STATE.type](**{**{f: 0.0 for f in types[STATE.type].__dataclass_fields__
@@ -164,7 +165,8 @@ def tiny_run_bag(path, route_id, name):
                                              frame_id='base_link'),
                                          'step': step, 'engine_on': False, 'gear': 1, 'engine_starts': 0,
                                          'fault_flags': 0, 'fault_count': 0, 'trip_finished': step == 1,
-                                         'soc': 0.5, 'position_m': 10.0 * step})
+                                         'soc': 0.5 if step == 0 else final_soc, 'position_m': 10.0 * step,
+                                         'fuel_used_kg': 0.0 if step == 0 else fuel_kg})
             bag.write(STATE.absolute, bytes(store.serialize_cdr(state, STATE.type)), step * 1_000_000_000)
 
 

@@ -23,7 +23,8 @@ import yaml
 from phev_bringup.runner import RUN_STRATEGIES
 from phev_core import topics
 from phev_core.errors import InputError
-from phev_core.quasi_static import energy_cost_eur
+from phev_core.plan import METHOD_BY_ID
+from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, energy_cost_eur
 
 STRATEGY_ORDER = tuple(RUN_STRATEGIES)
 STRATEGY_LABELS = {name: strategy.label for name, strategy in RUN_STRATEGIES.items()}
@@ -49,6 +50,11 @@ class RunFigures:
     distance_km: float = math.nan
     problem: str = ''
     route_id: str = ''
+    plan_method: str = ''
+    final_soc_target: float = math.nan     # x_f of the run's plan
+    plan_lambda0: float = math.nan         # EUR per unit SoC
+    fuel_corrected_kg: float = math.nan    # fuel charge-balanced to x_f (see charge_balance)
+    misses_target: bool = False            # final SoC below x_f - SOC_TARGET_TOLERANCE
     capacity_ah: float = math.nan
     jam: tuple = None            # (start s, end s, position m) of a disturbance
     after_jam: dict = field(default_factory=dict)
@@ -134,6 +140,9 @@ def read_run(bag_dir, capacity_ah=None):
     if plan is not None:
         figures.plan_solve_s, figures.plan_bytes = float(plan[0].solve_time_s), plan[1]
         figures.route_id = plan[0].route_id
+        figures.plan_method = METHOD_BY_ID.get(int(plan[0].method), '?')
+        figures.final_soc_target = float(plan[0].final_soc)
+        figures.plan_lambda0 = float(plan[0].lambda0)
         figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0,
                              'soc': np.asarray(plan[0].soc_reference)}
     if figures.jam is not None:
@@ -155,17 +164,62 @@ def read_run(bag_dir, capacity_ah=None):
     return figures
 
 
+SOC_TARGET_TOLERANCE = 0.005
+
+
+def charge_balance(runs):
+    """Fuel corrected to the final SoC target, the same way for every run of a comparison:
+    fuel + (x_f - x_end) |lambda0| / fuel price, with lambda0 (EUR per unit SoC) of the
+    detailed plan, i.e. the plan's marginal cost of charge turned into fuel at the fuel
+    price (a deficit costs the fuel that recharges it; a surplus is credited). Returns the
+    factor in kg per unit SoC (nan without a plan)."""
+    lambdas = [r.plan_lambda0 for r in runs if r.plan_method == 'detailed' and math.isfinite(r.plan_lambda0)] or \
+              [r.plan_lambda0 for r in runs if math.isfinite(r.plan_lambda0) and r.plan_lambda0 < 0]
+    factor = abs(lambdas[0]) / FUEL_PRICE_EUR_PER_KG if lambdas else math.nan
+    for r in runs:
+        if r.complete and math.isfinite(factor) and math.isfinite(r.final_soc_target):
+            r.fuel_corrected_kg = r.fuel_kg + (r.final_soc_target - r.final_soc) * factor
+            r.misses_target = r.final_soc < r.final_soc_target - SOC_TARGET_TOLERANCE
+    return factor
+
+
+def headline_trips(runs):
+    """Trips that enter the comparison: complete for every strategy that ran, none of its
+    runs missing x_f. Returns (trips, {excluded trip: reason})."""
+    strategies = {r.strategy for r in runs}
+    trips, excluded = [], {}
+    for trip in sorted({r.trip for r in runs}):
+        mine = {r.strategy: r for r in runs if r.trip == trip}
+        reasons = [f"{s}: {'no run' if s not in mine else 'incomplete'}" for s in sorted(strategies)
+                   if s not in mine or not mine[s].complete]
+        reasons += [f"{r.strategy} ends at SoC {r.final_soc:.3f}, below x_f = {r.final_soc_target:.2f}"
+                    for r in mine.values() if r.complete and r.misses_target]
+        if reasons:
+            excluded[trip] = '; '.join(reasons)
+        else:
+            trips.append(trip)
+    return trips, excluded
+
+
 def summarise(runs):
-    """Per strategy: totals and means over the complete runs."""
+    """Per strategy: totals and means over the headline trips (like for like), the
+    charge-corrected fuel, and the per-trip change of corrected fuel against CDCS."""
+    charge_balance(runs)
+    trips, _ = headline_trips(runs)
+    base = {r.trip: r for r in runs if r.strategy == 'cdcs' and r.trip in trips}
     table = {}
     for strategy in STRATEGY_ORDER:
-        done = [r for r in runs if r.strategy == strategy and r.complete]
+        done = [r for r in runs if r.strategy == strategy and r.trip in trips]
         if not done:
             continue
+        per_trip = [change(r.fuel_corrected_kg, base[r.trip].fuel_corrected_kg) for r in done if r.trip in base]
         table[strategy] = {
             'runs': len(done),
+            'ran': sum(1 for r in runs if r.strategy == strategy),
             'ah_throughput': sum(r.ah_throughput for r in done),
             'fuel_kg': sum(r.fuel_kg for r in done),
+            'fuel_corrected_kg': sum(r.fuel_corrected_kg for r in done),
+            'per_trip_change': (float(np.mean(per_trip)), float(np.std(per_trip))) if per_trip else (math.nan, math.nan),
             'final_soc': float(np.mean([r.final_soc for r in done])),
             'c_rate': float(np.mean([r.mean_c_rate for r in done])),
             'cost_eur': sum(r.cost_eur for r in done),
@@ -181,27 +235,35 @@ def change(value, base):
     return (value - base) / base * 100.0 if base else math.nan
 
 
-def format_table(table, scenario=''):
+def format_table(table, scenario='', synthetic=False):
     base = table.get('cdcs')
-    lines = [f"Simulation results{' - ' + scenario if scenario else ''} "
-             f"({max((row['runs'] for row in table.values()), default=0)} validation trips)",
-             '',
-             '| strategy | Ah throughput | fuel kg | final SoC (mean) | C-rate (mean) | cost EUR | engine starts '
-             '| speed RMS km/h | plan s | plan bytes | fuel vs CDCS | Ah vs CDCS |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|']
+    title = (f"Simulation results{' - ' + scenario if scenario else ''}{' (SYNTHETIC trips)' if synthetic else ''} "
+             f"({max((row['runs'] for row in table.values()), default=0)} validation trips, like for like)")
+    lines = [title, '',
+             '| strategy | runs | Ah throughput | fuel kg | fuel kg at x_f | final SoC (mean) | C-rate (mean) | cost EUR '
+             '| engine starts | speed RMS km/h | plan s | plan bytes | fuel at x_f vs CDCS | per trip (mean +- sd) '
+             '| Ah vs CDCS |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for strategy, row in table.items():
-        fuel_change = f"{change(row['fuel_kg'], base['fuel_kg']):+.1f} %" if base else '-'
+        fuel_change = f"{change(row['fuel_corrected_kg'], base['fuel_corrected_kg']):+.1f} %" if base else '-'
         ah_change = f"{change(row['ah_throughput'], base['ah_throughput']):+.1f} %" if base else '-'
-        lines.append(f"| {STRATEGY_LABELS.get(strategy, strategy)} | {row['ah_throughput']:.1f} | {row['fuel_kg']:.3f} "
+        mean, sd = row['per_trip_change']
+        per_trip = f"{mean:+.1f} +- {sd:.1f} %" if base and math.isfinite(mean) else '-'
+        lines.append(f"| {STRATEGY_LABELS.get(strategy, strategy)} | {row['runs']} of {row['ran']} "
+                     f"| {row['ah_throughput']:.1f} | {row['fuel_kg']:.3f} | {row['fuel_corrected_kg']:.3f} "
                      f"| {row['final_soc']:.3f} | {row['c_rate']:.2f} | {row['cost_eur']:.3f} | {row['engine_starts']} "
                      f"| {row['speed_rms_kmh']:.2f} | {row['plan_solve_s']:.2f} | {row['plan_bytes']} "
-                     f"| {fuel_change} | {ah_change} |")
+                     f"| {fuel_change} | {per_trip} | {ah_change} |")
     return '\n'.join(lines)
 
 
-def write_report(out_dir, runs, table, scenario='', never_ran=()):
+def write_report(out_dir, runs, table, scenario='', never_ran=(), synthetic=False):
     out_dir = Path(out_dir)
-    text = format_table(table, scenario)
+    text = format_table(table, scenario, synthetic)
+    _, excluded = headline_trips(runs)
+    if excluded:
+        text += '\n\nLEFT OUT OF THE TABLE (like for like; listed, not hidden):\n' + '\n'.join(
+            f"- {trip}: {reason}" for trip, reason in excluded.items())
     strategies_missing = [s for s in STRATEGY_ORDER if any(r.strategy == s for r in runs) and s not in table]
     if never_ran or strategies_missing:
         text += '\n\n' + '\n'.join(
@@ -228,7 +290,11 @@ def write_report(out_dir, runs, table, scenario='', never_ran=()):
                            f"{a['engine_charge_soc']:.4f} |")
     notes = ['', 'Fuel at 2.35 EUR/kg (1.75 EUR/l, 0.745 kg/l), electricity at 0.12 EUR/kWh of net battery energy. '
              f"C-rate: mean |I| / {runs[0].capacity_ah:g} Ah over the trip. "
-             'Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png.']
+             'Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png.',
+             f"Like for like: the table sums only the trips every strategy completed without ending more than "
+             f"{SOC_TARGET_TOLERANCE} below its plan's x_f. Fuel at x_f = fuel + (x_f - final SoC) |lambda0| / "
+             f"{FUEL_PRICE_EUR_PER_KG:.2f} EUR/kg, lambda0 of the detailed plan ({charge_balance(runs):.3f} kg per unit "
+             "SoC here): the fuel that recharges a deficit (a surplus is credited); the % against CDCS use it."]
     if failed:
         notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
     (out_dir / 'report.md').write_text(text + '\n' + '\n'.join(details + notes) + '\n')
@@ -236,13 +302,15 @@ def write_report(out_dir, runs, table, scenario='', never_ran=()):
         writer = csv.writer(stream)
         writer.writerow(['run', 'strategy', 'trip', 'complete', 'distance_km', 'duration_s', 'ah_throughput',
                          'fuel_kg', 'final_soc', 'mean_c_rate', 'cost_eur', 'engine_starts', 'speed_rms_kmh',
-                         'fault_steps', 'plan_solve_s', 'plan_bytes', 'problem'])
+                         'fault_steps', 'plan_solve_s', 'plan_bytes', 'problem', 'final_soc_target',
+                         'fuel_corrected_kg', 'misses_final_soc'])
         for r in runs:
             number = lambda x: f'{x:.9g}'
             writer.writerow([r.name, r.strategy, r.trip, r.complete, number(r.distance_km), number(r.duration_s),
                              number(r.ah_throughput), number(r.fuel_kg), number(r.final_soc), number(r.mean_c_rate),
                              number(r.cost_eur), r.engine_starts, number(r.speed_rms_kmh), r.fault_steps,
-                             number(r.plan_solve_s), r.plan_bytes, r.problem])
+                             number(r.plan_solve_s), r.plan_bytes, r.problem, number(r.final_soc_target),
+                             number(r.fuel_corrected_kg), r.misses_target])
     plot_figures(out_dir, runs)
     return text
 
@@ -290,10 +358,11 @@ def plot_figures(out_dir, runs):
 MANIFEST = 'runs.yaml'
 
 
-def write_manifest(out_dir, route_id, specs):
+def write_manifest(out_dir, route_id, specs, synthetic=False):
     """What the comparison set out to run (the report lists what never ran)."""
     entries = [{'name': spec.name, 'strategy': spec.strategy, 'trip': Path(spec.trip_bag).name} for spec in specs]
-    (Path(out_dir) / MANIFEST).write_text(yaml.safe_dump({'route_id': route_id, 'runs': entries}, sort_keys=False))
+    (Path(out_dir) / MANIFEST).write_text(yaml.safe_dump({'route_id': route_id, 'synthetic': bool(synthetic),
+                                                          'runs': entries}, sort_keys=False))
 
 
 def read_manifest(out_dir):
@@ -302,7 +371,7 @@ def read_manifest(out_dir):
         return None
     try:
         data = yaml.safe_load(path.read_text())
-        return data['route_id'], [entry['name'] for entry in data['runs']]
+        return data['route_id'], [entry['name'] for entry in data['runs']], bool(data.get('synthetic', False))
     except (yaml.YAMLError, KeyError, TypeError) as error:
         raise InputError(path, 'runs', str(path), f"not a run manifest ({type(error).__name__}: {error})") from None
 
@@ -320,5 +389,6 @@ def report(out_dir, capacity_ah=None, scenario=''):
         raise InputError(runs_dir, 'route_id', routes, f"runs of different routes cannot share one table: {by_route}")
     never_ran = [name for name in manifest[1] if name not in {r.name for r in runs}] if manifest else []
     table = summarise(runs)
-    text = write_report(out_dir, runs, table, scenario, never_ran)
+    synthetic = bool(manifest and manifest[2])
+    text = write_report(out_dir, runs, table, scenario or (manifest[0] if manifest else ''), never_ran, synthetic)
     return text, runs, table

@@ -75,7 +75,7 @@ def _compare(args, out, strategies, disturbance, log, replaced):
                      initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
                      disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
              for trip in trips for strategy in strategies]
-    write_manifest(out, scenario.route_id, specs)
+    write_manifest(out, scenario.route_id, specs, scenario.synthetic)
     log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
     try:
         outcome = run_all(specs, jobs=args.jobs, log=log)

@@ -1,0 +1,32 @@
+"""The comparison cannot flatter: fuel charge-balanced to x_f, runs that miss x_f and trips
+not complete for every strategy left out of the table (and listed), per-trip spread."""
+
+import pytest
+
+from phev_bringup.report import report
+from phev_core.quasi_static import FUEL_PRICE_EUR_PER_L, FUEL_DENSITY_KG_PER_L
+from test_hostile_files import tiny_run_bag
+
+
+def test_fuel_is_balanced_to_x_f_and_a_run_below_x_f_leaves_its_trip_out(tmp_path):
+    out = tmp_path / 'out'
+    runs = {   # trip: {strategy: (final SoC, fuel kg)}
+        'trip_a': {'cdcs': (0.300, 1.000), 'soc_ref_detailed': (0.310, 0.950), 'cost_to_go': (0.297, 0.960)},
+        'trip_b': {'cdcs': (0.302, 1.100), 'soc_ref_detailed': (0.300, 1.040), 'cost_to_go': (0.280, 0.900)},
+    }
+    for trip, strategies in runs.items():
+        for strategy, (soc, fuel) in strategies.items():
+            tiny_run_bag(out / 'runs' / f'{trip}_{strategy}', 'route', f'{trip}_{strategy}', trip=trip,
+                         final_soc=soc, fuel_kg=fuel, lambda0=-4.7, final_soc_target=0.30)
+    text, figures, table = report(out)
+    # by hand: 4.7 EUR per unit SoC at 1.75 EUR/l and 0.745 kg/l is 4.7 / 2.349 = 2.0009 kg per unit SoC
+    kg_per_soc = 4.7 / (FUEL_PRICE_EUR_PER_L / FUEL_DENSITY_KG_PER_L)
+    corrected = {f.name: f.fuel_corrected_kg for f in figures}
+    assert corrected['trip_a_soc_ref_detailed'] == pytest.approx(0.950 - 0.010 * kg_per_soc, abs=1e-9)
+    assert corrected['trip_a_cost_to_go'] == pytest.approx(0.960 + 0.003 * kg_per_soc, abs=1e-9)
+    # trip_b's cost-to-go run ends 0.02 below x_f: the whole trip leaves the table, listed with why
+    assert all(row['runs'] == 1 for row in table.values())
+    assert 'trip_b: cost_to_go ends at SoC 0.280, below x_f = 0.30' in text
+    assert table['soc_ref_detailed']['fuel_corrected_kg'] == pytest.approx(0.950 - 0.010 * kg_per_soc)
+    expected = ((0.950 - 0.010 * kg_per_soc) - 1.000) / 1.000 * 100
+    assert f'{expected:+.1f} %' in text.splitlines()[4]           # the SoC-ref row, on corrected fuel
