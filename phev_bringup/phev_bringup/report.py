@@ -237,7 +237,7 @@ def change(value, base):
 
 def format_table(table, scenario='', synthetic=False):
     base = table.get('cdcs')
-    title = (f"Simulation results{' - ' + scenario if scenario else ''}{' (SYNTHETIC trips)' if synthetic else ''} "
+    title = (f"Simulation results{' - ' + scenario if scenario else ''}{', SYNTHETIC trips' if synthetic else ''} "
              f"({max((row['runs'] for row in table.values()), default=0)} validation trips, like for like)")
     lines = [title, '',
              '| strategy | runs | Ah throughput | fuel kg | fuel kg at x_f | final SoC (mean) | C-rate (mean) | cost EUR '
