@@ -121,6 +121,8 @@ def test_the_ecms_keeps_its_plan_and_keeps_answering_after_each_bad_plan(plans, 
         assert ecms.plan.method == good.method                    # the last valid plan was kept
         assert any('plan refused' in text for text in ecms.logged)
         executor.shutdown()
+        for node in (ecms, probe):        # no latched plan may outlive the test (other tests share the domain)
+            node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
 
@@ -152,5 +154,7 @@ def test_garbage_replan_requests_are_answered_and_the_plan_kept():
                                                        soc=0.36, final_soc=0.30))
         assert spin(executor, future.done, timeout=30) and future.result().success    # still serving
         executor.shutdown()
+        for node in (planner, client_node):
+            node.destroy_node()
     finally:
         rclpy.shutdown(context=context)

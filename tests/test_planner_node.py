@@ -44,8 +44,10 @@ def test_late_subscriber_gets_the_latched_plan(ros):
     executor.add_node(listener)
     received = []
     listener.create_subscription(DischargePlan, topics.PLAN.name, received.append, topics.PLAN.qos_profile())
-    assert spin_until(executor, lambda: received)
-    plan = plan_from_msg(received[0])
+    # this planner's plan (a node of an earlier test in this process may still be on the domain)
+    mine = lambda: [m for m in received if m.method == DischargePlan.METHOD_CONVEX_SIMPLIFIED]
+    assert spin_until(executor, mine)
+    plan = plan_from_msg(mine()[0])
     assert plan.method == 'simplified' and plan.route_id == 'hilly_cd'
     assert plan.soc_reference[0] == pytest.approx(0.40) and plan.soc_reference[-1] >= 0.30 - 1e-6
     listener.destroy_node()

@@ -29,7 +29,7 @@ def test_same_seed_same_bags_other_seed_other_trips(tmp_path):
     assert first == again and len(first) == 2
     assert first != other
     custom = bag_custom_data(tmp_path / 'a' / 'synthetic_00')
-    assert custom['synthetic'] == 'true' and custom['generator.seed'] == '7' and custom['generator.version'] == '1'
+    assert custom['synthetic'] == 'true' and custom['generator.seed'] == '7' and custom['generator.version'] == '2'
     assert 'SYNTHETIC' in custom['source']
 
 
@@ -49,6 +49,11 @@ def test_physical_plausibility(departure):
     assert 45e3 <= route.length_m <= 60e3
     assert np.all(np.abs(trip.altitude_m - np.round(trip.altitude_m)) == 0)    # whole-metre GPS altitude
     assert v_mid.max() > 25.0 and np.sum(v < 0.5) > 10                        # a motorway and some stops
+    # GPS altitude error is a few metres all along, at the ends too (version 1 drifted 17-18 m there)
+    error = trip.altitude_m - np.array([route.altitude_at(z) for z in np.interp(
+        trip.time_s, trip.time_s, trip.distance_m)])
+    error -= np.median(error)                                                    # the trip's offset
+    assert np.abs(error[:15]).max() < 8.0 and np.abs(error[-15:]).max() < 8.0
 
 
 def test_shipped_synthetic_route_exceeds_the_electric_range():

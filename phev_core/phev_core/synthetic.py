@@ -27,7 +27,7 @@ import numpy as np
 from phev_core.errors import InputError, load_yaml_mapping
 from phev_core.trip import Trip
 
-GENERATOR_VERSION = '1'
+GENERATOR_VERSION = '2'
 ACCELERATION_LIMIT = (2.2, 50.0)     # a_max (1 - v / v0)
 DECELERATION_LIMIT = (2.6, 80.0)
 DRIVER_FACTOR = (1.0, 0.04, 0.92, 1.08)
@@ -203,7 +203,9 @@ def synthetic_trip(route, seed, index, departure):
     lat, lon = route.lat_lon_at(position_1hz)
     offset = rng.uniform(-3.0, 3.0)                 # GPS altitude shifts 2-5 m between trips
     gps_noise = np.cumsum(rng.normal(0.0, 0.3, len(logged)))
-    gps_noise = gps_noise - np.convolve(gps_noise, np.ones(31) / 31, mode='same')    # a few metres, wandering
+    # a few metres, wandering: the walk less its 31 s moving average (edge-padded: zero padding
+    # made the first and last 15 samples drift by tens of metres, generator version 1)
+    gps_noise = gps_noise - np.convolve(np.pad(gps_noise, 15, mode='edge'), np.ones(31) / 31, mode='valid')
     altitude = np.round(route.altitude_at(position_1hz) + offset + 1.5 * gps_noise / max(gps_noise.std(), 1e-9))
     trip = Trip(f'synthetic_{index:02d}', logged, speed_1hz, lat, lon, altitude, start_time_ns=None,
                 source=f'synthetic:{route.name}:seed={seed}:trip={index}')

@@ -6,10 +6,10 @@ rosbag2_bagfile_information:
     generator.driver_factor: '0.9200'
     generator.seed: '2026'
     generator.trip: '1'
-    generator.version: '1'
+    generator.version: '2'
     phev.start_time_known: 'false'
     phev.trip_name: synthetic_01
-    source: 'SYNTHETIC: phev_core synth_trips 1, route gothenburg_commute (gothenburg_commute.yaml)'
+    source: 'SYNTHETIC: phev_core synth_trips 2, route gothenburg_commute (gothenburg_commute.yaml)'
     synthetic: 'true'
   duration:
     nanoseconds: 2660000000000
