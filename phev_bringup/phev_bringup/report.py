@@ -201,11 +201,10 @@ def headline_trips(runs):
     return trips, excluded
 
 
-def summarise(runs):
-    """Per strategy: totals and means over the headline trips (like for like), the
-    charge-corrected fuel, and the per-trip change of corrected fuel against CDCS."""
-    charge_balance(runs)
-    trips, _ = headline_trips(runs)
+def summarise(runs, trips):
+    """Per strategy: totals and means over the headline ``trips`` (like for like), the
+    charge-corrected fuel (``charge_balance`` done), and the per-trip change of corrected
+    fuel against CDCS."""
     base = {r.trip: r for r in runs if r.strategy == 'cdcs' and r.trip in trips}
     table = {}
     for strategy in STRATEGY_ORDER:
@@ -257,10 +256,11 @@ def format_table(table, scenario='', synthetic=False):
     return '\n'.join(lines)
 
 
-def write_report(out_dir, runs, table, scenario='', never_ran=(), synthetic=False):
+def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_ran=(), synthetic=False):
+    """report.md, report.csv and the figures; ``excluded`` and ``kg_per_soc`` as returned
+    by ``headline_trips`` and ``charge_balance``."""
     out_dir = Path(out_dir)
     text = format_table(table, scenario, synthetic)
-    _, excluded = headline_trips(runs)
     if excluded:
         text += '\n\nLEFT OUT OF THE TABLE (like for like; listed, not hidden):\n' + '\n'.join(
             f"- {trip}: {reason}" for trip, reason in excluded.items())
@@ -293,7 +293,7 @@ def write_report(out_dir, runs, table, scenario='', never_ran=(), synthetic=Fals
              'Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png.',
              f"Like for like: the table sums only the trips every strategy completed without ending more than "
              f"{SOC_TARGET_TOLERANCE} below its plan's x_f. Fuel at x_f = fuel + (x_f - final SoC) |lambda0| / "
-             f"{FUEL_PRICE_EUR_PER_KG:.2f} EUR/kg, lambda0 of the detailed plan ({charge_balance(runs):.3f} kg per unit "
+             f"{FUEL_PRICE_EUR_PER_KG:.2f} EUR/kg, lambda0 of the detailed plan ({kg_per_soc:.3f} kg per unit "
              "SoC here): the fuel that recharges a deficit (a surplus is credited); the % against CDCS use it."]
     if failed:
         notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
@@ -388,7 +388,10 @@ def report(out_dir, capacity_ah=None, scenario=''):
         by_route = {route: [r.name for r in runs if r.route_id == route] for route in routes}
         raise InputError(runs_dir, 'route_id', routes, f"runs of different routes cannot share one table: {by_route}")
     never_ran = [name for name in manifest[1] if name not in {r.name for r in runs}] if manifest else []
-    table = summarise(runs)
+    kg_per_soc = charge_balance(runs)
+    trips, excluded = headline_trips(runs)
+    table = summarise(runs, trips)
     synthetic = bool(manifest and manifest[2])
-    text = write_report(out_dir, runs, table, scenario or (manifest[0] if manifest else ''), never_ran, synthetic)
+    text = write_report(out_dir, runs, table, excluded, kg_per_soc, scenario or (manifest[0] if manifest else ''),
+                        never_ran, synthetic)
     return text, runs, table
