@@ -11,8 +11,8 @@ realtime the wall clock. Deep, reliable queues (in lockstep nothing waits for th
 recorder, so it must not drop); the plan topic is transient_local, so a plan published
 before the recorder started is still recorded.
 
-The bag closes on SIGINT and SIGTERM (rclpy turns both into a shutdown; the callback in
-progress finishes first, so no write is cut half-way) and, with
+The bag closes on SIGINT and SIGTERM (phev_core.node_support.StopSignals: the spin returns
+after the callback in progress, so no write is cut half-way) and, with
 ``stop_on_trip_finished``, after the state that ends the trip. After SIGKILL the bag's
 complete chunks (64 KiB, flushed as they fill) are recovered by `report`.
 """
@@ -68,7 +68,6 @@ class RecorderNode(Node):
             raise InputError(out, 'out', out, 'exists already: the recorder never overwrites a bag') from None
         except OSError as error:
             raise InputError(out, 'out', out, f"cannot create the bag: {error.strerror or error}") from None
-        self.done = False
         self.finished = Future()
         self.clock = self.get_clock()
         for topic in recorded:
@@ -86,7 +85,6 @@ class RecorderNode(Node):
         def on_state(raw):
             self.bag.write(name, raw, self.clock.now().nanoseconds)
             if self.stop_on_finish and raw[trip_finished_offset(raw, finished_at)] and not self.finished.done():
-                self.done = True
                 self.finished.set_result(True)
         return on_state
 
@@ -97,7 +95,7 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    return run_node('recorder', __doc__, PARAMETERS, RecorderNode, args, finished=lambda node: node.done)
+    return run_node('recorder', __doc__, PARAMETERS, RecorderNode, args, finished=lambda node: node.finished.done())
 
 
 if __name__ == '__main__':

@@ -275,7 +275,7 @@ def run_all(specs, jobs=2, log=print, domain_base=None):
     try:
         _run_queue(pending, running, outcome, slots, jobs, domain_base, context, queue, log)
     except KeyboardInterrupt:
-        # SIGINT or SIGTERM: every running worker closes its bag (SIGTERM -> rclpy shutdown)
+        # SIGINT or SIGTERM: every running worker closes its bag (its StopSignals take the SIGTERM)
         log(f"interrupted: stopping {len(running)} running run(s); their bags are closed where they stopped")
         for process in running.values():
             if process.is_alive():

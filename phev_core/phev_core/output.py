@@ -65,6 +65,11 @@ class ReplacedOutput:
                 raise InputError(path, 'output', str(path), f"cannot be created: {error.strerror or error}") from None
         return self
 
+    def keep_old(self):
+        """Keep the moved-aside old output whatever happens next; returns where it is (or None)."""
+        kept, self.aside = self.aside, None
+        return kept
+
     def _restore(self):
         if self.aside is not None:
             shutil.rmtree(self.path, ignore_errors=True)

@@ -80,10 +80,10 @@ def _compare(args, out, strategies, disturbance, log, replaced):
     try:
         outcome = run_all(specs, jobs=args.jobs, log=log)
     except KeyboardInterrupt:
-        kept = f"; the output it replaces is kept in {replaced.aside}" if replaced.aside else ''
+        old = replaced.keep_old()        # the user decides which to keep
+        kept = f"; the output it replaces is kept in {old}" if old else ''
         print(f"commute: interrupted; the bags in {out / 'runs'} are closed where the runs stopped "
               f"(`report {out}` shows what ran){kept}", file=sys.stderr)
-        replaced.aside = None            # kept: the user decides
         return 130
     text, runs, table = report(out, scenario=scenario.route_id)
     print('\n' + text)
