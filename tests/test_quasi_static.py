@@ -68,8 +68,9 @@ def test_simplified_model_tracks_the_simple_model(vehicle, model):
     speed, torque = 200.0, np.linspace(-150, 200, 8)
     soc_mid = 0.5 * (vehicle.soc_min + vehicle.soc_max)
     exact = model.soc_rate(model.battery_power(model.motor_power(speed, torque)), soc_mid)
-    # quadratic vs the square root of Eq. 10: within 3 % of the largest rate over the range
-    assert model.simplified_soc_rate(speed, torque) == pytest.approx(exact, abs=0.03 * np.abs(exact).max())
+    # quadratic vs the square root of Eq. 10, fitted over the motor's whole range at this
+    # speed (-284..458 N m): within 4 % of the largest rate over the range
+    assert model.simplified_soc_rate(speed, torque) == pytest.approx(exact, abs=0.04 * np.abs(exact).max())
 
 
 def test_scalar_path_matches_the_vectorised_one(model):
@@ -86,7 +87,8 @@ def test_model_fit_command_prints_errors_and_draws_the_figure(tmp_path):
     png = tmp_path / 'fit.png'
     result = subprocess.run([exe, '--plot', str(png)], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
-    assert 'engine fuel rate, affine per speed (Eq. 4)' in result.stdout and 'rms' in result.stdout
+    assert 'engine fuel rate, convex piecewise affine per speed' in result.stdout and 'rms' in result.stdout
+    assert 'spin loss with the inverter idle' in result.stdout and 'engine restart' in result.stdout
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
     bad = subprocess.run([exe, '--vehicle', str(tmp_path / 'none.yaml')], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and 'none.yaml: file' in bad.stderr and 'Traceback' not in bad.stderr

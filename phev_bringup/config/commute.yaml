@@ -12,7 +12,6 @@ ecms:
     # training trips with tools/tune_ecms.py (docs/architecture.md "ECMS")
     kp: 600.0
     ki: 0.3
-    start_penalty_eur: 0.002
     decision_period_s: 2.0
 plant:
   ros__parameters:

@@ -37,14 +37,21 @@ engine:
   max_torque_speed: 393 rad/s
   idle_speed: 800 rpm            # not in Table 1: a usual idle for a 1.9 l four-cylinder
   torque_time_constant: 0.1 s    # not in Table 1: first-order lag of the torque response
+  # not in Table 1: a warm restart uses about the fuel of 10 s of idling (L. Gaines, E. Rask,
+  # G. Keller, "Which is greener: idle, or stop and restart?", Argonne National Laboratory,
+  # TRB 2013 Annual Meeting; US DOE Vehicle Technologies Office, Fact of the Week #1239, 2022)
+  restart_fuel_idle_time: 10 s
   fuel_map: engine_FC_SI95_fuel_map_gps.csv
   max_torque_map: engine_FC_SI95_max_torque.csv
 motor:
   max_power: 70 kW
   max_torque: 458 Nm
   base_speed: 130 rad/s
-  # not in Table 1: top speed of the motor. The map ends at 392.7 rad/s (~103 km/h on
-  # the 4.4 final drive); beyond it the torque limit continues at constant power.
+  # not in Table 1: top speed of the motor. The scaled map ends at 737 rad/s (~181 km/h
+  # on the 4.4 final drive); beyond it the torque limit continues at constant power.
   max_speed: 750 rad/s
-  efficiency_map: motor_MC_PM58_eff_map.csv
-  max_torque_map: motor_MC_PM58_max_torque.csv
+  # Honda EV Plus PM motor (ADVISOR MC_PM49): measured in both quadrants, a light-load
+  # efficiency typical of traction PMSMs (MC_PM58's 25 N m column is 0.70-0.75; see
+  # docs/architecture.md "Motor"). Scaled: torque x 458/274.4, speed x 130/157.1.
+  efficiency_map: motor_MC_PM49_eff_map.csv
+  max_torque_map: motor_MC_PM49_max_torque.csv

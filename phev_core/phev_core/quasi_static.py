@@ -5,7 +5,11 @@ drive only, the engine through a clutch, the 5-speed gearbox and the final drive
 The speed-dependent coefficients are fitted by least squares to the plant's maps
 (phev_core.components), as the paper does from Autonomie's maps (Fig. 2):
 
-- fuel rate affine in engine torque per engine speed:   mdot = c0(w) T + c1(w)   (Eq. 4)
+- fuel rate per engine speed: convex piecewise affine in torque, the lower convex envelope
+  of the map from idle (0 N m) to full load, mdot = max_k (s_k(w) T + o_k(w)); Eq. 4's
+  single affine piece is 11 % low at full load (enrichment) and the ECMS then runs the
+  engine at full load. Between map speeds the two neighbouring rows are interpolated
+  linearly, which keeps the function convex in T at every speed.
 - motor electric power quadratic in torque per speed:   P = d0 T^2 + d1 T + d2   (Eq. 3)
 - cell open-circuit voltage affine in SoC:              Voc = a0 x + a1          (Eq. 8)
 - simplified model, SoC rate quadratic in motor torque: xdot = b0 T^2 + b1 T + b2 (Eq. 16)
@@ -20,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from phev_core.components import (Battery, Engine, Motor, Table1D, battery_power_limits, cell_current,
-                                  cell_current_many)
+                                  cell_current_many, locate)
 
 GRAVITY = 9.81
 # Fuel: EN 228 petrol density at 15 C (kg/l), used to turn EUR/l into EUR/kg.
@@ -43,6 +47,62 @@ def component_models(vehicle):
             Battery(vehicle))
 
 
+# Vertices of the fuel map's convex envelope are merged while the envelope stays within
+# this relative error of the map (fewer pieces for the programs; the error is printed).
+FUEL_MERGE_TOLERANCE = 0.01
+
+
+def convex_envelope(torque, fuel, tolerance=FUEL_MERGE_TOLERANCE):
+    """Lower convex envelope of the points (torque, fuel), sorted by torque: the indices
+    of its vertices, then vertices dropped (smallest added error first) while the points
+    where the map is convex (the envelope's vertices) stay within ``tolerance`` (relative). Dropping a vertex
+    of a convex chain keeps it convex."""
+    hull = []
+    for i in range(len(torque)):
+        while len(hull) >= 2:
+            a, b = hull[-2], hull[-1]
+            cross = (torque[b] - torque[a]) * (fuel[i] - fuel[a]) - (fuel[b] - fuel[a]) * (torque[i] - torque[a])
+            if cross > 0.0:
+                break
+            hull.pop()          # b lies on or above the chord a-i
+        hull.append(i)
+
+    convex_points = list(hull)      # where the map is convex in torque (on its envelope)
+
+    def worst(vertices):
+        envelope = np.interp(torque[convex_points], torque[vertices], fuel[vertices])
+        return float(np.max(np.abs(envelope / fuel[convex_points] - 1.0)))
+
+    while len(hull) > 2:
+        trials = [(worst(hull[:j] + hull[j + 1:]), j) for j in range(1, len(hull) - 1)]
+        error, j = min(trials)
+        if error > tolerance:
+            break
+        hull.pop(j)
+    return hull
+
+
+def envelope_pieces(torque, fuel, vertices, pieces):
+    """Slopes and offsets of the envelope's segments, padded to ``pieces`` by repeating
+    the last one (a repeated piece does not change the max)."""
+    t, f = torque[vertices], fuel[vertices]
+    slopes = np.diff(f) / np.diff(t)
+    offsets = f[:-1] - slopes * t[:-1]
+    pad = pieces - len(slopes)
+    return np.concatenate((slopes, np.full(pad, slopes[-1]))), np.concatenate((offsets, np.full(pad, offsets[-1])))
+
+
+@dataclass(frozen=True)
+class FuelRowFit:
+    """The fuel fit at one map speed: largest error where the map is convex in torque
+    (on its envelope), and the largest gap where it is not (the envelope lies below)."""
+
+    speed: float
+    pieces: int
+    max_relative_error: float
+    concave_points: tuple            # (torque, relative gap of the envelope below the map)
+
+
 @dataclass(frozen=True)
 class FitReport:
     """Root-mean-square and largest errors of each least-squares fit, in SI units."""
@@ -50,6 +110,7 @@ class FitReport:
     fuel_rms_kgps: float
     fuel_max_kgps: float
     fuel_rms_relative: float
+    fuel_rows: tuple
     motor_rms_w: float
     motor_max_w: float
     ocv_rms_v: float
@@ -61,10 +122,12 @@ class FitReport:
 class QuasiStaticModel:
     """Eqs. 1-11 and 16 with coefficients fitted to a vehicle's maps."""
 
-    def __init__(self, vehicle, engine_speed, c0, c1, motor_speed, d0, d1, d2, a0, a1, b0, b1, b2,
-                 engine_max_torque, motor_max_torque, motor_min_torque, report):
+    def __init__(self, vehicle, engine_speed, fuel_slopes, fuel_offsets, motor_speed, d0, d1, d2, a0, a1,
+                 b0, b1, b2, engine_max_torque, motor_max_torque, motor_min_torque, start_fuel_kg, report):
         self.vehicle = vehicle
-        self.engine_speed, self.c0, self.c1 = engine_speed, c0, c1
+        # fuel pieces per map speed: (speeds, pieces) arrays of slope [kg/s/N m] and offset [kg/s]
+        self.engine_speed, self.fuel_slopes, self.fuel_offsets = engine_speed, fuel_slopes, fuel_offsets
+        self.start_fuel_kg = start_fuel_kg
         self.motor_speed, self.d0, self.d1, self.d2 = motor_speed, d0, d1, d2
         self.a0, self.a1 = a0, a1
         self.b0, self.b1, self.b2 = b0, b1, b2
@@ -97,14 +160,47 @@ class QuasiStaticModel:
         return (np.asarray(wheel_torque) / (eta_f * self.vehicle.final_drive_ratio)
                 - self.gear_efficiencies[g] * self.gear_ratios[g] * np.asarray(engine_torque))
 
-    def fuel_coefficients(self, engine_speed):
-        return (np.interp(engine_speed, self.engine_speed, self.c0),
-                np.interp(engine_speed, self.engine_speed, self.c1))
+    def _fuel_rows(self, engine_speed):
+        """Neighbouring map rows and the weight of the upper one, clamped to the map."""
+        speeds = self.engine_speed
+        w = np.clip(np.asarray(engine_speed, float), speeds[0], speeds[-1])
+        row = np.clip(np.searchsorted(speeds, w, side='right') - 1, 0, len(speeds) - 2)
+        return row, (w - speeds[row]) / (speeds[row + 1] - speeds[row])
 
     def fuel_rate(self, engine_speed, engine_torque, engine_on=1.0):
-        """Fuel mass rate [kg/s] (Eq. 4 without the price)."""
-        c0, c1 = self.fuel_coefficients(engine_speed)
-        return (c0 * np.asarray(engine_torque) + c1) * engine_on
+        """Fuel mass rate [kg/s]: the rows' envelopes max_k (s_k T + o_k), interpolated in speed."""
+        torque = np.asarray(engine_torque, float)
+        row, weight = self._fuel_rows(engine_speed)
+        row, weight, torque = np.broadcast_arrays(row, weight, torque)
+        low = np.max(self.fuel_slopes[row] * torque[..., None] + self.fuel_offsets[row], axis=-1)
+        high = np.max(self.fuel_slopes[row + 1] * torque[..., None] + self.fuel_offsets[row + 1], axis=-1)
+        return (low + weight * (high - low)) * engine_on
+
+    def fuel_pieces(self, engine_speed, max_torque):
+        """The fuel rate at each engine speed as one max of affine pieces in torque over
+        [0, max_torque] (the epigraph of the convex program): the sum of the two rows'
+        weighted envelopes is piecewise affine with the union of their breakpoints.
+        Returns slopes and offsets, arrays (pieces, n)."""
+        engine_speed = np.atleast_1d(np.asarray(engine_speed, float))
+        max_torque = np.broadcast_to(np.asarray(max_torque, float), engine_speed.shape)
+        row, weight = self._fuel_rows(engine_speed)
+        slopes, offsets = self.fuel_slopes, self.fuel_offsets
+        count = 2 * slopes.shape[1]
+        out_s, out_o = np.empty((count, engine_speed.size)), np.empty((count, engine_speed.size))
+        for k in range(engine_speed.size):
+            points = [0.0, max(float(max_torque[k]), 1e-6)]
+            for r in (row[k], row[k] + 1):
+                s, o = slopes[r], offsets[r]
+                kinks = (o[:-1] - o[1:]) / np.where(s[1:] != s[:-1], s[1:] - s[:-1], np.inf)
+                points.extend(float(x) for x in kinks if 0.0 < x < points[1])
+            t = np.unique(np.round(points, 6))      # kinks shared by both rows count once
+            f = self.fuel_rate(np.full(t.size, engine_speed[k]), t)
+            seg_s = np.diff(f) / np.diff(t)
+            seg_o = f[:-1] - seg_s * t[:-1]
+            pad = count - seg_s.size
+            out_s[:, k] = np.concatenate((seg_s, np.full(pad, seg_s[-1])))
+            out_o[:, k] = np.concatenate((seg_o, np.full(pad, seg_o[-1])))
+        return out_s, out_o
 
     def motor_coefficients(self, motor_speed):
         return tuple(np.interp(motor_speed, self.motor_speed, d) for d in (self.d0, self.d1, self.d2))
@@ -169,8 +265,12 @@ class ScalarModel:
     def __init__(self, model):
         self.model = model
         v = model.vehicle
-        self.c0 = Table1D(model.engine_speed, model.c0)
-        self.c1 = Table1D(model.engine_speed, model.c1)
+        self.fuel_speeds = list(model.engine_speed)
+        self.fuel_rows = [list(zip(s, o)) for s, o in zip(model.fuel_slopes.tolist(), model.fuel_offsets.tolist())]
+        # torques where a row's envelope changes piece (where the fuel rate has a kink)
+        self.fuel_row_kinks = [[(o0 - o1) / (s1 - s0) for (s0, o0), (s1, o1) in zip(row, row[1:]) if s1 > s0]
+                               for row in self.fuel_rows]
+        self.start_fuel_kg = model.start_fuel_kg
         self.d = [Table1D(model.motor_speed, d) for d in (model.d0, model.d1, model.d2)]
         self.a0, self.a1 = model.a0, model.a1
         self.engine_max_torque = model.engine_max_torque_table
@@ -182,8 +282,27 @@ class ScalarModel:
         self.gear_ratios, self.gear_efficiencies = list(v.gear_ratios), list(v.gear_efficiencies)
         self.cell_current_min, self.cell_current_max = v.cell_current_min, v.cell_current_max
 
+    def fuel_rate_and_slope(self, engine_speed, engine_torque):
+        """Fuel rate [kg/s] and its right derivative in torque (the active pieces' slopes)."""
+        i, w = locate(self.fuel_speeds, engine_speed)
+        rate = slope = 0.0
+        for row, weight in ((self.fuel_rows[i], 1.0 - w), (self.fuel_rows[i + 1], w)):
+            best, best_slope = -math.inf, 0.0
+            for s, o in row:
+                value = s * engine_torque + o
+                if value > best or (value == best and s > best_slope):
+                    best, best_slope = value, s
+            rate += weight * best
+            slope += weight * best_slope
+        return rate, slope
+
     def fuel_rate(self, engine_speed, engine_torque):
-        return self.c0(engine_speed) * engine_torque + self.c1(engine_speed)
+        return self.fuel_rate_and_slope(engine_speed, engine_torque)[0]
+
+    def fuel_kinks(self, engine_speed):
+        """Engine torques where the fuel rate at this speed has a kink."""
+        i, _ = locate(self.fuel_speeds, engine_speed)
+        return self.fuel_row_kinks[i] + self.fuel_row_kinks[i + 1]
 
     def motor_power(self, motor_speed, motor_torque):
         d0, d1, d2 = (d(motor_speed) for d in self.d)
@@ -214,17 +333,31 @@ def fit_quasi_static_model(vehicle, torque_points=41):
     """Fit c, d, a and b (Eqs. 3, 4, 8, 16) to the vehicle's maps by linear least squares."""
     engine, motor, battery = component_models(vehicle)
 
-    # Eq. 4: per map speed, over the map's torque columns within full load.
-    fuel = vehicle.engine_fuel_rate
-    c0, c1, fuel_errors, fuel_values = [], [], [], []
-    for speed, row in zip(fuel.speed, fuel.values):
-        inside = fuel.torque <= engine.max_torque(speed) + 1e-9
-        torque = fuel.torque[inside]
-        (slope, offset), error = _least_squares((torque, np.ones_like(torque)), row[inside])
-        c0.append(slope)
-        c1.append(offset)
+    # Eq. 4 made convex: per map speed, the envelope of the plant's fuel map from 0 N m
+    # (its idle completion) to full load
+    fuel_map = engine.fuel_map
+    rows = []
+    for speed, values in zip(fuel_map.u_array, fuel_map.z_array):
+        limit = engine.max_torque(speed)
+        inside = fuel_map.v_array < limit - 1e-9
+        torque = np.append(fuel_map.v_array[inside], limit)
+        rows.append((speed, torque, np.append(values[inside], engine.fuel_rate(speed, limit))))
+    vertices = [convex_envelope(t, f) for _, t, f in rows]
+    pieces = max(len(v) - 1 for v in vertices)
+    fitted = [envelope_pieces(t, f, v, pieces) for (_, t, f), v in zip(rows, vertices)]
+    fuel_slopes = np.array([s for s, _ in fitted])
+    fuel_offsets = np.array([o for _, o in fitted])
+    fuel_errors, fuel_values, fuel_rows = [], [], []
+    for (speed, torque, fuel_row), v in zip(rows, vertices):
+        hull = convex_envelope(torque, fuel_row, tolerance=0.0)
+        error = np.interp(torque, torque[v], fuel_row[v]) - fuel_row
+        relative = error / fuel_row
+        on_hull = np.isin(np.arange(len(torque)), hull)
+        gap = np.interp(torque, torque[hull], fuel_row[hull]) / fuel_row - 1.0
+        concave = tuple((float(t), float(g)) for t, g, h in zip(torque, gap, on_hull) if not h and g < -1e-9)
+        fuel_rows.append(FuelRowFit(float(speed), len(v) - 1, float(np.abs(relative[on_hull]).max()), concave))
         fuel_errors.append(error)
-        fuel_values.append(row[inside])
+        fuel_values.append(fuel_row)
     fuel_errors = np.concatenate(fuel_errors)
 
     # Eq. 3: per motor speed, over the feasible torque range.
@@ -257,6 +390,7 @@ def fit_quasi_static_model(vehicle, torque_points=41):
         fuel_rms_kgps=float(np.sqrt(np.mean(fuel_errors ** 2))),
         fuel_max_kgps=float(np.abs(fuel_errors).max()),
         fuel_rms_relative=float(np.sqrt(np.mean(fuel_errors ** 2)) / np.mean(np.concatenate(fuel_values))),
+        fuel_rows=tuple(fuel_rows),
         motor_rms_w=float(np.sqrt(np.mean(motor_errors ** 2))),
         motor_max_w=float(np.abs(motor_errors).max()),
         ocv_rms_v=float(np.sqrt(np.mean(ocv_errors ** 2))),
@@ -265,9 +399,9 @@ def fit_quasi_static_model(vehicle, torque_points=41):
         soc_rate_max=float(np.abs(soc_errors).max()),
     )
     return QuasiStaticModel(
-        vehicle, np.asarray(fuel.speed), np.array(c0), np.array(c1),
+        vehicle, fuel_map.u_array.copy(), fuel_slopes, fuel_offsets,
         motor_speed, d[:, 0], d[:, 1], d[:, 2], float(a_fit[0]), float(a_fit[1]), b[:, 0], b[:, 1], b[:, 2],
-        engine.max_torque_curve, motor.max_torque_curve, motor.min_torque_curve, report)
+        engine.max_torque_curve, motor.max_torque_curve, motor.min_torque_curve, engine.start_fuel_kg, report)
 
 
 def _fit_ocv(vehicle, battery):

@@ -7,8 +7,9 @@ maps (ADVISOR, PyBaMM; see maps/README.md) scaled to the ratings in the file:
 - engine: torque by k_T = rated max torque / map max torque, speed by k_w = speed of
   rated max power / speed of the map's max power; fuel rate by k_T * k_w, so the
   specific consumption (BSFC) at corresponding operating points is kept;
-- motor: torque by rated max torque / map max torque, speed unchanged (both maps have
-  their corner near 130 rad/s), efficiency unchanged;
+- motor: torque by k_T = rated max torque / map max torque, speed by k_w = rated base
+  speed / the map's base speed (the last speed of full torque), efficiency at
+  corresponding points unchanged (losses scale by k_T k_w, as power does);
 - battery: the cell OCV curve against SoC carries over unchanged.
 
 Every error names the file, the key path (e.g. ``battery.cell_resistance``) and the value.
@@ -86,6 +87,7 @@ class Vehicle:
     engine_max_torque: Curve        # N m over rad/s
     engine_idle_speed: float        # rad/s
     engine_torque_lag: float        # s, first-order time constant of the torque response
+    engine_restart_idle_s: float    # s, a warm restart costs the fuel of this long idling
     # motor, scaled to the ratings
     motor_max_power: float
     motor_efficiency: Map2D         # motoring efficiency over (rad/s, N m)
@@ -244,6 +246,8 @@ def load_vehicle(path, maps_dir=MAPS_DIR):
     motor_curve = load_curve(motor_file, 'motor.max_torque_map', path, 'speed_rad_s', 'max_torque_Nm')
     motor_gen = load_curve(motor_file, 'motor.max_torque_map', path, 'speed_rad_s', 'max_gen_torque_Nm')
     k_motor = motor_torque / motor_curve.y.max()
+    motor_base_speed = r.quantity('motor.base_speed', 'rad/s', 0.0, 2000.0, open_low=True)
+    k_motor_speed = motor_base_speed / motor_curve.x[np.flatnonzero(motor_curve.y >= motor_curve.y.max() * (1 - 1e-3))[-1]]
 
     ocv = load_curve(r.map_file('battery.ocv_map', maps_dir), 'battery.ocv_map', path, 'soc', 'ocv_V')
     soc_min = r.number('battery.soc_min', 0.0, 1.0)
@@ -280,11 +284,14 @@ def load_vehicle(path, maps_dir=MAPS_DIR):
         engine_max_torque=Curve(engine_curve.x * k_speed, engine_curve.y * k_torque),
         engine_idle_speed=r.quantity('engine.idle_speed', 'rad/s', engine_curve.x[0] * k_speed, engine_power_speed),
         engine_torque_lag=r.quantity('engine.torque_time_constant', 's', 0.0, 5.0),
+        engine_restart_idle_s=r.quantity('engine.restart_fuel_idle_time', 's', 0.0, 120.0),
         motor_max_power=r.quantity('motor.max_power', 'W', 0.0, 1e6, open_low=True),
-        motor_efficiency=Map2D(efficiency_map.speed, efficiency_map.torque * k_motor, efficiency_map.values),
-        motor_max_torque=Curve(motor_curve.x, motor_curve.y * k_motor),
-        motor_min_torque=Curve(motor_gen.x, motor_gen.y * k_motor),
-        motor_max_speed=r.quantity('motor.max_speed', 'rad/s', float(motor_curve.x[motor_curve.y > 0][-1]), 5000.0),
+        motor_efficiency=Map2D(efficiency_map.speed * k_motor_speed, efficiency_map.torque * k_motor,
+                               efficiency_map.values),
+        motor_max_torque=Curve(motor_curve.x * k_motor_speed, motor_curve.y * k_motor),
+        motor_min_torque=Curve(motor_gen.x * k_motor_speed, motor_gen.y * k_motor),
+        motor_max_speed=r.quantity('motor.max_speed', 'rad/s',
+                                   float(motor_curve.x[motor_curve.y > 0][-1] * k_motor_speed), 5000.0),
     )
 
 

@@ -9,7 +9,7 @@ ecms:
     vehicle: ""
     kp: 600.0
     ki: 0.3
-    start_penalty_eur: 0.002     # about the fuel of one engine start (1 g at 2.35 EUR/kg)
+    # the start penalty delta is the vehicle's restart fuel at the fuel price (not a parameter)
     decision_period_s: 2.0
     cdcs_lambda0: -4.6           # lambda0 of the detailed plans on the real routes (-4.4..-4.7)
     final_soc: 0.30

@@ -10,15 +10,17 @@ current limits through Eq. 10, SoC limits). u = engine on/off and the engine/mot
 the gear is not a decision (the plant's gearbox chooses it, as in the paper).
 
 The split is exact: with the engine on, T_em = T_shaft - g T_ice (g = eta_gb r_gb), the
-fuel cost is affine in T_ice and lambda (x_i+1 - x_i) = |lambda| h_s I / Q (lambda <= 0)
-is convex in T_ice (I convex increasing in P_bat, P_bat convex quadratic in T_em). The
-derivative d/dT_ice is increasing, so the minimiser on the feasible interval is the
-interval's end where the derivative has no sign change there, else its root, found by
-the Illinois variant of regula falsi to 0.01 N m: the exact constrained minimiser.
+fuel cost is convex piecewise affine in T_ice (the model's envelope of the fuel map) and
+lambda (x_i+1 - x_i) = |lambda| h_s I / Q (lambda <= 0) is convex in T_ice (I convex
+increasing in P_bat, P_bat convex quadratic in T_em). The (right) derivative d/dT_ice is
+increasing, so the minimiser on the feasible interval is the interval's end where the
+derivative has no sign change there, else where it crosses zero (a root or a kink of the
+fuel envelope), found by the Illinois variant of regula falsi to 0.01 N m.
 
 Engine on/off is decided every ``decision_period`` (2 s, 0.5 Hz, as in the paper) by
 comparing the best "on" and "off" costs over that period, the start penalty delta added
-to "on" when the engine is off; the decision is held until the next one, except that the
+to "on" when the engine is off (delta = the plant's restart fuel at the fuel price, so
+the ECMS prices a start as the car burns it; not a tuning knob); the decision is held until the next one, except that the
 engine is switched on at once when the motor alone cannot meet the demand (and off when
 the engine cannot run in the reported gear).
 
@@ -42,10 +44,10 @@ class Split:
 
 
 class ECMS:
-    def __init__(self, model, step_s=0.01, start_penalty_eur=0.002, decision_period_s=2.0):
+    def __init__(self, model, step_s=0.01, decision_period_s=2.0):
         self.scalar = scalar = model.scalar()
         self.step_s = step_s
-        self.start_penalty = start_penalty_eur
+        self.start_penalty = FUEL_PRICE_EUR_PER_KG * model.start_fuel_kg
         self.decision_period = decision_period_s
         v = model.vehicle
         self.fuel_price = FUEL_PRICE_EUR_PER_KG
@@ -116,7 +118,7 @@ class ECMS:
         # feasible engine torques: [0, e_max] and motor torque within [t_min, t_max]
         low = max(0.0, (shaft - t_max) / gain)
         high = min(e_max, (shaft - t_min) / gain)
-        c0, c1 = self.scalar.c0(engine_speed), self.scalar.c1(engine_speed)
+        fuel_rate = self.scalar.fuel_rate
         if low > high + 1e-9:
             # beyond the powertrain: full engine and motor torque, the rest is a shortfall; or,
             # braking beyond the regen limit with the engine on: idle engine, the brakes help
@@ -124,22 +126,22 @@ class ECMS:
             current = self._battery((d0 * motor + d1) * motor + d2, ocv)
             if current is None:
                 return Split(True, engine, motor, math.inf, False)
-            cost = self.fuel_price * h * (c0 * engine + c1) + weight * current
+            cost = self.fuel_price * h * fuel_rate(engine_speed, engine) + weight * current
             return Split(True, engine, motor, cost, shaft <= 0.0)
-        fuel_slope = self.fuel_price * h * c0
         if weight <= 0.0:
             engine = low                            # charge is free: least fuel
         else:
-            engine = self._minimise(shaft, gain, fuel_slope, weight, low, high, ocv, d0, d1, d2)
+            engine = self._minimise(shaft, gain, engine_speed, weight, low, high, ocv, d0, d1, d2)
         motor = shaft - gain * engine
         current = self._battery((d0 * motor + d1) * motor + d2, ocv)
         if current is None:
             return Split(True, engine, motor, math.inf, False)
-        fuel = self.fuel_price * h * (c0 * engine + c1)
+        fuel = self.fuel_price * h * fuel_rate(engine_speed, engine)
         return Split(True, engine, motor, fuel + weight * current, True)
 
-    def _slope(self, engine, shaft, gain, fuel_slope, weight, ocv, d0, d1, d2):
-        """d(cost)/d(T_ice): fuel_slope - weight g dI/dP dP/dT_em; increasing in T_ice."""
+    def _slope(self, engine, shaft, gain, engine_speed, weight, ocv, d0, d1, d2):
+        """d(cost)/d(T_ice): c_f h dmdot/dT - weight g dI/dP dP/dT_em; increasing in T_ice."""
+        fuel_slope = self.fuel_price * self.step_s * self.scalar.fuel_rate_and_slope(engine_speed, engine)[1]
         motor = shaft - gain * engine
         power = (d0 * motor + d1) * motor + d2 + self.aux
         disc = ocv * ocv - 4.0 * self.resistance * power / self.cells
@@ -148,10 +150,10 @@ class ECMS:
         di_dp = 1.0 / (self.cells * math.sqrt(disc))          # = 1 / (n (V - 2 R I))
         return fuel_slope - weight * gain * di_dp * (2.0 * d0 * motor + d1)
 
-    def _minimise(self, shaft, gain, fuel_slope, weight, low, high, ocv, d0, d1, d2, tolerance=0.01):
-        """Root of the increasing derivative on [low, high] (or the end where it has no root),
-        by the Illinois variant of regula falsi: exact to ``tolerance`` N m."""
-        args = (shaft, gain, fuel_slope, weight, ocv, d0, d1, d2)
+    def _minimise(self, shaft, gain, engine_speed, weight, low, high, ocv, d0, d1, d2, tolerance=0.01):
+        """Zero crossing of the increasing derivative on [low, high] (or the end where it
+        has none), by the Illinois variant of regula falsi: exact to ``tolerance`` N m."""
+        args = (shaft, gain, engine_speed, weight, ocv, d0, d1, d2)
         f_low = self._slope(low, *args)
         if f_low >= 0.0:
             return low
@@ -178,7 +180,20 @@ class ECMS:
                 side = 1
             if b - a < tolerance:
                 break
-        return 0.5 * (a + b)
+        # the crossing may be a kink of the fuel envelope: then the kink is the minimiser
+        best = 0.5 * (a + b)
+        kinks = [k for k in self.scalar.fuel_kinks(engine_speed) if a <= k <= b]
+        if kinks:
+            best = min([best] + kinks, key=lambda engine: self._cost(engine, *args))
+        return best
+
+    def _cost(self, engine, shaft, gain, engine_speed, weight, ocv, d0, d1, d2):
+        """Eq. 19 (engine on, no start penalty) at engine torque ``engine``."""
+        motor = shaft - gain * engine
+        current = self._battery((d0 * motor + d1) * motor + d2, ocv)
+        if current is None:
+            return math.inf
+        return self.fuel_price * self.step_s * self.scalar.fuel_rate(engine_speed, engine) + weight * current
 
     def engine_only(self, demand, motor_speed, gear):
         """A safe answer when the state cannot be trusted: the engine alone meeting the

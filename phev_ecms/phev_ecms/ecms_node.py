@@ -39,7 +39,6 @@ PARAMETERS = (
     ('vehicle', '', "vehicle YAML ('' = phev_core's Table 1 vehicle)", None, True),
     ('kp', 600.0, 'PI proportional gain, EUR per unit SoC per unit SoC error', (0.0, 1e5), True),
     ('ki', 0.3, 'PI integral gain, EUR per unit SoC per (unit SoC x s)', (0.0, 1e4), True),
-    ('start_penalty_eur', 0.002, 'engine-start penalty delta of Eq. 19', (0.0, 10.0), True),
     ('decision_period_s', 2.0, 'engine on/off decision period (0.5 Hz in the paper)', (0.01, 60.0), True),
     ('cdcs_lambda0', -4.6, 'lambda0 of CDCS when no plan gives one, EUR per unit SoC', (-1000.0, 0.0), True),
     ('final_soc', 0.30, 'x_f of CDCS when no plan gives one', (0.0, 1.0), True),
@@ -77,8 +76,7 @@ class EcmsNode(Node):
         self.model = fit_quasi_static_model(load_vehicle(get('vehicle') or default_vehicle_path()))
         self.gears = len(self.model.vehicle.gear_ratios)
         self.soc_window = (self.model.vehicle.soc_min, self.model.vehicle.soc_max)
-        self.ecms = ECMS(self.model, start_penalty_eur=get('start_penalty_eur'),
-                         decision_period_s=get('decision_period_s'))
+        self.ecms = ECMS(self.model, decision_period_s=get('decision_period_s'))
         self.plan = None
         self.fallback_reason = '' if self.law is FALLBACK_LAW else 'no plan received yet'
         self.controller = EcmsController(self.ecms, FALLBACK_LAW.from_plan(None, self.settings))

@@ -21,6 +21,10 @@ re-solves of the threshold iteration skip canonicalisation:
   factor is 4, tested against Eqs. 8-11). The geometric mean is a rotated second-order
   cone: g^2 <= E (E - c P)  <=>  || (2 g, c P) ||_2 <= 2 E - c P, with c = 4 R Q / V_nom.
 
+Fuel (Table 2 a) with the model's convex piecewise-affine fuel rate as an epigraph: a
+variable f_k per segment with f_k >= c_f t_k e_on (s_j T_k + o_j) for every piece j
+(one named constraint per piece), so the program stays an SOCP / QCLP.
+
 Scaling: torque in units of 100 N m, power in kW, E in MJ, cost in EUR.
 Electricity is priced by the energy it takes to recharge at the open-circuit voltage:
 W(x) = n Q (a0 x^2 / 2 + a1 x); for the detailed model W is affine in E
@@ -82,26 +86,29 @@ class ConvexPlanner:
         motor_min, motor_max = model.motor_torque_limits(inputs.motor_speed)
         self.motor_max = motor_max
         self.engine_max = np.where(inputs.engine_usable, model.engine_max_torque(inputs.engine_speed), 0.0)
-        c0, c1 = model.fuel_coefficients(inputs.engine_speed)
-        self.c0, self.c1 = c0, c1
         t = inputs.time
 
         engine_torque = cp.Variable(n, name='engine_torque_100nm')
         motor_torque = cp.Variable(n, name='motor_torque_100nm')
         self.engine_torque, self.motor_torque = engine_torque, motor_torque
         fuel_price = FUEL_PRICE_EUR_PER_KG
-        fuel_slope = cp.Parameter(n, name='fuel_slope_eur')       # c_f t_k c0 e_on, per 100 N m
-        fuel_offset = cp.Parameter(n, name='fuel_offset_eur')     # c_f t_k c1 e_on
+        # the fuel rate's convex pieces per segment (phev_core.quasi_static): slopes s_j, offsets o_j
+        piece_slopes, piece_offsets = model.fuel_pieces(inputs.engine_speed, self.engine_max)
+        pieces = piece_slopes.shape[0]
+        fuel_slope = cp.Parameter((pieces, n), name='fuel_slope_eur')    # c_f t_k s_j e_on, per 100 N m
+        fuel_offset = cp.Parameter((pieces, n), name='fuel_offset_eur')  # c_f t_k o_j e_on
         engine_limit = cp.Parameter(n, nonneg=True, name='engine_limit_100nm')   # e_on T_max
         engine_gain = cp.Parameter(n, nonneg=True, name='engine_gain')           # e_on eta_gb r_gb
         self.fuel_slope, self.fuel_offset, self.engine_limit, self.engine_gain = (
             fuel_slope, fuel_offset, engine_limit, engine_gain)
-        self._fuel_slope_base = fuel_price * t * c0 * TORQUE_UNIT
-        self._fuel_offset_base = fuel_price * t * c1
+        self._fuel_slope_base = fuel_price * t * piece_slopes * TORQUE_UNIT
+        self._fuel_offset_base = fuel_price * t * piece_offsets
 
         electricity_eur_per_j = ELECTRICITY_PRICE_EUR_PER_KWH / 3.6e6
-        fuel_cost = fuel_slope @ engine_torque + cp.sum(fuel_offset)
+        fuel_cost = cp.Variable(n, name='fuel_cost_eur')       # epigraph of the convex fuel rate
         constraints = {
+            **{f'fuel piece {j + 1} (a, Eq. 4)': fuel_cost >= cp.multiply(fuel_slope[j], engine_torque) + fuel_offset[j]
+               for j in range(pieces)},
             'demand (b)': cp.multiply(engine_gain, engine_torque) + motor_torque >= self.shaft_demand / TORQUE_UNIT,
             'engine torque min (c)': engine_torque >= 0,
             'engine torque max (c)': engine_torque <= engine_limit,
@@ -155,7 +162,7 @@ class ConvexPlanner:
         self.constraints = constraints
         self.dynamics_key = 'energy dynamics (k)' if method == 'detailed' else 'soc dynamics (h_s)'
         # (a): fuel plus the price of the charge used
-        objective = cp.Minimize(fuel_cost + electricity_per_state * (state[0] - state[-1]))
+        objective = cp.Minimize(cp.sum(fuel_cost) + electricity_per_state * (state[0] - state[-1]))
         self.problem = cp.Problem(objective, list(constraints.values()))
         self._last = None       # (threshold, engine state, status) of the last solve
 
@@ -204,7 +211,7 @@ class ConvexPlanner:
         soc = np.asarray(self._to_soc(state))
         engine_torque = np.maximum(np.asarray(self.engine_torque.value) * TORQUE_UNIT, 0.0) * on
         motor_torque = np.asarray(self.motor_torque.value) * TORQUE_UNIT
-        fuel = float(np.sum(self.inputs.time * (self.c0 * engine_torque + self.c1) * on))
+        fuel = float(np.sum(self.inputs.time * self.model.fuel_rate(self.inputs.engine_speed, engine_torque) * on))
         dual = np.asarray(self.constraints[self.dynamics_key].dual_value)
         lambda0 = -float(dual[0]) * float(self._state_per_soc(self.initial_soc))
         return ConvexSolution(self.method, threshold, status, float(self.problem.value), fuel, soc, on.astype(bool),

@@ -314,7 +314,8 @@ class Plant:
         flags = 0
         dt = self.config.dt
         ratio, eta_gb = self._gear_ratio[self.gear - 1], self._gear_eff[self.gear - 1]
-        if command.engine_on and not self.engine_on:
+        starting = command.engine_on and not self.engine_on
+        if starting:
             self.engine_starts += 1
         self.engine_on = bool(command.engine_on)
         gear_engine_speed = motor_speed * ratio
@@ -336,6 +337,8 @@ class Plant:
             self.engine_torque = 0.0
         engine_torque = self.engine_torque
         fuel_rate = self.engine.fuel_rate(engine_speed, engine_torque) if self.engine_on else 0.0
+        if starting:
+            fuel_rate += self.engine.start_fuel_kg / dt    # the restart's fuel, burnt within this step
         return engine_speed, engine_torque, fuel_rate, clutch_closed, gear_engine_speed, ratio, eta_gb, flags
 
     def _motor_and_battery_phase(self, command, motor_speed):
@@ -355,7 +358,11 @@ class Plant:
             p_high = min(p_high, self._aux)      # the motor may not discharge; aux stays supplied
         if self.soc >= battery.soc_max:
             p_low = max(p_low, 0.0)              # no charging above the upper SoC limit
-        p_motor = self.motor.electric_power(motor_speed, motor_torque)
+        if motor_torque == 0.0:
+            # a zero torque command idles the inverter: no draw, the spin loss drags the shaft
+            motor_torque, p_motor = -self.motor.spin_drag_torque(motor_speed), 0.0
+        else:
+            p_motor = self.motor.electric_power(motor_speed, motor_torque)
         p_battery = p_motor + self._aux
         if p_battery > p_high or p_battery < p_low:
             flags |= FAULT_BATTERY_LIMIT
