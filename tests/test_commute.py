@@ -41,11 +41,12 @@ def commute_run(tmp_path_factory):
     return out, result.stdout
 
 
-def test_all_four_strategies_run_through_the_real_nodes(commute_run):
+def test_all_five_strategies_run_through_the_real_nodes(commute_run):
     out, stdout = commute_run
     runs = sorted(p.name for p in (out / 'runs').iterdir())
-    assert runs == sorted(f'trip_024_{s}' for s in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cdcs'))
-    assert '4 of 4 runs complete' in stdout
+    assert runs == sorted(f'trip_024_{s}' for s in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go',
+                                                    'cost_to_go_pi', 'cdcs'))
+    assert '5 of 5 runs complete' in stdout
     for name in runs:
         info, topics = decoded(out / 'runs' / name)
         counts = {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
@@ -56,7 +57,8 @@ def test_all_four_strategies_run_through_the_real_nodes(commute_run):
         assert not any(c.fallback for c in commands)
         assert len(topics['/phev/plan']) == 1
         method = topics['/phev/plan'][0].method
-        assert method == {'soc_ref_detailed': 0, 'soc_ref_simplified': 1, 'cost_to_go': 2, 'cdcs': 0}[name[9:]]
+        assert method == {'soc_ref_detailed': 0, 'soc_ref_simplified': 1, 'cost_to_go': 2, 'cost_to_go_pi': 2,
+                          'cdcs': 0}[name[9:]]
 
 
 def test_report_numbers_match_the_bags(commute_run):
@@ -65,10 +67,17 @@ def test_report_numbers_match_the_bags(commute_run):
     assert 'SoC-ref detailed' in text and 'CDCS' in text and 'fuel at x_f vs CDCS' in text
     for png in ('fig_speed.png', 'fig_soc_reference.png', 'fig_soc.png'):
         assert (out / png).stat().st_size > 10000
+    # the hindsight bound: a row of the table and of the CSV, from out/bounds (the DP on the 40 s driven)
+    bound = yaml.safe_load((out / 'bounds' / 'trip_024.json').read_text())
+    assert bound['stages'] == 40 and bound['final_soc'] >= 0.30 and 'hindsight bound (DP, trip as driven)' in text
     csv_rows = (out / 'report.csv').read_text().splitlines()[1:]
-    assert len(csv_rows) == 4
+    assert len(csv_rows) == 6
+    bound_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_hindsight_bound'))
+    assert float(bound_row[6]) == pytest.approx(bound['ah_throughput'], rel=1e-6)
     for row in csv_rows:
         cells = row.split(',')
+        if cells[1] == 'hindsight_bound':
+            continue
         info, topics = decoded(out / 'runs' / cells[0])
         states = topics['/phev/plant/state']
         assert float(cells[7]) == pytest.approx(states[-1].fuel_used_kg, rel=1e-4, abs=1e-7)

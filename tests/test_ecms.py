@@ -13,7 +13,7 @@ from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.controller import EcmsController
 from phev_ecms.ecms import ECMS
-from phev_ecms.equivalence import CDCSLaw, CostToGoLaw, SoCReferenceLaw
+from phev_ecms.equivalence import CDCSLaw, CostToGoLaw, CostToGoPILaw, SoCReferenceLaw
 from phev_planner.methods import compute_plan
 from phev_planner.route_model import fit_route
 from phev_plant_sim.plant import PlantConfig, simulate
@@ -110,14 +110,18 @@ def closed_loop(model, trip, law, initial_soc):
     return simulate(model.vehicle, trip, controller, PlantConfig(initial_soc=initial_soc), trace_every=100)
 
 
+def distance_from_reference(result, law):
+    """Largest |SoC - the law's reference| along a closed-loop trace."""
+    soc, position = np.array(result.trace['soc']), np.array(result.trace['position_m'])
+    return float(np.max(np.abs(soc - np.array([law.reference_at(z) for z in position]))))
+
+
 def test_soc_reference_law_tracks_its_reference(model, short_route):
     route, trip, x0, xf = short_route
     plan = compute_plan(model, route, x0, xf, 'detailed')
     law = SoCReferenceLaw(plan, kp=300.0, ki=0.3)
     result = closed_loop(model, trip, law, x0)
-    soc, position = np.array(result.trace['soc']), np.array(result.trace['position_m'])
-    reference = np.array([law.reference_at(z) for z in position])
-    assert np.max(np.abs(soc - reference)) < 0.02        # band: 2 % SoC
+    assert distance_from_reference(result, law) < 0.02        # band: 2 % SoC
     assert abs(result.final_soc - xf) < 0.015
 
 
@@ -127,6 +131,22 @@ def test_cost_to_go_law_ends_near_the_final_soc(model, short_route):
     result = closed_loop(model, trip, CostToGoLaw(plan), x0)
     assert abs(result.final_soc - xf) < 0.03
     assert result.fuel_kg > 0 and result.speed_rms_error_mps * 3.6 < 1.0
+
+
+def test_cost_to_go_pi_law_follows_the_dp_trajectory(model, short_route):
+    """dJ/dx plus the PI on the DP's own optimal SoC trajectory: stays in a band around it
+    and ends near x_f, with lambda never above dJ/dx when the SoC is below the trajectory."""
+    route, trip, x0, xf = short_route
+    plan = compute_plan(model, route, x0, xf, 'dp')
+    law = CostToGoPILaw(plan, kp=600.0, ki=0.3)
+    result = closed_loop(model, trip, law, x0)
+    assert distance_from_reference(result, law) < 0.025
+    assert abs(result.final_soc - xf) < 0.015
+    below = CostToGoPILaw(plan, kp=600.0, ki=0.0)
+    plain = CostToGoLaw(plan)
+    z = float(route.boundaries_m[len(route.boundaries_m) // 2])
+    x = float(below.reference_at(z)) - 0.02
+    assert below(0.0, z, x) == pytest.approx(min(plain(0.0, z, x) - 600.0 * 0.02, 0.0))
 
 
 def test_cdcs_depletes_to_the_switch_soc_and_holds_it(model, short_route):

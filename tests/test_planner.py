@@ -8,7 +8,7 @@ import pytest
 
 from conftest import BAGS
 from phev_core.errors import InputError
-from phev_core.quasi_static import fit_quasi_static_model
+from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, fit_quasi_static_model
 from phev_core.scenario import load_scenario
 from phev_core.trip import Trip
 from phev_core.trip_bag import read_trip_bag
@@ -131,6 +131,12 @@ def test_dp_equals_brute_force_on_a_tiny_problem(model):
     assert math.isfinite(best)
     assert solution.forward_cost_eur == pytest.approx(best, abs=1e-6)
     assert solution.cost_eur == pytest.approx(best, abs=2e-4)        # grid interpolation of J
+    # the engine state is DP state: arriving with the engine running is worth at most one start
+    layers = solution.cost_to_go_by_engine_state.astype(float)
+    reachable = layers.max(axis=1) < 1e6
+    difference = (layers[:, 0] - layers[:, 1])[reachable]
+    assert dp.start_cost == pytest.approx(FUEL_PRICE_EUR_PER_KG * model.start_fuel_kg) and dp.start_cost > 1e-3
+    assert np.all(difference >= -1e-6) and np.all(difference <= dp.start_cost + 1e-6) and difference.max() > 0
 
 
 def test_dp_is_not_above_the_convex_controls_and_agrees_with_lambda0(model, hilly):
@@ -180,3 +186,28 @@ def test_plan_message_and_bag_round_trip(model, hilly, tmp_path):
             assert other.lambda0 == plan.lambda0
     with pytest.raises(InputError, match='exists already'):
         plan.save(tmp_path / 'dp')
+
+
+def test_the_hindsight_bound_is_a_bound_on_a_real_trip_segment(model):
+    """The DP on 600 s of a real trip as driven: final SoC at or above x_f, and no control
+    sequence of the same problem does better (checked against driving it as a conventional
+    car: the engine on wherever it can run, the motor torque nearest zero)."""
+    from phev_core.trip import trip_segment
+    from phev_planner.hindsight import driven_route, hindsight_bound
+    from phev_planner.segments import segment_inputs
+
+    trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 600.0)
+    bound = hindsight_bound(model, trip, 0.34, 0.30)
+    assert bound.stages == 600 and bound.final_soc >= 0.30 - 1e-6
+    route = driven_route(trip)
+    assert route.boundaries_m[-1] == pytest.approx(float(np.trapezoid(trip.speed_mps, trip.time_s)), rel=0.01)
+    problem = DPProblem(model, route, 0.34, 0.30, soc_points=2001, margin=0.0, soc_range=(0.28, 0.39),
+                        inputs=segment_inputs(route, model, tolerance=np.inf))
+    c = problem.controls
+    rows = np.arange(problem.inputs.count)
+    closeness = np.where(c['feasible'] & (c['on'] > 0), np.abs(c['motor_torque']), np.inf)
+    conventional = np.where(np.isfinite(closeness.min(axis=1)), np.argmin(closeness, axis=1), 0)
+    cost, soc = problem.evaluate(c['on'][rows, conventional] > 0, c['gear'][rows, conventional],
+                                 c['engine_torque'][rows, conventional], c['motor_torque'][rows, conventional])
+    assert math.isfinite(cost) and bound.cost_eur <= cost
+    assert bound.fuel_kg < 0.8 * float(np.sum(problem.inputs.time * c['fuel_rate'][rows, conventional]))

@@ -3,11 +3,9 @@ processes through their installed executables (what `ros2 run` starts), started 
 worst order (plant first, planner last); bags with one clock; clean stops on SIGINT and
 SIGTERM; a killed runner's bags closed, a killed writer's bag recovered by `report`."""
 
-import math
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -23,7 +21,7 @@ from phev_core.quasi_static import fit_quasi_static_model
 from phev_core.trip import trip_segment
 from phev_core.trip_bag import read_trip_bag, write_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
-from phev_msgs.msg import PlantState, PowertrainCommand
+from phev_msgs.msg import PowertrainCommand
 from phev_planner.methods import compute_plan
 from phev_planner.scenario_route import fit_scenario_route
 

@@ -9,6 +9,10 @@ engine starts; speed-tracking RMS error (speed vs the replayed reference); fault
 the plan's compute time and size from its /phev/plan message. Per strategy: Ah and fuel
 summed over the validation trips, final SoC and C-rate averaged, as in Table 3, and each
 strategy's change against CDCS in %.
+
+The hindsight bound (out/bounds, written by the commute runner): the DP on each
+validation trip as driven, on the quasi-static model; a row of the table over the same
+trips, and for each strategy the share of the bound's saving against CDCS it realises.
 """
 
 import csv
@@ -20,14 +24,17 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from phev_bringup.runner import RUN_STRATEGIES
+from phev_bringup.runner import BOUNDS_DIR, RUN_STRATEGIES
 from phev_core import topics
 from phev_core.errors import InputError
 from phev_core.plan import METHOD_BY_ID
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, energy_cost_eur
 
+BOUND = 'hindsight_bound'
 STRATEGY_ORDER = tuple(RUN_STRATEGIES)
-STRATEGY_LABELS = {name: strategy.label for name, strategy in RUN_STRATEGIES.items()}
+TABLE_ORDER = STRATEGY_ORDER + (BOUND,)
+STRATEGY_LABELS = {**{name: strategy.label for name, strategy in RUN_STRATEGIES.items()},
+                   BOUND: 'hindsight bound (DP, trip as driven)'}
 
 
 @dataclass
@@ -201,13 +208,36 @@ def headline_trips(runs):
     return trips, excluded
 
 
+def read_bounds(out_dir, capacity_ah):
+    """The hindsight bounds of a comparison as rows like a run's; and {trip: why none}."""
+    from phev_planner.hindsight import HindsightBound
+
+    folder = Path(out_dir) / BOUNDS_DIR
+    rows, missing = [], {}
+    if not folder.is_dir():
+        return rows, missing
+    for path in sorted(folder.glob('*.error')):
+        missing[path.stem] = path.read_text().strip()
+    for path in sorted(folder.glob('*.json')):
+        b = HindsightBound.load(path)
+        rows.append(RunFigures(
+            name=f"{b.trip}_{BOUND}", strategy=BOUND, trip=b.trip, complete=True, ah_throughput=b.ah_throughput,
+            fuel_kg=b.fuel_kg, final_soc=b.final_soc, mean_c_rate=b.mean_c_rate, cost_eur=b.cost_eur,
+            engine_starts=b.engine_starts, speed_rms_kmh=0.0, plan_solve_s=b.solve_time_s, plan_bytes=0,
+            duration_s=float(b.stages), distance_km=float(b.position_km[-1]), final_soc_target=b.final_soc_target,
+            plan_method='dp on the trip', capacity_ah=capacity_ah,
+            trace={'position_km': np.asarray(b.position_km), 'soc': np.asarray(b.soc)}))
+    return rows, missing
+
+
 def summarise(runs, trips):
     """Per strategy: totals and means over the headline ``trips`` (like for like), the
-    charge-corrected fuel (``charge_balance`` done), and the per-trip change of corrected
-    fuel against CDCS."""
+    charge-corrected fuel (``charge_balance`` done), the per-trip change of corrected
+    fuel against CDCS, and the share of the hindsight bound's saving (where the bound
+    covers every headline trip)."""
     base = {r.trip: r for r in runs if r.strategy == 'cdcs' and r.trip in trips}
     table = {}
-    for strategy in STRATEGY_ORDER:
+    for strategy in TABLE_ORDER:
         done = [r for r in runs if r.strategy == strategy and r.trip in trips]
         if not done:
             continue
@@ -224,9 +254,22 @@ def summarise(runs, trips):
             'cost_eur': sum(r.cost_eur for r in done),
             'engine_starts': sum(r.engine_starts for r in done),
             'speed_rms_kmh': float(np.sqrt(np.mean([r.speed_rms_kmh ** 2 for r in done]))),
-            'plan_solve_s': done[0].plan_solve_s,
+            'plan_solve_s': done[0].plan_solve_s if strategy != BOUND else sum(r.plan_solve_s for r in done),
             'plan_bytes': done[0].plan_bytes,
         }
+    bound, cdcs = table.get(BOUND), table.get('cdcs')
+    if bound is not None and bound['runs'] < len(trips):
+        del table[BOUND]                    # not like for like: the report says which trips lack one
+        bound = None
+    for row in table.values():
+        row['bound_share_fuel'] = row['bound_share_ah'] = math.nan
+        if bound is not None and cdcs is not None:
+            fuel_saving = cdcs['fuel_corrected_kg'] - bound['fuel_corrected_kg']
+            ah_saving = cdcs['ah_throughput'] - bound['ah_throughput']
+            if fuel_saving > 0:
+                row['bound_share_fuel'] = (cdcs['fuel_corrected_kg'] - row['fuel_corrected_kg']) / fuel_saving * 100
+            if ah_saving > 0:
+                row['bound_share_ah'] = (cdcs['ah_throughput'] - row['ah_throughput']) / ah_saving * 100
     return table
 
 
@@ -241,8 +284,8 @@ def format_table(table, scenario='', synthetic=False):
     lines = [title, '',
              '| strategy | runs | Ah throughput | fuel kg | fuel kg at x_f | final SoC (mean) | C-rate (mean) | cost EUR '
              '| engine starts | speed RMS km/h | plan s | plan bytes | fuel at x_f vs CDCS | per trip (mean +- sd) '
-             '| Ah vs CDCS |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '| Ah vs CDCS | share of the bound\'s fuel saving | share of its Ah saving |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for strategy, row in table.items():
         fuel_change = f"{change(row['fuel_corrected_kg'], base['fuel_corrected_kg']):+.1f} %" if base else '-'
         ah_change = f"{change(row['ah_throughput'], base['ah_throughput']):+.1f} %" if base else '-'
@@ -252,11 +295,17 @@ def format_table(table, scenario='', synthetic=False):
                      f"| {row['ah_throughput']:.1f} | {row['fuel_kg']:.3f} | {row['fuel_corrected_kg']:.3f} "
                      f"| {row['final_soc']:.3f} | {row['c_rate']:.2f} | {row['cost_eur']:.3f} | {row['engine_starts']} "
                      f"| {row['speed_rms_kmh']:.2f} | {row['plan_solve_s']:.2f} | {row['plan_bytes']} "
-                     f"| {fuel_change} | {per_trip} | {ah_change} |")
+                     f"| {fuel_change} | {per_trip} | {ah_change} | {share(row['bound_share_fuel'])} "
+                     f"| {share(row['bound_share_ah'])} |")
     return '\n'.join(lines)
 
 
-def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_ran=(), synthetic=False):
+def share(value):
+    return f"{value:.0f} %" if math.isfinite(value) else '-'
+
+
+def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_ran=(), synthetic=False,
+                 bounds_missing=None):
     """report.md, report.csv and the figures; ``excluded`` and ``kg_per_soc`` as returned
     by ``headline_trips`` and ``charge_balance``."""
     out_dir = Path(out_dir)
@@ -270,6 +319,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
             ([f"NOT IN THE TABLE: {', '.join(STRATEGY_LABELS[s] for s in strategies_missing)} (no complete run)"]
              if strategies_missing else []) +
             ([f"NEVER RAN: {', '.join(never_ran)}"] if never_ran else []))
+    if bounds_missing:
+        text += '\n\nNO HINDSIGHT BOUND for ' + '; '.join(f"{trip}: {why}" for trip, why in bounds_missing.items())
     failed = [r for r in runs if not r.complete]
     details = ['', '## Runs', '', '| run | trip | km | min | fuel kg | final SoC | Ah | C-rate | cost EUR | starts '
                '| speed RMS km/h | faults | status |', '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
@@ -294,7 +345,12 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              f"Like for like: the table sums only the trips every strategy completed without ending more than "
              f"{SOC_TARGET_TOLERANCE} below its plan's x_f. Fuel at x_f = fuel + (x_f - final SoC) |lambda0| / "
              f"{FUEL_PRICE_EUR_PER_KG:.2f} EUR/kg, lambda0 of the detailed plan ({kg_per_soc:.3f} kg per unit "
-             "SoC here): the fuel that recharges a deficit (a surplus is credited); the % against CDCS use it."]
+             "SoC here): the fuel that recharges a deficit (a surplus is credited); the % against CDCS use it.",
+             "Hindsight bound: the DP (Sec. 3.2) on each validation trip exactly as driven (1 s stages, standstill "
+             "kept, the same quasi-static model and controls, restart fuel per start), evaluated on that model, "
+             "not on the plant (the two agree within about 1 % in fuel and Ah along the plant's trajectories: "
+             "phev_plant_sim.model_check). Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
+             "fuel at x_f and on Ah."]
     if failed:
         notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
     (out_dir / 'report.md').write_text(text + '\n' + '\n'.join(details + notes) + '\n')
@@ -346,11 +402,11 @@ def plot_figures(out_dir, runs):
 
     fig, ax = plt.subplots(figsize=(11, 5))
     colours = {'soc_ref_detailed': 'C0', 'soc_ref_simplified': 'C1', 'cost_to_go': 'C2', 'cdcs': 'C3',
-               'soc_ref_replan': 'C4'}
-    for strategy in STRATEGY_ORDER:
+               'soc_ref_replan': 'C4', 'cost_to_go_pi': 'C5', BOUND: 'k'}
+    for strategy in TABLE_ORDER:
         for index, run in enumerate(r for r in runs if r.strategy == strategy and r.trace):
-            ax.plot(run.trace['position_km'], run.trace['soc'], color=colours[strategy], lw=0.9, alpha=0.8,
-                    label=STRATEGY_LABELS[strategy] if index == 0 else None)
+            ax.plot(run.trace['position_km'], run.trace['soc'], color=colours.get(strategy, 'C6'), lw=0.9, alpha=0.8,
+                    ls='--' if strategy == BOUND else '-', label=STRATEGY_LABELS[strategy] if index == 0 else None)
     finish(fig, ax, out_dir / 'fig_soc.png', 8, xlabel='distance [km]', ylabel='SoC',
            title='simulated SoC per strategy (all validation trips)')
 
@@ -388,10 +444,11 @@ def report(out_dir, capacity_ah=None, scenario=''):
         by_route = {route: [r.name for r in runs if r.route_id == route] for route in routes}
         raise InputError(runs_dir, 'route_id', routes, f"runs of different routes cannot share one table: {by_route}")
     never_ran = [name for name in manifest[1] if name not in {r.name for r in runs}] if manifest else []
-    kg_per_soc = charge_balance(runs)
+    bounds, bounds_missing = read_bounds(out_dir, runs[0].capacity_ah)
+    kg_per_soc = charge_balance(runs + bounds)
     trips, excluded = headline_trips(runs)
-    table = summarise(runs, trips)
+    table = summarise(runs + bounds, trips)
     synthetic = bool(manifest and manifest[2])
-    text = write_report(out_dir, runs, table, excluded, kg_per_soc, scenario or (manifest[0] if manifest else ''),
-                        never_ran, synthetic)
+    text = write_report(out_dir, runs + bounds, table, excluded, kg_per_soc,
+                        scenario or (manifest[0] if manifest else ''), never_ran, synthetic, bounds_missing)
     return text, runs, table

@@ -10,6 +10,7 @@ Strategies (the paper's Table 3 rows):
   soc_ref_detailed    SoC reference from the detailed convex model (Eqs. 20-21)
   soc_ref_simplified  SoC reference from the simplified convex model
   cost_to_go          dJ/dx from the DP cost-to-go (Eq. 22)
+  cost_to_go_pi       dJ/dx plus a PI on the DP's own optimal SoC trajectory
   cdcs                charge depleting / charge sustaining (Eq. 23), lambda0 of the detailed plan
 
 Each is a RunStrategy (law from phev_ecms's LAWS, plan method from phev_core's
@@ -23,6 +24,9 @@ import time
 import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
+
+from phev_core.errors import InputError
+
 
 @dataclass(frozen=True)
 class RunStrategy:
@@ -43,9 +47,10 @@ RUN_STRATEGIES = {s.name: s for s in (
     # /phev/planner/compute_plan from the state at the end of the traffic jam
     RunStrategy('soc_ref_replan', 'soc_reference', 'detailed', 'SoC-ref re-planned after the jam'),
     RunStrategy('cost_to_go', 'cost_to_go', 'dp', 'DP cost-to-go'),
+    RunStrategy('cost_to_go_pi', 'cost_to_go_pi', 'dp', 'DP cost-to-go + PI on its trajectory'),
     RunStrategy('cdcs', 'cdcs', 'detailed', 'CDCS'),     # lambda0 and x_f of the detailed plan
 )}
-TABLE3_STRATEGIES = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cdcs')
+TABLE3_STRATEGIES = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'cdcs')
 DISTURBANCE_STRATEGIES = ('soc_ref_detailed', 'soc_ref_replan', 'cost_to_go')
 
 
@@ -343,3 +348,34 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle=''):
         log(f"plan {method}: predicted cost {plan.predicted_cost_eur:.3f} EUR, {plan.solve_time_s:.2f} s, "
             f"{plan.size_bytes} bytes")
     return scenario, paths
+
+
+BOUNDS_DIR = 'bounds'
+
+
+def bound_scenario(scenario, trips, out_dir, log=print, vehicle='', max_duration_s=0.0):
+    """The hindsight bound (phev_planner.hindsight) of every validation trip into
+    out_dir/bounds/<trip>.json; a trip whose bound cannot be computed gets <trip>.error
+    with the reason (the report lists it)."""
+    from phev_core.quasi_static import fit_quasi_static_model
+    from phev_core.trip import trip_segment
+    from phev_core.trip_bag import read_trip_bag
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
+    from phev_planner.hindsight import hindsight_bound
+
+    model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
+    folder = Path(out_dir) / BOUNDS_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    for trip_path in trips:
+        name = Path(trip_path).name
+        trip = trip_segment(read_trip_bag(trip_path), max_duration_s)
+        try:
+            bound = hindsight_bound(model, trip, scenario.initial_soc, scenario.final_soc)
+        except (ValueError, InputError) as error:
+            (folder / f"{name}.error").write_text(str(error) + '\n')
+            log(f"hindsight bound {name}: none ({error})")
+            continue
+        bound = type(bound)(**{**bound.__dict__, 'trip': name})
+        bound.save(folder / f"{name}.json")
+        log(f"hindsight bound {name}: {bound.stages} stages of 1 s, fuel {bound.fuel_kg:.3f} kg, "
+            f"{bound.ah_throughput:.1f} Ah, final SoC {bound.final_soc:.3f} ({bound.solve_time_s:.1f} s)")

@@ -4,7 +4,7 @@
 # trips with tools/tune_ecms.py (see docs/architecture.md "ECMS").
 ecms:
   ros__parameters:
-    strategy: soc_reference      # soc_reference | cost_to_go | cdcs
+    strategy: soc_reference      # soc_reference | cost_to_go | cost_to_go_pi | cdcs
     route_id: ""                 # "" accepts any route's plan
     vehicle: ""
     kp: 600.0

@@ -18,6 +18,11 @@ tuned on the training trips, see config/ecms.yaml.)
   moving average over ``smoothing_points`` grid points (0.8 % SoC at M = 400) so that the
   piecewise-linear interpolation of J does not make lambda jump at every grid line; it
   is then interpolated bilinearly in (z, x) and clamped to [lambda_floor, 0].
+- CostToGoPILaw: Eq. 22 with SoC feedback, lambda = dJ/dx(z, x) - Kp e - Ki integral(e dt)
+  with e = x_DP(z) - x, x_DP the DP's own optimal SoC trajectory (the plan's reference).
+  dJ/dx alone is nearly flat in x while x_f binds (the marginal value of charge is the
+  same at every SoC), so the law has no pull back to the plan and the SoC can sag to
+  soc_min mid-route; the PI on the DP trajectory adds that pull.
 - CDCSLaw (Eq. 23): 0 above x_s = x_f + 0.025, else the PI on x_f.
 
 The integrators have anti-windup: the integral is clamped to +-``integral_limit``
@@ -135,7 +140,25 @@ class CostToGoLaw:
         return bilinear(self.slope, i, w, j, b)
 
 
-LAWS = {law.name: law for law in (SoCReferenceLaw, CostToGoLaw, CDCSLaw)}
+class CostToGoPILaw(CostToGoLaw):
+    name = 'cost_to_go_pi'
+    strategy_id = 3                # PowertrainCommand.STRATEGY_COST_TO_GO_PI
+    plan_methods = ('dp',)
+
+    @classmethod
+    def from_plan(cls, plan, settings):
+        return cls(plan, settings.kp, settings.ki)
+
+    def __init__(self, plan, kp, ki, integral_limit=50.0, **cost_to_go):
+        super().__init__(plan, **cost_to_go)
+        self.reference_at = Table1D(plan.route.boundaries_m, plan.soc_reference)   # the DP's trajectory
+        self.pi = PI(kp, ki, integral_limit)
+
+    def __call__(self, time_s, position, soc):
+        return min(super().__call__(time_s, position, soc) - self.pi(time_s, self.reference_at(position) - soc), 0.0)
+
+
+LAWS = {law.name: law for law in (SoCReferenceLaw, CostToGoLaw, CDCSLaw, CostToGoPILaw)}
 FALLBACK_LAW = CDCSLaw          # what runs, flagged, while a law has no usable plan
 
 

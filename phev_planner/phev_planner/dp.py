@@ -7,7 +7,13 @@ Backward recursion over the route's N segments on a uniform SoC grid of M points
 with controls u = gear x engine state x torque split: engine off (the motor meets the
 demand), or engine on in any gear whose engine speed is within [idle, max] at one of
 ``torque_levels`` engine torques between 0 and full load, the motor taking the rest.
-Integer decisions are part of the control, unlike the convex program. Transitions use
+Integer decisions are part of the control, unlike the convex program.
+
+The engine state is part of the DP state: J_k(x, e), e the engine state on entering
+segment k (off at the start of the trip), and turning the engine on from off costs the
+plant's restart fuel at the fuel price (the ECMS's delta; phev_core Engine), so the DP
+prices starts as the car burns them. The cost-to-go served to the car is, per stage, the
+layer of the engine state the optimal trajectory enters that stage with. Transitions use
 the quasi-static model with the affine OCV in Eq. 10 (so the SoC dependence of the
 current is kept). J_k+1 is interpolated linearly between grid points.
 
@@ -49,23 +55,29 @@ class DPSolution:
     motor_torque: np.ndarray      # N
     cost_eur: float               # J_0(x_0) (interpolated) = optimal cost
     forward_cost_eur: float       # cost of the forward pass along the optimal policy
-    fuel_kg: float
+    fuel_kg: float                # including the restart fuel
+    engine_starts: int
     solve_time_s: float
     controls_per_stage: int
+    cost_to_go_by_engine_state: np.ndarray = None   # (N+1) x 2 x M, engine off / on (unstored ramps)
 
 
 class DPProblem:
     def __init__(self, model, route, initial_soc, final_soc, soc_points=400, torque_levels=32, margin=0.02,
-                 kappa=1e4, infeasible_cost=100.0, unreachable_slope=50.0):
+                 kappa=1e4, infeasible_cost=100.0, unreachable_slope=50.0, inputs=None, soc_range=None):
         self.model, self.route = model, route
         self.initial_soc, self.final_soc = initial_soc, final_soc
         v = model.vehicle
         self.vehicle = v
-        self.inputs = segment_inputs(route, model)
-        self.grid = np.linspace(v.soc_min - margin, v.soc_max + margin, soc_points)
+        self.inputs = segment_inputs(route, model) if inputs is None else inputs
+        # the grid spans the SoC window (or ``soc_range``, where the states of interest lie) plus the margin
+        low, high = (v.soc_min, v.soc_max) if soc_range is None else soc_range
+        self.grid = np.linspace(low - margin, high + margin, soc_points)
         self.kappa, self.infeasible_cost, self.unreachable_slope = kappa, infeasible_cost, unreachable_slope
         self.grid_penalty = self.penalty(self.grid)
         self.controls = self._controls(torque_levels)
+        self.start_cost = FUEL_PRICE_EUR_PER_KG * model.start_fuel_kg
+        self.engine_on_columns = self.controls['on'][0] > 0      # control c runs the engine (same every stage)
 
     def _controls(self, torque_levels):
         """Per segment: engine on/off, gear, engine and motor torque, fuel cost, motor power."""
@@ -141,64 +153,87 @@ class DPProblem:
         result = low + w * (values[index + 1] - low)
         return np.where(inside, result, UNREACHABLE)
 
-    def stage_costs(self, k, soc, next_values):
-        """Cost of every control from states ``soc`` (column vector) at stage k.
+    def stage_costs(self, k, soc, next_values, engine_was_on):
+        """Cost of every control from states ``soc`` (column vector) at stage k, entering
+        it with the engine on (``engine_was_on``) or off; ``next_values`` = (J_k+1(., off),
+        J_k+1(., on)), each control continuing in the layer of its own engine state.
 
         Gamma(x_k+1) + J_k+1(x_k+1) is interpolated as one function on the grid (the
         penalty is quadratic, so this costs at most kappa dx^2 / 8 = 3e-5 EUR per stage
         at M = 400, and saves a pass over the M x C array)."""
         x_next = self.next_soc(k, soc)
-        return self.controls['fuel_cost'][k] + self.interpolate(next_values + self.grid_penalty, x_next), x_next
+        return self._continuation(k, x_next, next_values) + self._start_costs(engine_was_on), x_next
+
+    def _continuation(self, k, x_next, next_values):
+        on = self.engine_on_columns
+        future = np.empty(x_next.shape)
+        future[:, ~on] = self.interpolate(next_values[0] + self.grid_penalty, x_next[:, ~on])
+        future[:, on] = self.interpolate(next_values[1] + self.grid_penalty, x_next[:, on])
+        return self.controls['fuel_cost'][k] + future
+
+    def _start_costs(self, engine_was_on):
+        return 0.0 if engine_was_on else np.where(self.engine_on_columns, self.start_cost, 0.0)
 
     def solve(self):
         start = time.perf_counter()
         n, grid = self.inputs.count, self.grid
-        values = np.where(grid >= self.final_soc - 1e-12, self.recharge_cost(grid), UNREACHABLE)
-        cost_to_go = np.empty((n + 1, len(grid)))
-        cost_to_go[n] = values
+        final = np.where(grid >= self.final_soc - 1e-12, self.recharge_cost(grid), UNREACHABLE)
+        cost_to_go = np.empty((n + 1, 2, len(grid)))          # stage, engine state (off, on), SoC
+        cost_to_go[n] = final
         column = grid[:, None]
+        on = self.engine_on_columns
         for k in range(n - 1, -1, -1):
-            costs, _ = self.stage_costs(k, column, values)
-            values = costs.min(axis=1)
-            cost_to_go[k] = values
+            costs = self._continuation(k, self.next_soc(k, column), cost_to_go[k + 1])
+            best_off, best_on = costs[:, ~on].min(axis=1), costs[:, on].min(axis=1)
+            cost_to_go[k, 1] = np.minimum(best_off, best_on)                    # running: no start to pay
+            cost_to_go[k, 0] = np.minimum(best_off, best_on + self.start_cost)
         elapsed = time.perf_counter() - start
         return self._finish(cost_to_go, elapsed)
 
     def forward(self, cost_to_go):
-        """Follow the optimal policy from the initial SoC (exact states, no grid snapping)."""
+        """Follow the optimal policy from the initial SoC with the engine off (exact states,
+        no grid snapping). Returns the SoC, the chosen controls, the engine state entering
+        each stage, and the total cost."""
         n = self.inputs.count
         soc = np.empty(n + 1)
         soc[0] = self.initial_soc
         chosen = np.empty(n, dtype=int)
+        entering = np.zeros(n + 1, dtype=int)
         total = 0.0
         for k in range(n):
-            costs, x_next = self.stage_costs(k, np.array([[soc[k]]]), cost_to_go[k + 1])
+            costs, x_next = self.stage_costs(k, np.array([[soc[k]]]), cost_to_go[k + 1], entering[k])
             best = int(np.argmin(costs[0]))
             if costs[0, best] >= REACHABLE_LIMIT:
                 raise ValueError(f'no feasible control at segment {k} ({self.inputs.positions_m[k]:.0f} m) '
                                  f'from SoC {soc[k]:.4f}')
             chosen[k] = best
             soc[k + 1] = x_next[0, best]
-            total += self.controls['fuel_cost'][k, best] + float(self.penalty(soc[k + 1]))
+            entering[k + 1] = int(self.engine_on_columns[best])
+            started = entering[k + 1] and not entering[k]
+            total += self.controls['fuel_cost'][k, best] + (self.start_cost if started else 0.0) \
+                + float(self.penalty(soc[k + 1]))
         total += float(self.recharge_cost(soc[-1]))
-        return soc, chosen, total
+        return soc, chosen, entering, total
 
     def _finish(self, cost_to_go, elapsed):
         n = self.inputs.count
-        if self.interpolate(cost_to_go[0], np.array(self.initial_soc)) >= REACHABLE_LIMIT:
+        if self.interpolate(cost_to_go[0, 0], np.array(self.initial_soc)) >= REACHABLE_LIMIT:
             raise ValueError(f'final SoC {self.final_soc} cannot be reached from {self.initial_soc} on this route '
                              f'({self.inputs.positions_m[-1] / 1000:.2f} km)')
-        soc, chosen, forward_cost = self.forward(cost_to_go)
+        soc, chosen, entering, forward_cost = self.forward(cost_to_go)
         rows = np.arange(n)
         pick = lambda name: self.controls[name][rows, chosen]
-        fuel = float(np.sum(self.inputs.time * pick('fuel_rate')))
-        stored = self._store(cost_to_go)
+        engine_on = pick('on') > 0
+        starts = int(np.sum(engine_on & (entering[:-1] == 0)))
+        fuel = float(np.sum(self.inputs.time * pick('fuel_rate'))) + starts * self.model.start_fuel_kg
+        # per stage, the layer of the engine state the optimal trajectory enters it with
+        stored = self._store(cost_to_go[np.arange(n + 1), entering])
         return DPSolution(
-            soc_grid=self.grid.astype(np.float32), cost_to_go=stored, soc=soc, engine_on=pick('on') > 0,
+            soc_grid=self.grid.astype(np.float32), cost_to_go=stored, soc=soc, engine_on=engine_on,
             gear=pick('gear'), engine_torque=pick('engine_torque'), motor_torque=pick('motor_torque'),
-            cost_eur=float(self.interpolate(cost_to_go[0], np.array(self.initial_soc))),  # < UNREACHABLE: forward ok
-            forward_cost_eur=forward_cost, fuel_kg=fuel, solve_time_s=elapsed,
-            controls_per_stage=self.controls_per_stage)
+            cost_eur=float(self.interpolate(cost_to_go[0, 0], np.array(self.initial_soc))),  # < UNREACHABLE: forward ok
+            forward_cost_eur=forward_cost, fuel_kg=fuel, engine_starts=starts, solve_time_s=elapsed,
+            controls_per_stage=self.controls_per_stage, cost_to_go_by_engine_state=cost_to_go.astype(np.float32))
 
     def _store(self, cost_to_go):
         """float32 J with unreachable states (below the reachable SoC of each row) continued as
@@ -223,7 +258,8 @@ class DPProblem:
     def evaluate(self, engine_on, gear, engine_torque, motor_torque):
         """Cost of a given control sequence under this DP's model (exact states, same costs).
 
-        Returns (cost, soc trajectory); inf if a step is infeasible or x_N < x_f.
+        Returns (cost, soc trajectory); inf if a step is infeasible or x_N < x_f. The
+        engine is off before the first segment; every off-to-on switch pays the start cost.
         """
         v, model, inp = self.vehicle, self.model, self.inputs
         n = inp.count
@@ -232,7 +268,9 @@ class DPProblem:
         power = model.battery_power(model.motor_power(inp.motor_speed, motor_torque))
         soc = np.empty(n + 1)
         soc[0] = self.initial_soc
-        total = 0.0
+        engine_on = np.asarray(engine_on, bool)
+        starts = int(np.sum(engine_on & ~np.concatenate(([False], engine_on[:-1]))))
+        total = starts * self.start_cost
         for k in range(n):
             current = float(cell_current_many(model.a0 * soc[k] + model.a1, power[k], v.cells_in_series,
                                               v.cell_resistance))

@@ -21,7 +21,6 @@ The fitted model is a phev_core.route_model.RouteModel (the contract a plan carr
 the car); its per-segment speed, acceleration, grade and travel time are defined there.
 """
 
-import math
 import time
 from dataclasses import dataclass
 

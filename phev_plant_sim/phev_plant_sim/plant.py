@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from phev_core.command import Command
 from phev_core.components import Battery, Engine, Motor
 from phev_core.quasi_static import energy_cost_eur
-from phev_plant_sim.road import GradeProfile, SpeedReference
+from phev_core.road import GradeProfile, SpeedReference
 
 GRAVITY = 9.81
 # Lower heating value of the fuel the engine map was measured with (ADVISOR FC_SI95: 42.6 kJ/g)

@@ -11,7 +11,8 @@ import time
 from pathlib import Path
 
 from phev_bringup.report import report, write_manifest
-from phev_bringup.runner import DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, plan_scenario, run_all
+from phev_bringup.runner import (DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, bound_scenario,
+                                 plan_scenario, run_all)
 from phev_core.errors import InputError, load_yaml_mapping
 from phev_core.output import ReplacedOutput
 from phev_core.scenario import load_scenario
@@ -33,6 +34,8 @@ def build_parser():
     parser.add_argument('--max-duration', type=float, default=0.0,
                         help='drive only the first seconds of each trip (0 = whole trips)')
     parser.add_argument('--jobs', type=positive_int, default=2, help='runs at a time (default %(default)s: both cores)')
+    parser.add_argument('--no-bound', dest='bound', action='store_false',
+                        help='skip the hindsight bound (the DP on each validation trip as driven, 1 s stages)')
     parser.add_argument('--kp', type=float, help='PI gain of the SoC-reference and CDCS laws (default: config/commute.yaml)')
     parser.add_argument('--ki', type=float, help='PI integral gain, same laws (default: config/commute.yaml)')
     return parser
@@ -76,6 +79,8 @@ def _compare(args, out, strategies, disturbance, log, replaced):
                      disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
              for trip in trips for strategy in strategies]
     write_manifest(out, scenario.route_id, specs, scenario.synthetic)
+    if args.bound and not disturbance:
+        bound_scenario(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration)
     log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
     try:
         outcome = run_all(specs, jobs=args.jobs, log=log)
