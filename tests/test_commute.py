@@ -65,6 +65,7 @@ def test_report_numbers_match_the_bags(commute_run):
     out, stdout = commute_run
     text = (out / 'report.md').read_text()
     assert 'SoC-ref detailed' in text and 'CDCS' in text and 'fuel at x_f vs CDCS' in text
+    assert 'model vs plant: fuel, Ah' in text          # the quasi-static model along each run
     for png in ('fig_speed.png', 'fig_soc_reference.png', 'fig_soc.png'):
         assert (out / png).stat().st_size > 10000
     # the hindsight bound: a row of the table and of the CSV, from out/bounds (the DP on the 40 s driven)

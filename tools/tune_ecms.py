@@ -1,13 +1,15 @@
 """Tune the PI gains of the SoC-reference and CDCS laws (the same gains for both, as the
 paper does) on a scenario's training trips: grid search, closed loop in the plant
-library, plans from the training trips themselves.
+library, plans from the training trips themselves. ``--laws`` scores other laws the same
+way (e.g. cost_to_go_pi, whose PI acts on the DP's own optimal trajectory).
 
 Score per gain pair: energy cost (fuel + electricity used) summed over the training trips
 and both laws, plus 50 EUR per unit SoC that a trip ends below x_f (a missed final SoC
 is not a saving) and 20 EUR per unit of RMS deviation from the target (reference or x_f
 below x_s), so that gains which track loosely or let the SoC sag are not preferred.
 
-Usage: python tools/tune_ecms.py SCENARIO [--kp 60,150,300] [--ki 0.3,1,3] [--vehicle YAML]
+Usage: python tools/tune_ecms.py SCENARIO [--kp 60,150,300] [--ki 0.3,1,3] [--laws soc_reference,cdcs]
+       [--vehicle YAML]
 """
 
 import argparse
@@ -33,24 +35,30 @@ def main():
     parser.add_argument('scenario')
     parser.add_argument('--kp', default='60,150,300')
     parser.add_argument('--ki', default='0.3,1,3')
+    parser.add_argument('--laws', default='soc_reference,cdcs', help='laws scored together (default %(default)s)')
     parser.add_argument('--vehicle', default='', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
     args = parser.parse_args()
+    laws = [name.strip() for name in args.laws.split(',') if name.strip()]
+    unknown = [name for name in laws if name not in LAWS]
+    if unknown or not laws:
+        parser.error(f"--laws: unknown {unknown}; use {sorted(LAWS)}")
     scenario = load_scenario(args.scenario)
     model = fit_quasi_static_model(load_vehicle(args.vehicle or default_vehicle_path()))
     trips = [read_trip_bag(bag) for bag in scenario.training]
     route = fit_route(trips, scenario.route_id).model
-    plan = compute_plan(model, route, scenario.initial_soc, scenario.final_soc, 'detailed')
+    plans = {name: compute_plan(model, route, scenario.initial_soc, scenario.final_soc,
+                                (LAWS[name].plan_methods or ('detailed',))[0]) for name in laws}
     rows = []
     for kp, ki in itertools.product([float(x) for x in args.kp.split(',')], [float(x) for x in args.ki.split(',')]):
         score, details = 0.0, []
         settings = LawSettings(kp=kp, ki=ki, final_soc=scenario.final_soc)
-        for name in ('soc_reference', 'cdcs'):
+        for name in laws:
             for trip in trips:
-                law = LAWS[name].from_plan(plan, settings)
+                law = LAWS[name].from_plan(plans[name], settings)
                 result = simulate(model.vehicle, trip, EcmsController(ECMS(model), law),
                                   PlantConfig(initial_soc=scenario.initial_soc), trace_every=100)
                 soc, z = np.array(result.trace['soc']), np.array(result.trace['position_m'])
-                if name == 'soc_reference':
+                if hasattr(law, 'reference_at'):
                     target = np.array([law.reference_at(p) for p in z])
                     deviation = np.sqrt(np.mean((soc - target) ** 2))
                 else:

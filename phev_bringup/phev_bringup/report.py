@@ -63,6 +63,8 @@ class RunFigures:
     fuel_corrected_kg: float = math.nan    # fuel charge-balanced to x_f (see charge_balance)
     misses_target: bool = False            # final SoC below x_f - SOC_TARGET_TOLERANCE
     capacity_ah: float = math.nan
+    model_fuel_kg: float = math.nan        # the quasi-static model along this run's trajectory
+    model_ah_throughput: float = math.nan
     jam: tuple = None            # (start s, end s, position m) of a disturbance
     after_jam: dict = field(default_factory=dict)
     trace: dict = field(default_factory=dict)
@@ -75,6 +77,33 @@ def vehicle_capacity_ah(vehicle_path=''):
     from phev_core.vehicle import default_vehicle_path, load_vehicle
 
     return load_vehicle(vehicle_path or default_vehicle_path()).cell_capacity_c / 3600.0
+
+
+@lru_cache(maxsize=8)
+def vehicle_models(vehicle_path=''):
+    """The quasi-static model and the plant's motor of the vehicle a run used."""
+    from phev_core.components import Motor
+    from phev_core.quasi_static import fit_quasi_static_model
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
+
+    vehicle = load_vehicle(vehicle_path or default_vehicle_path())
+    return fit_quasi_static_model(vehicle), Motor(vehicle, vehicle.motor_max_speed)
+
+
+def model_figures(figures, arrays, vehicle_path):
+    """The quasi-static model's fuel and Ah along the run's own trajectory: the step from
+    state k to k+1 at state k's speed, gear, SoC and engine state with state k+1's engine
+    state, torques and current (phev_plant_sim.model_check)."""
+    from phev_plant_sim.model_check import model_along
+
+    if len(arrays['time']) < 3:
+        return
+    model, motor = vehicle_models(vehicle_path)
+    dt = float(np.median(np.diff(arrays['time'])))
+    figures.model_fuel_kg, _, figures.model_ah_throughput = model_along(
+        model, motor, dt, arrays['motor_speed_radps'][:-1], arrays['gear'][:-1].astype(int), arrays['soc'][:-1],
+        arrays['engine_on'][:-1] > 0, arrays['engine_on'][1:] > 0, arrays['engine_torque_nm'][1:],
+        arrays['motor_torque_nm'][1:], arrays['battery_current_a'][1:])
 
 
 def read_run(bag_dir, capacity_ah=None):
@@ -96,9 +125,10 @@ def read_run(bag_dir, capacity_ah=None):
         raise InputError(metadata_path, 'rosbag2_bagfile_information', str(metadata_path),
                          f"not a rosbag2 metadata file ({type(error).__name__}: {error})") from None
     custom = {str(key): str(value) for key, value in custom.items()}
+    vehicle = custom.get('phev.vehicle', '')        # relative to the bag (absolute in older bags)
+    vehicle_path = str(bag_dir / vehicle) if vehicle else ''
     if capacity_ah is None:
-        vehicle = custom.get('phev.vehicle', '')        # relative to the bag (absolute in older bags)
-        capacity_ah = vehicle_capacity_ah(str(bag_dir / vehicle) if vehicle else '')
+        capacity_ah = vehicle_capacity_ah(vehicle_path)
     name = custom.get('phev.run', bag_dir.name)
     figures = RunFigures(name=name, strategy=custom.get('phev.strategy', '?'),
                          trip=Path(custom.get('phev.trip_bag', '?')).name, complete=False, capacity_ah=capacity_ah)
@@ -106,7 +136,7 @@ def read_run(bag_dir, capacity_ah=None):
         figures.jam = (float(custom['phev.jam_start_s']), float(custom['phev.jam_end_s']),
                        float(custom['phev.jam_position_m']))
     fields = ('soc', 'battery_current_a', 'battery_power_w', 'speed_mps', 'speed_reference_mps', 'position_m',
-              'fuel_used_kg', 'engine_on')
+              'fuel_used_kg', 'engine_on', 'motor_speed_radps', 'gear', 'engine_torque_nm', 'motor_torque_nm')
     columns = {k: [] for k in fields + ('time',)}
     last, plan = None, None
     messages = BagMessages(bag_dir)
@@ -144,6 +174,7 @@ def read_run(bag_dir, capacity_ah=None):
     figures.engine_starts = int(last.engine_starts)
     figures.speed_rms_kmh = float(np.sqrt(np.mean((arrays['speed_mps'] - arrays['speed_reference_mps']) ** 2)) * 3.6)
     figures.fault_steps = int(last.fault_count)
+    model_figures(figures, arrays, vehicle_path)
     if plan is not None:
         figures.plan_solve_s, figures.plan_bytes = float(plan[0].solve_time_s), plan[1]
         figures.route_id = plan[0].route_id
@@ -300,6 +331,48 @@ def format_table(table, scenario='', synthetic=False):
     return '\n'.join(lines)
 
 
+PRECOMPUTED = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi')
+
+
+def targets_text(runs, table, trips):
+    """The paper's claim as measurable targets, each with its margin: every precomputed
+    strategy beats CDCS on charge-corrected fuel on every trip; >= 70 % of the hindsight
+    bound's fuel saving and >= 60 % of its Ah saving; the SoC-reference and cost-to-go
+    results within 1.5 % of each other (the paper: 5.45 vs 5.41 kg)."""
+    if 'cdcs' not in table:
+        return ''
+    cdcs = {r.trip: r.fuel_corrected_kg for r in runs if r.strategy == 'cdcs' and r.trip in trips}
+    lines = ['', '', '## Targets (the paper\'s claim)', '']
+    for strategy in (s for s in PRECOMPUTED if s in table):
+        row = table[strategy]
+        mine = {r.trip: r.fuel_corrected_kg for r in runs if r.strategy == strategy and r.trip in trips}
+        beaten = sum(1 for trip in mine if trip in cdcs and mine[trip] < cdcs[trip])
+        verdict = lambda value, target: ('-' if not math.isfinite(value) else
+                                         f"{value:.0f} % ({'met' if value >= target else f'MISSED by {target - value:.0f} points'})")
+        lines.append(f"- {STRATEGY_LABELS[strategy]}: beats CDCS on {beaten} of {len(mine)} trips"
+                     f"{'' if beaten == len(mine) else ' (MISSED)'}; share of the bound's fuel saving "
+                     f"{verdict(row['bound_share_fuel'], 70)} (target >= 70 %), of its Ah saving "
+                     f"{verdict(row['bound_share_ah'], 60)} (target >= 60 %)")
+    if 'soc_ref_detailed' in table:
+        reference = table['soc_ref_detailed']['fuel_corrected_kg']
+        for strategy in ('cost_to_go', 'cost_to_go_pi'):
+            if strategy in table:
+                gap = change(table[strategy]['fuel_corrected_kg'], reference)
+                lines.append(f"- {STRATEGY_LABELS[strategy]} vs SoC-ref detailed: {gap:+.1f} % fuel at x_f "
+                             f"({'met' if abs(gap) <= 1.5 else f'MISSED by {abs(gap) - 1.5:.1f} points'}; target within 1.5 %)")
+    if BOUND not in table:
+        lines.append('- no hindsight bound for every trip of the table: shares not computed')
+    return '\n'.join(lines)
+
+
+def model_agreement(run):
+    """The quasi-static model's fuel and Ah along the run, against the plant's, in %."""
+    if not math.isfinite(run.model_fuel_kg):
+        return '-'
+    fuel = f"{change(run.model_fuel_kg, run.fuel_kg):+.1f} %" if run.fuel_kg > 0 else 'no fuel'
+    return f"{fuel}, {change(run.model_ah_throughput, run.ah_throughput):+.1f} %"
+
+
 def share(value):
     return f"{value:.0f} %" if math.isfinite(value) else '-'
 
@@ -321,13 +394,15 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
             ([f"NEVER RAN: {', '.join(never_ran)}"] if never_ran else []))
     if bounds_missing:
         text += '\n\nNO HINDSIGHT BOUND for ' + '; '.join(f"{trip}: {why}" for trip, why in bounds_missing.items())
+    text += targets_text(runs, table, [t for t in {r.trip for r in runs} if t not in excluded])
     failed = [r for r in runs if not r.complete]
     details = ['', '## Runs', '', '| run | trip | km | min | fuel kg | final SoC | Ah | C-rate | cost EUR | starts '
-               '| speed RMS km/h | faults | status |', '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+               '| speed RMS km/h | faults | model vs plant: fuel, Ah | status |',
+               '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in sorted(runs, key=lambda r: (r.trip, STRATEGY_ORDER.index(r.strategy) if r.strategy in STRATEGY_ORDER else 9)):
         details.append(f"| {r.name} | {r.trip} | {r.distance_km:.2f} | {r.duration_s / 60:.1f} | {r.fuel_kg:.3f} "
                        f"| {r.final_soc:.3f} | {r.ah_throughput:.2f} | {r.mean_c_rate:.2f} | {r.cost_eur:.3f} "
-                       f"| {r.engine_starts} | {r.speed_rms_kmh:.2f} | {r.fault_steps} "
+                       f"| {r.engine_starts} | {r.speed_rms_kmh:.2f} | {r.fault_steps} | {model_agreement(r)} "
                        f"| {'complete' if r.complete else 'FAILED: ' + r.problem} |")
     jammed = [r for r in runs if r.after_jam]
     if jammed:
@@ -349,7 +424,7 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "Hindsight bound: the DP (Sec. 3.2) on each validation trip exactly as driven (1 s stages, standstill "
              "kept, the same quasi-static model and controls, restart fuel per start), evaluated on that model, "
              "not on the plant (the two agree within about 1 % in fuel and Ah along the plant's trajectories: "
-             "phev_plant_sim.model_check). Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
+             "phev_plant_sim.model_check; per run in the table above). Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
              "fuel at x_f and on Ah."]
     if failed:
         notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
@@ -359,14 +434,15 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
         writer.writerow(['run', 'strategy', 'trip', 'complete', 'distance_km', 'duration_s', 'ah_throughput',
                          'fuel_kg', 'final_soc', 'mean_c_rate', 'cost_eur', 'engine_starts', 'speed_rms_kmh',
                          'fault_steps', 'plan_solve_s', 'plan_bytes', 'problem', 'final_soc_target',
-                         'fuel_corrected_kg', 'misses_final_soc'])
+                         'fuel_corrected_kg', 'misses_final_soc', 'model_fuel_kg', 'model_ah_throughput'])
         for r in runs:
             number = lambda x: f'{x:.9g}'
             writer.writerow([r.name, r.strategy, r.trip, r.complete, number(r.distance_km), number(r.duration_s),
                              number(r.ah_throughput), number(r.fuel_kg), number(r.final_soc), number(r.mean_c_rate),
                              number(r.cost_eur), r.engine_starts, number(r.speed_rms_kmh), r.fault_steps,
                              number(r.plan_solve_s), r.plan_bytes, r.problem, number(r.final_soc_target),
-                             number(r.fuel_corrected_kg), r.misses_target])
+                             number(r.fuel_corrected_kg), r.misses_target, number(r.model_fuel_kg),
+                             number(r.model_ah_throughput)])
     plot_figures(out_dir, runs)
     return text
 

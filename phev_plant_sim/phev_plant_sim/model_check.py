@@ -12,6 +12,8 @@ affine OCV vs the cell's curve.
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from phev_plant_sim.plant import Plant, PlantConfig
 
 
@@ -35,36 +37,48 @@ class ModelAgreement:
         return self.model_ah_throughput / self.plant_ah_throughput - 1.0 if self.plant_ah_throughput > 0 else 0.0
 
 
+def model_along(model, motor, dt, motor_speed, gear, soc, was_on, engine_on, engine_torque, motor_torque,
+                plant_current):
+    """The model's fuel [kg], SoC drop and Ah throughput along a trajectory, one entry per
+    plant step: at the step's start the motor speed, gear, SoC and engine state
+    (``was_on``); over the step the engine state, engine torque, motor torque and cell
+    current the plant applied. The inverter was idle where the motor torque is exactly
+    the spin drag of ``motor`` (phev_core Motor) at that speed (its power is then 0)."""
+    v = model.vehicle
+    motor_speed, soc, engine_torque, motor_torque, plant_current = (
+        np.asarray(a, float) for a in (motor_speed, soc, engine_torque, motor_torque, plant_current))
+    engine_on, was_on = np.asarray(engine_on, bool), np.asarray(was_on, bool)
+    ratios = np.asarray(v.gear_ratios)[np.clip(np.asarray(gear, int), 1, v.gear_count) - 1]
+    engine_speed = np.maximum(motor_speed * ratios, v.engine_idle_speed)
+    fuel = float(np.sum(np.where(engine_on, model.fuel_rate(engine_speed, engine_torque), 0.0)) * dt
+                 + np.sum(engine_on & ~was_on) * model.start_fuel_kg)
+    spin = np.where(motor_speed > 0.0, motor.spin_a + motor.spin_b * motor_speed, 0.0)
+    idle = motor_torque == -spin
+    power = np.where(idle, 0.0, model.motor_power(motor_speed, motor_torque)) + v.auxiliary_battery_power()
+    rate = model.soc_rate(power, soc)
+    rate = np.where(np.isfinite(rate), rate, -plant_current / v.cell_capacity_c)   # beyond the model's cell power
+    return fuel, float(-np.sum(rate) * dt), float(np.sum(np.abs(rate)) * dt * v.capacity_ah)
+
+
 def model_along_plant(model, trip, controller, config=PlantConfig()):
     """Run ``trip`` on the plant with ``controller`` and the model along it (see module)."""
-    vehicle = model.vehicle
-    scalar = model.scalar()
-    plant = Plant(vehicle, trip, config)
-    dt = config.dt
-    radius, final_drive = vehicle.wheel_radius, vehicle.final_drive_ratio
-    idle, ratios = vehicle.engine_idle_speed, vehicle.gear_ratios
-    aux = vehicle.auxiliary_battery_power()
-    capacity_ah = vehicle.capacity_ah
-    fuel = soc_drop = ah = 0.0
+    plant = Plant(model.vehicle, trip, config)
+    radius, final_drive = model.vehicle.wheel_radius, model.vehicle.final_drive_ratio
+    columns = {name: [] for name in ('motor_speed', 'gear', 'soc', 'was_on', 'engine_on', 'engine_torque',
+                                     'motor_torque', 'plant_current')}
     initial_soc = plant.soc
     while True:
         state = plant.observe()
         if state.trip_finished:
             break
-        soc, gear, was_on = plant.soc, plant.gear, plant.engine_on
-        motor_speed = plant.speed / radius * final_drive
+        columns['motor_speed'].append(plant.speed / radius * final_drive)
+        columns['gear'].append(plant.gear)
+        columns['soc'].append(plant.soc)
+        columns['was_on'].append(plant.engine_on)
         plant.step(controller(state))
-        if plant.engine_on:
-            engine_speed = max(motor_speed * ratios[gear - 1], idle)
-            fuel += scalar.fuel_rate(engine_speed, plant.engine_torque) * dt
-            if not was_on:
-                fuel += scalar.start_fuel_kg
-        motor_torque = plant.last['motor_torque']
-        idle_inverter = motor_torque == -plant.motor.spin_drag_torque(motor_speed)
-        motor_power = 0.0 if idle_inverter else scalar.motor_power(motor_speed, motor_torque)
-        rate = scalar.soc_rate(motor_power + aux, soc)
-        if rate is None:                       # beyond the model's cell power: the plant's current
-            rate = -plant.last['current'] / vehicle.cell_capacity_c
-        soc_drop -= rate * dt
-        ah += abs(rate) * dt * capacity_ah
+        columns['engine_on'].append(plant.engine_on)
+        columns['engine_torque'].append(plant.engine_torque)
+        columns['motor_torque'].append(plant.last['motor_torque'])
+        columns['plant_current'].append(plant.last['current'])
+    fuel, soc_drop, ah = model_along(model, plant.motor, config.dt, **columns)
     return ModelAgreement(plant.fuel_used, fuel, initial_soc - plant.soc, soc_drop, plant.ah_throughput, ah)
