@@ -353,10 +353,8 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle=''):
 BOUNDS_DIR = 'bounds'
 
 
-def bound_scenario(scenario, trips, out_dir, log=print, vehicle='', max_duration_s=0.0):
-    """The hindsight bound (phev_planner.hindsight) of every validation trip into
-    out_dir/bounds/<trip>.json; a trip whose bound cannot be computed gets <trip>.error
-    with the reason (the report lists it)."""
+def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_path):
+    """One trip's hindsight bound (a worker process): the bound's file, or the reason there is none."""
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.trip import trip_segment
     from phev_core.trip_bag import read_trip_bag
@@ -364,18 +362,37 @@ def bound_scenario(scenario, trips, out_dir, log=print, vehicle='', max_duration
     from phev_planner.hindsight import hindsight_bound
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
+    trip = trip_segment(read_trip_bag(trip_path), max_duration_s)
+    try:
+        bound = hindsight_bound(model, trip, initial_soc, final_soc)
+    except (ValueError, InputError) as error:
+        Path(out_path).with_suffix('.error').write_text(str(error) + '\n')
+        return None, str(error)
+    bound = replace(bound, trip=Path(out_path).stem)
+    bound.save(out_path)
+    return bound, ''
+
+
+def bound_scenario(scenario, trips, out_dir, log=print, vehicle='', max_duration_s=0.0, jobs=2):
+    """The hindsight bound (phev_planner.hindsight) of every validation trip into
+    out_dir/bounds/<trip>.json, ``jobs`` trips at a time; a trip whose bound cannot be
+    computed gets <trip>.error with the reason (the report lists it)."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
     folder = Path(out_dir) / BOUNDS_DIR
     folder.mkdir(parents=True, exist_ok=True)
-    for trip_path in trips:
-        name = Path(trip_path).name
-        trip = trip_segment(read_trip_bag(trip_path), max_duration_s)
-        try:
-            bound = hindsight_bound(model, trip, scenario.initial_soc, scenario.final_soc)
-        except (ValueError, InputError) as error:
-            (folder / f"{name}.error").write_text(str(error) + '\n')
-            log(f"hindsight bound {name}: none ({error})")
-            continue
-        bound = type(bound)(**{**bound.__dict__, 'trip': name})
-        bound.save(folder / f"{name}.json")
-        log(f"hindsight bound {name}: {bound.stages} stages of 1 s, fuel {bound.fuel_kg:.3f} kg, "
-            f"{bound.ah_throughput:.1f} Ah, final SoC {bound.final_soc:.3f} ({bound.solve_time_s:.1f} s)")
+    started = time.monotonic()
+    log(f"hindsight bounds: {len(trips)} trips, {jobs} at a time")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context('spawn')) as pool:
+        futures = {pool.submit(_bound_job, str(trip), scenario.initial_soc, scenario.final_soc, vehicle,
+                               max_duration_s, str(folder / f"{Path(trip).name}.json")): Path(trip).name
+                   for trip in trips}
+        for done, future in enumerate(as_completed(futures), 1):
+            name = futures[future]
+            bound, reason = future.result()
+            if bound is None:
+                log(f"  hindsight bound {name}: none ({reason})")
+            else:
+                log(f"  hindsight bound {name}: {bound.stages} stages of 1 s, fuel {bound.fuel_kg:.3f} kg, "
+                    f"{bound.ah_throughput:.1f} Ah, final SoC {bound.final_soc:.3f} ({bound.solve_time_s:.1f} s; "
+                    f"{done} of {len(trips)}, {time.monotonic() - started:.0f} s)")

@@ -80,7 +80,8 @@ def _compare(args, out, strategies, disturbance, log, replaced):
              for trip in trips for strategy in strategies]
     write_manifest(out, scenario.route_id, specs, scenario.synthetic)
     if args.bound and not disturbance:
-        bound_scenario(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration)
+        bound_scenario(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
+                       jobs=args.jobs)
     log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
     try:
         outcome = run_all(specs, jobs=args.jobs, log=log)
