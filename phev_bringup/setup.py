@@ -11,6 +11,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', ['config/commute.yaml']),
         ('share/' + package_name + '/launch', ['launch/commute.launch.py']),
+        ('share/' + package_name + '/cycles', ['cycles/wltc_class3b.csv', 'cycles/README.md']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -23,6 +24,7 @@ setup(
             'commute = phev_bringup.cli.commute:main',
             'report = phev_bringup.cli.report_cli:main',
             'recorder = phev_bringup.recorder:main',
+            'cycle = phev_bringup.cli.cycle:main',
         ],
     },
 )

@@ -1,0 +1,76 @@
+"""The standard-cycle command through its executable: charge-depleting Wh/km against the
+cycle's tractive energy computed here from the trace, the charge-sustaining J1711
+correction, and its errors."""
+
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+CYCLE = Path(get_package_prefix('phev_bringup')) / 'lib' / 'phev_bringup' / 'cycle'
+WLTC = Path(get_package_share_directory('phev_bringup')) / 'cycles' / 'wltc_class3b.csv'
+
+
+def run(*args, timeout=300):
+    return subprocess.run([str(CYCLE), *args], capture_output=True, text=True, timeout=timeout)
+
+
+def trace(path):
+    rows = [line.split(',') for line in path.read_text().splitlines() if line and not line.startswith(('#', 't'))]
+    data = np.array(rows, float)
+    return data[:, 0], data[:, 1] / 3.6
+
+
+def test_wltc_is_the_regulatory_trace():
+    time, speed = trace(WLTC)
+    assert len(time) == 1801 and round(float(np.sum(speed * 3.6)), 1) == 83758.6     # GTR 15 checksum
+    assert abs(float(np.sum(0.5 * (speed[1:] + speed[:-1]))) / 1000 - 23.266) < 0.005         # 23.266 km
+
+
+def test_charge_depleting_consumption_follows_from_the_road_load():
+    result = run('--cycle', 'wltc_class3b', '--mode', 'cd')
+    assert result.returncode == 0, result.stderr
+    wh_per_km = float(re.search(r'([0-9.]+) Wh/km at the battery terminals', result.stdout).group(1))
+    # by hand, Table 1 road load on the trace: traction and braking energy at the wheels
+    time, speed = trace(WLTC)
+    mid, acceleration = 0.5 * (speed[1:] + speed[:-1]), np.diff(speed)
+    force = 0.5 * 1.2 * 0.30 * 2.25 * mid ** 2 + np.where(mid > 0, 1720 * 9.81 * 0.008, 0) + (1720 + 4 / 0.09) * acceleration
+    power = force * mid
+    km = float(np.sum(mid)) / 1000
+    traction, braking = np.sum(np.maximum(power, 0)) / 3600 / km, -np.sum(np.minimum(power, 0)) / 3600 / km
+    aux = 200 * (2 - 0.95) * 1800 / 3600 / km
+    # final drive 0.97, motor and inverter 0.85-0.95 each way; braking recovered at most that way
+    low = traction / (0.97 * 0.95) - braking * 0.97 * 0.95 + aux
+    high = traction / (0.97 * 0.85) - braking * 0.97 * 0.85 * 0.8 + aux      # the brakes may take some
+    assert low < wh_per_km < high, (low, wh_per_km, high)
+    assert 'engine starts 0' in result.stdout and 'shortfall 0.0 s' in result.stdout
+
+
+def test_charge_sustaining_fuel_is_corrected_by_regression(tmp_path):
+    time, speed = trace(WLTC)
+    short = tmp_path / 'wltc_low_medium.csv'
+    keep = time <= 1022                                           # the low and medium phases
+    short.write_text('time_s,speed_kmh\n' + '\n'.join(f"{t:.0f},{v * 3.6:.1f}" for t, v in zip(time[keep], speed[keep])))
+    result = run('--file', str(short), '--mode', 'cs', timeout=600)
+    assert result.returncode == 0, result.stderr
+    runs = re.findall(r'CS from SoC ([0-9.]+): fuel ([0-9.]+) g, final SoC [0-9.]+, net battery energy ([-+0-9.]+) Wh',
+                      result.stdout)
+    assert [r[0] for r in runs] == ['0.28', '0.30', '0.32']
+    fuel, energy = np.array([float(r[1]) for r in runs]), np.array([float(r[2]) for r in runs])
+    corrected = float(re.search(r'SAE J1711\): ([0-9.]+) g = ([0-9.]+) l/100 km', result.stdout).group(1))
+    slope, intercept = np.polyfit(energy, fuel, 1)
+    assert abs(corrected - intercept) < 0.06                         # fuel at zero net battery energy
+    assert slope < 0                                  # more charge drawn, less fuel burnt
+    litres = float(re.search(r'= ([0-9.]+) l/100 km', result.stdout).group(1))
+    assert 3.0 < litres < 9.0                        # a 1.9 l petrol parallel hybrid in city driving
+
+
+def test_bad_cycles_are_named(tmp_path):
+    unknown = run('--cycle', 'nope')
+    assert unknown.returncode == 2 and "cycle = 'nope': no such shipped cycle (shipped: wltc_class3b)" in unknown.stderr
+    bad = tmp_path / 'bad.csv'
+    bad.write_text('time_s,speed_kmh\n0,0\n1,abc\n')
+    result = run('--file', str(bad))
+    assert result.returncode == 2 and 'bad.csv: line 3' in result.stderr and 'Traceback' not in result.stderr
