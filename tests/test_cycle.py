@@ -7,6 +7,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 CYCLE = Path(get_package_prefix('phev_bringup')) / 'lib' / 'phev_bringup' / 'cycle'
@@ -27,6 +28,16 @@ def test_wltc_is_the_regulatory_trace():
     time, speed = trace(WLTC)
     assert len(time) == 1801 and round(float(np.sum(speed * 3.6)), 1) == 83758.6     # GTR 15 checksum
     assert abs(float(np.sum(0.5 * (speed[1:] + speed[:-1]))) / 1000 - 23.266) < 0.005         # 23.266 km
+
+
+@pytest.mark.parametrize('name, seconds, miles, top_mph', [('udds', 1369, 7.45, 56.7), ('hwfet', 765, 10.26, 59.9),
+                                                           ('us06', 600, 8.01, 80.3)])
+def test_epa_cycles_match_the_published_figures(name, seconds, miles, top_mph):
+    """EPA's figures for its schedules (40 CFR 86 App. I, 600 App. I): duration, distance, top speed."""
+    time, speed = trace(WLTC.parent / f'{name}.csv')
+    assert time[-1] == seconds
+    assert float(np.sum(0.5 * (speed[1:] + speed[:-1]))) / 1609.344 == pytest.approx(miles, abs=0.006)
+    assert float(speed.max()) / 0.44704 == pytest.approx(top_mph, abs=1e-4)
 
 
 def test_charge_depleting_consumption_follows_from_the_road_load():
@@ -69,7 +80,8 @@ def test_charge_sustaining_fuel_is_corrected_by_regression(tmp_path):
 
 def test_bad_cycles_are_named(tmp_path):
     unknown = run('--cycle', 'nope')
-    assert unknown.returncode == 2 and "cycle = 'nope': no such shipped cycle (shipped: wltc_class3b)" in unknown.stderr
+    assert unknown.returncode == 2 and "cycle = 'nope': no such shipped cycle (shipped: hwfet, udds, us06, wltc_class3b)" \
+        in unknown.stderr
     bad = tmp_path / 'bad.csv'
     bad.write_text('time_s,speed_kmh\n0,0\n1,abc\n')
     result = run('--file', str(bad))
