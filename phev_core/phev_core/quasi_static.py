@@ -19,6 +19,7 @@ Everything is vectorised over numpy arrays (the planner evaluates whole routes);
 """
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -266,10 +267,16 @@ class ScalarModel:
         self.model = model
         v = model.vehicle
         self.fuel_speeds = list(model.engine_speed)
-        self.fuel_rows = [list(zip(s, o)) for s, o in zip(model.fuel_slopes.tolist(), model.fuel_offsets.tolist())]
-        # torques where a row's envelope changes piece (where the fuel rate has a kink)
-        self.fuel_row_kinks = [[(o0 - o1) / (s1 - s0) for (s0, o0), (s1, o1) in zip(row, row[1:]) if s1 > s0]
-                               for row in self.fuel_rows]
+        # per map speed: the envelope's distinct pieces in torque order and the torques where
+        # it changes piece (its kinks); a look-up is one bisect per row
+        self.fuel_rows, self.fuel_row_kinks = [], []
+        for slopes, offsets in zip(model.fuel_slopes.tolist(), model.fuel_offsets.tolist()):
+            pieces = [(slopes[0], offsets[0])]
+            for piece in zip(slopes[1:], offsets[1:]):
+                if piece[0] > pieces[-1][0]:
+                    pieces.append(piece)          # (padding repeats the last piece)
+            self.fuel_rows.append(pieces)
+            self.fuel_row_kinks.append([(o0 - o1) / (s1 - s0) for (s0, o0), (s1, o1) in zip(pieces, pieces[1:])])
         self.start_fuel_kg = model.start_fuel_kg
         self.d = [Table1D(model.motor_speed, d) for d in (model.d0, model.d1, model.d2)]
         self.a0, self.a1 = model.a0, model.a1
@@ -285,16 +292,10 @@ class ScalarModel:
     def fuel_rate_and_slope(self, engine_speed, engine_torque):
         """Fuel rate [kg/s] and its right derivative in torque (the active pieces' slopes)."""
         i, w = locate(self.fuel_speeds, engine_speed)
-        rate = slope = 0.0
-        for row, weight in ((self.fuel_rows[i], 1.0 - w), (self.fuel_rows[i + 1], w)):
-            best, best_slope = -math.inf, 0.0
-            for s, o in row:
-                value = s * engine_torque + o
-                if value > best or (value == best and s > best_slope):
-                    best, best_slope = value, s
-            rate += weight * best
-            slope += weight * best_slope
-        return rate, slope
+        s0, o0 = self.fuel_rows[i][bisect_right(self.fuel_row_kinks[i], engine_torque)]
+        s1, o1 = self.fuel_rows[i + 1][bisect_right(self.fuel_row_kinks[i + 1], engine_torque)]
+        slope = s0 + w * (s1 - s0)
+        return slope * engine_torque + o0 + w * (o1 - o0), slope
 
     def fuel_rate(self, engine_speed, engine_torque):
         return self.fuel_rate_and_slope(engine_speed, engine_torque)[0]

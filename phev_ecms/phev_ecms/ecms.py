@@ -14,8 +14,9 @@ fuel cost is convex piecewise affine in T_ice (the model's envelope of the fuel 
 lambda (x_i+1 - x_i) = |lambda| h_s I / Q (lambda <= 0) is convex in T_ice (I convex
 increasing in P_bat, P_bat convex quadratic in T_em). The (right) derivative d/dT_ice is
 increasing, so the minimiser on the feasible interval is the interval's end where the
-derivative has no sign change there, else where it crosses zero (a root or a kink of the
-fuel envelope), found by the Illinois variant of regula falsi to 0.01 N m.
+derivative has no sign change there, else where it crosses zero: a kink of the fuel
+envelope, or a root inside one of its pieces, found by the Illinois variant of regula
+falsi to 0.01 N m (the piece is found first, one derivative evaluation per kink).
 
 Engine on/off is decided every ``decision_period`` (2 s, 0.5 Hz, as in the paper) by
 comparing the best "on" and "off" costs over that period, the start penalty delta added
@@ -139,33 +140,51 @@ class ECMS:
         fuel = self.fuel_price * h * fuel_rate(engine_speed, engine)
         return Split(True, engine, motor, fuel + weight * current, True)
 
-    def _slope(self, engine, shaft, gain, engine_speed, weight, ocv, d0, d1, d2):
-        """d(cost)/d(T_ice): c_f h dmdot/dT - weight g dI/dP dP/dT_em; increasing in T_ice."""
-        fuel_slope = self.fuel_price * self.step_s * self.scalar.fuel_rate_and_slope(engine_speed, engine)[1]
+    def _battery_term(self, engine, shaft, gain, weight, ocv, d0, d1, d2):
+        """The battery part of d(cost)/d(T_ice), weight g dI/dP dP/dT_em (decreasing in
+        T_ice); inf beyond the cells' power (more engine torque helps there)."""
         motor = shaft - gain * engine
         power = (d0 * motor + d1) * motor + d2 + self.aux
         disc = ocv * ocv - 4.0 * self.resistance * power / self.cells
         if disc <= 0.0:
-            return -math.inf                        # beyond the cells' power: more engine helps
+            return math.inf
         di_dp = 1.0 / (self.cells * math.sqrt(disc))          # = 1 / (n (V - 2 R I))
-        return fuel_slope - weight * gain * di_dp * (2.0 * d0 * motor + d1)
+        return weight * gain * di_dp * (2.0 * d0 * motor + d1)
 
     def _minimise(self, shaft, gain, engine_speed, weight, low, high, ocv, d0, d1, d2, tolerance=0.01):
         """Zero crossing of the increasing derivative on [low, high] (or the end where it
-        has none), by the Illinois variant of regula falsi: exact to ``tolerance`` N m."""
-        args = (shaft, gain, engine_speed, weight, ocv, d0, d1, d2)
-        f_low = self._slope(low, *args)
-        if f_low >= 0.0:
+        has none). The fuel slope is constant between the envelope's kinks, so first the
+        piece where the derivative changes sign is found (at most one evaluation per kink);
+        the crossing is then that piece's end kink (the fuel slope jumps over zero) or the
+        root of a smooth function inside it, by the Illinois variant of regula falsi to
+        ``tolerance`` N m."""
+        args = (shaft, gain, weight, ocv, d0, d1, d2)
+        scale = self.fuel_price * self.step_s
+        fuel_slope = lambda engine: scale * self.scalar.fuel_rate_and_slope(engine_speed, engine)[1]
+        derivative = lambda engine, slope: slope - self._battery_term(engine, *args)
+        if derivative(low, fuel_slope(low)) >= 0.0:
             return low
-        f_high = self._slope(high, *args)
-        if f_high <= 0.0:
+        if derivative(high, fuel_slope(high)) <= 0.0:
             return high
-        a, b, fa, fb, side = low, high, f_low, f_high, 0
+        points = [low] + sorted(k for k in self.scalar.fuel_kinks(engine_speed) if low < k < high) + [high]
+        j = 0
+        while j < len(points) - 2 and derivative(points[j + 1], fuel_slope(points[j + 1])) < 0.0:
+            j += 1
+        a, b = points[j], points[j + 1]
+        slope = fuel_slope(a)                       # the fuel slope on [a, b)
+        if derivative(b, slope) <= 0.0:
+            return b                                # the crossing is the kink at b
+        return self._root(lambda engine: derivative(engine, slope), a, b, tolerance)
+
+    @staticmethod
+    def _root(f, a, b, tolerance):
+        """Root of an increasing f with f(a) < 0 < f(b) (f may be -inf near a): Illinois."""
+        fa, fb, side = f(a), f(b), 0
         if not math.isfinite(fa):
             fa = -abs(fb) * 1e3
         for _ in range(60):
             c = (a * fb - b * fa) / (fb - fa)
-            fc = self._slope(c, *args)
+            fc = f(c)
             if not math.isfinite(fc):
                 fc = -abs(fb) * 1e3
             if fc > 0.0:
@@ -180,20 +199,7 @@ class ECMS:
                 side = 1
             if b - a < tolerance:
                 break
-        # the crossing may be a kink of the fuel envelope: then the kink is the minimiser
-        best = 0.5 * (a + b)
-        kinks = [k for k in self.scalar.fuel_kinks(engine_speed) if a <= k <= b]
-        if kinks:
-            best = min([best] + kinks, key=lambda engine: self._cost(engine, *args))
-        return best
-
-    def _cost(self, engine, shaft, gain, engine_speed, weight, ocv, d0, d1, d2):
-        """Eq. 19 (engine on, no start penalty) at engine torque ``engine``."""
-        motor = shaft - gain * engine
-        current = self._battery((d0 * motor + d1) * motor + d2, ocv)
-        if current is None:
-            return math.inf
-        return self.fuel_price * self.step_s * self.scalar.fuel_rate(engine_speed, engine) + weight * current
+        return 0.5 * (a + b)
 
     def engine_only(self, demand, motor_speed, gear):
         """A safe answer when the state cannot be trusted: the engine alone meeting the
