@@ -139,3 +139,29 @@ def test_a_restart_costs_ten_seconds_of_idling_in_the_plant_and_the_ecms(vehicle
     assert 0.5e-3 < engine.start_fuel_kg < 3e-3          # grams for a 1.9 l engine, warm
     assert ECMS(model).start_penalty == pytest.approx(engine.start_fuel_kg * 1.75 / 0.745, rel=1e-12)
     assert FUEL_PRICE_EUR_PER_KG == pytest.approx(1.75 / 0.745)
+
+
+def test_a_motoring_only_map_is_mirrored_and_completed(tmp_path):
+    """MC_PM58 (motoring quadrant only, 0.30 placeholders): the generating losses mirror the
+    motoring ones, and the placeholder cells take the loss model, not the 0.30 efficiency."""
+    from phev_core.vehicle import MAPS_DIR
+
+    text = default_vehicle_path().read_text()
+    text = text.replace('motor_MC_PM49_eff_map.csv', 'motor_MC_PM58_eff_map.csv').replace(
+        'motor_MC_PM49_max_torque.csv', 'motor_MC_PM58_max_torque.csv')
+    path = tmp_path / 'pm58.yaml'
+    path.write_text(text)
+    vehicle = load_vehicle(path, maps_dir=MAPS_DIR)
+    motor = Motor(vehicle, vehicle.motor_max_speed)
+    w = 209.4395 * 130.0 / 130.8997                    # the 2000 rpm row, scaled to the 130 rad/s base speed
+    for t in (25.0, 100.0, 200.0):
+        torque = t * 458.0 / 400.0
+        motoring = motor.electric_power(w, torque) - w * torque
+        generating = motor.electric_power(w, -torque) + w * torque
+        assert generating == pytest.approx(motoring, rel=1e-9)          # mirrored losses
+    # the 0 N m column is a 0.30 placeholder in the source: the loss model fills it, and a loss
+    # cannot fall as the torque rises, so it lies between 0 and the first measured column's loss
+    # (25 N m at 2000 rpm: eta = 0.75 in the source)
+    first = w * 25.0 * 458.0 / 400.0 * (1 / 0.75 - 1)
+    assert 0.0 < motor.electric_power(w, 0.0) <= first
+    assert all(c >= 0.0 for c in motor.loss_model.coefficients)

@@ -203,10 +203,12 @@ class Motor:
     def __init__(self, vehicle, max_speed):
         eff = vehicle.motor_efficiency
         speed, torque, eta = eff.speed, eff.torque, eff.values
-        if torque.min() >= 0.0:          # motoring quadrant only: mirror it
-            mirrored = torque[::-1][:-1] if torque[0] == 0.0 else torque[::-1]
-            torque = np.concatenate((-mirrored, torque))
-            eta = np.column_stack((eta[:, ::-1][:, :len(mirrored)], eta))
+        mirrored = 0
+        if torque.min() >= 0.0:          # motoring quadrant only: its losses are mirrored below
+            positive = torque[::-1][:-1] if torque[0] == 0.0 else torque[::-1]
+            mirrored = len(positive)
+            torque = np.concatenate((-positive, torque))
+            eta = np.column_stack((eta[:, ::-1][:, :mirrored], eta))
 
         curve_w = vehicle.motor_max_torque.x
         curve_t = vehicle.motor_max_torque.y
@@ -217,6 +219,8 @@ class Motor:
         mechanical = np.abs(w * t)
         # ADVISOR's convention: motoring P_el = P_mech / eta, generating P_el = eta P_mech
         loss = np.where(t > 0.0, mechanical * (1.0 / eta - 1.0), mechanical * (1.0 - eta))
+        if mirrored:                     # ADVISOR's rule for such maps: the same loss at -T as at +T
+            loss[:, :mirrored] = loss[:, ::-1][:, :mirrored]
         measured = ((w > 0.0) & (t != 0.0) & (t <= upper + 1e-6) & (t >= lower - 1e-6)
                     & (eta > self.PLACEHOLDER_EFFICIENCY + 1e-9))
         if measured.sum() < 6:
