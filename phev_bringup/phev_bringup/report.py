@@ -423,7 +423,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "SoC here): the fuel that recharges a deficit (a surplus is credited); the % against CDCS use it.",
              "Hindsight bound: the DP (Sec. 3.2) on each validation trip exactly as driven (1 s stages, standstill "
              "kept, the same quasi-static model and controls, restart fuel per start), evaluated on that model, "
-             "not on the plant (the two agree within about 1 % in fuel and Ah along the plant's trajectories: "
+             "not on the plant (along the plant's own trajectories the model's fuel agrees within 0.1 % and its Ah "
+             "within 0.6-2.5 % on the shipped routes: "
              "phev_plant_sim.model_check; per run in the table above). Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
              "fuel at x_f and on Ah."]
     if failed:

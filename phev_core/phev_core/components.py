@@ -262,6 +262,11 @@ class Motor:
         standstill, 0 when the shaft stands)."""
         return self.spin_a + self.spin_b * speed if speed > 0.0 else 0.0
 
+    def spin_drag_torque_many(self, speed):
+        """Array path of ``spin_drag_torque``."""
+        speed = np.asarray(speed, float)
+        return np.where(speed > 0.0, self.spin_a + self.spin_b * speed, 0.0)
+
     def electric_power_many(self, speed, torque):
         torque = np.asarray(torque, float)
         return torque * speed + self.loss_map.many(speed, torque)

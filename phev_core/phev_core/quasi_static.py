@@ -54,10 +54,11 @@ FUEL_MERGE_TOLERANCE = 0.01
 
 
 def convex_envelope(torque, fuel, tolerance=FUEL_MERGE_TOLERANCE):
-    """Lower convex envelope of the points (torque, fuel), sorted by torque: the indices
-    of its vertices, then vertices dropped (smallest added error first) while the points
-    where the map is convex (the envelope's vertices) stay within ``tolerance`` (relative). Dropping a vertex
-    of a convex chain keeps it convex."""
+    """Lower convex envelope of the points (torque, fuel), sorted by torque. Returns the
+    indices of its vertices (the points where the map is convex), and those vertices
+    after dropping some (smallest added error first) while every vertex stays within
+    ``tolerance`` (relative) of the merged envelope. Dropping a vertex of a convex chain
+    keeps it convex."""
     hull = []
     for i in range(len(torque)):
         while len(hull) >= 2:
@@ -80,7 +81,7 @@ def convex_envelope(torque, fuel, tolerance=FUEL_MERGE_TOLERANCE):
         if error > tolerance:
             break
         hull.pop(j)
-    return hull
+    return convex_points, hull
 
 
 def envelope_pieces(torque, fuel, vertices, pieces):
@@ -128,6 +129,16 @@ class QuasiStaticModel:
         self.vehicle = vehicle
         # fuel pieces per map speed: (speeds, pieces) arrays of slope [kg/s/N m] and offset [kg/s]
         self.engine_speed, self.fuel_slopes, self.fuel_offsets = engine_speed, fuel_slopes, fuel_offsets
+        # per map speed: the envelope's distinct pieces in torque order and the torques where
+        # it changes piece (its kinks)
+        self.fuel_row_pieces, self.fuel_row_kinks = [], []
+        for slopes, offsets in zip(fuel_slopes.tolist(), fuel_offsets.tolist()):
+            pieces = [(slopes[0], offsets[0])]
+            for piece in zip(slopes[1:], offsets[1:]):
+                if piece[0] > pieces[-1][0]:
+                    pieces.append(piece)          # (padding repeats the last piece)
+            self.fuel_row_pieces.append(pieces)
+            self.fuel_row_kinks.append([(o0 - o1) / (s1 - s0) for (s0, o0), (s1, o1) in zip(pieces, pieces[1:])])
         self.start_fuel_kg = start_fuel_kg
         self.motor_speed, self.d0, self.d1, self.d2 = motor_speed, d0, d1, d2
         self.a0, self.a1 = a0, a1
@@ -185,15 +196,12 @@ class QuasiStaticModel:
         engine_speed = np.atleast_1d(np.asarray(engine_speed, float))
         max_torque = np.broadcast_to(np.asarray(max_torque, float), engine_speed.shape)
         row, weight = self._fuel_rows(engine_speed)
-        slopes, offsets = self.fuel_slopes, self.fuel_offsets
-        count = 2 * slopes.shape[1]
+        count = 2 * self.fuel_slopes.shape[1]
         out_s, out_o = np.empty((count, engine_speed.size)), np.empty((count, engine_speed.size))
         for k in range(engine_speed.size):
             points = [0.0, max(float(max_torque[k]), 1e-6)]
             for r in (row[k], row[k] + 1):
-                s, o = slopes[r], offsets[r]
-                kinks = (o[:-1] - o[1:]) / np.where(s[1:] != s[:-1], s[1:] - s[:-1], np.inf)
-                points.extend(float(x) for x in kinks if 0.0 < x < points[1])
+                points.extend(x for x in self.fuel_row_kinks[r] if 0.0 < x < points[1])
             t = np.unique(np.round(points, 6))      # kinks shared by both rows count once
             f = self.fuel_rate(np.full(t.size, engine_speed[k]), t)
             seg_s = np.diff(f) / np.diff(t)
@@ -267,16 +275,8 @@ class ScalarModel:
         self.model = model
         v = model.vehicle
         self.fuel_speeds = list(model.engine_speed)
-        # per map speed: the envelope's distinct pieces in torque order and the torques where
-        # it changes piece (its kinks); a look-up is one bisect per row
-        self.fuel_rows, self.fuel_row_kinks = [], []
-        for slopes, offsets in zip(model.fuel_slopes.tolist(), model.fuel_offsets.tolist()):
-            pieces = [(slopes[0], offsets[0])]
-            for piece in zip(slopes[1:], offsets[1:]):
-                if piece[0] > pieces[-1][0]:
-                    pieces.append(piece)          # (padding repeats the last piece)
-            self.fuel_rows.append(pieces)
-            self.fuel_row_kinks.append([(o0 - o1) / (s1 - s0) for (s0, o0), (s1, o1) in zip(pieces, pieces[1:])])
+        # the envelope's pieces and kinks per map speed: a look-up is one bisect per row
+        self.fuel_rows, self.fuel_row_kinks = model.fuel_row_pieces, model.fuel_row_kinks
         self.start_fuel_kg = model.start_fuel_kg
         self.d = [Table1D(model.motor_speed, d) for d in (model.d0, model.d1, model.d2)]
         self.a0, self.a1 = model.a0, model.a1
@@ -343,14 +343,14 @@ def fit_quasi_static_model(vehicle, torque_points=41):
         inside = fuel_map.v_array < limit - 1e-9
         torque = np.append(fuel_map.v_array[inside], limit)
         rows.append((speed, torque, np.append(values[inside], engine.fuel_rate(speed, limit))))
-    vertices = [convex_envelope(t, f) for _, t, f in rows]
+    envelopes = [convex_envelope(t, f) for _, t, f in rows]        # (hull, merged vertices) per row
+    vertices = [merged for _, merged in envelopes]
     pieces = max(len(v) - 1 for v in vertices)
     fitted = [envelope_pieces(t, f, v, pieces) for (_, t, f), v in zip(rows, vertices)]
     fuel_slopes = np.array([s for s, _ in fitted])
     fuel_offsets = np.array([o for _, o in fitted])
     fuel_errors, fuel_values, fuel_rows = [], [], []
-    for (speed, torque, fuel_row), v in zip(rows, vertices):
-        hull = convex_envelope(torque, fuel_row, tolerance=0.0)
+    for (speed, torque, fuel_row), (hull, v) in zip(rows, envelopes):
         error = np.interp(torque, torque[v], fuel_row[v]) - fuel_row
         relative = error / fuel_row
         on_hull = np.isin(np.arange(len(torque)), hull)

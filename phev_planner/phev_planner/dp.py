@@ -44,6 +44,12 @@ UNREACHABLE = 1e9
 REACHABLE_LIMIT = 1e6
 
 
+def engine_starts(engine_on):
+    """Off-to-on switches of a per-segment engine state, the engine off before the first."""
+    engine_on = np.asarray(engine_on, bool)
+    return int(np.sum(engine_on & ~np.concatenate(([False], engine_on[:-1]))))
+
+
 @dataclass
 class DPSolution:
     soc_grid: np.ndarray          # M
@@ -59,7 +65,7 @@ class DPSolution:
     engine_starts: int
     solve_time_s: float
     controls_per_stage: int
-    cost_to_go_by_engine_state: np.ndarray = None   # (N+1) x 2 x M, engine off / on (unstored ramps)
+    cost_to_go_by_engine_state: np.ndarray = None   # (N+1) x 2 x M float64, engine off / on (unstored ramps)
 
 
 class DPProblem:
@@ -224,7 +230,7 @@ class DPProblem:
         rows = np.arange(n)
         pick = lambda name: self.controls[name][rows, chosen]
         engine_on = pick('on') > 0
-        starts = int(np.sum(engine_on & (entering[:-1] == 0)))
+        starts = engine_starts(engine_on)
         fuel = float(np.sum(self.inputs.time * pick('fuel_rate'))) + starts * self.model.start_fuel_kg
         # per stage, the layer of the engine state the optimal trajectory enters it with
         stored = self._store(cost_to_go[np.arange(n + 1), entering])
@@ -233,7 +239,7 @@ class DPProblem:
             gear=pick('gear'), engine_torque=pick('engine_torque'), motor_torque=pick('motor_torque'),
             cost_eur=float(self.interpolate(cost_to_go[0, 0], np.array(self.initial_soc))),  # < UNREACHABLE: forward ok
             forward_cost_eur=forward_cost, fuel_kg=fuel, engine_starts=starts, solve_time_s=elapsed,
-            controls_per_stage=self.controls_per_stage, cost_to_go_by_engine_state=cost_to_go.astype(np.float32))
+            controls_per_stage=self.controls_per_stage, cost_to_go_by_engine_state=cost_to_go)
 
     def _store(self, cost_to_go):
         """float32 J with unreachable states (below the reachable SoC of each row) continued as
@@ -268,9 +274,7 @@ class DPProblem:
         power = model.battery_power(model.motor_power(inp.motor_speed, motor_torque))
         soc = np.empty(n + 1)
         soc[0] = self.initial_soc
-        engine_on = np.asarray(engine_on, bool)
-        starts = int(np.sum(engine_on & ~np.concatenate(([False], engine_on[:-1]))))
-        total = starts * self.start_cost
+        total = engine_starts(engine_on) * self.start_cost
         for k in range(n):
             current = float(cell_current_many(model.a0 * soc[k] + model.a1, power[k], v.cells_in_series,
                                               v.cell_resistance))

@@ -52,8 +52,7 @@ def model_along(model, motor, dt, motor_speed, gear, soc, was_on, engine_on, eng
     engine_speed = np.maximum(motor_speed * ratios, v.engine_idle_speed)
     fuel = float(np.sum(np.where(engine_on, model.fuel_rate(engine_speed, engine_torque), 0.0)) * dt
                  + np.sum(engine_on & ~was_on) * model.start_fuel_kg)
-    spin = np.where(motor_speed > 0.0, motor.spin_a + motor.spin_b * motor_speed, 0.0)
-    idle = motor_torque == -spin
+    idle = motor_torque == -motor.spin_drag_torque_many(motor_speed)
     power = np.where(idle, 0.0, model.motor_power(motor_speed, motor_torque)) + v.auxiliary_battery_power()
     rate = model.soc_rate(power, soc)
     rate = np.where(np.isfinite(rate), rate, -plant_current / v.cell_capacity_c)   # beyond the model's cell power

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from phev_core.errors import InputError
-from phev_core.quasi_static import FUEL_DENSITY_KG_PER_L, GRAVITY
+from phev_core.quasi_static import FUEL_DENSITY_KG_PER_L, fit_quasi_static_model
 from phev_core.trip import Trip
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_plant_sim.plant import PlantConfig, simulate
@@ -67,36 +67,31 @@ def read_cycle(path):
                 source=str(path))
 
 
-def tractive_energy_wh(vehicle, trip):
+def tractive_energy_wh(model, trip):
     """Positive and negative tractive energy at the wheels over the cycle [Wh], Eq. 1 on
     the 1 Hz trace (flat road)."""
     speed = trip.speed_mps
     mid = 0.5 * (speed[1:] + speed[:-1])
     dt = np.diff(trip.time_s)
-    acceleration = np.diff(speed) / dt
-    force = (0.5 * vehicle.air_density * vehicle.drag_coefficient * vehicle.frontal_area * mid ** 2
-             + np.where(mid > 0, vehicle.mass * GRAVITY * vehicle.rolling_resistance, 0.0)
-             + vehicle.equivalent_mass * acceleration)
-    power = force * mid
+    power = model.wheel_torque_demand(mid, np.diff(speed) / dt, 0.0) / model.vehicle.wheel_radius * mid
     return float(np.sum(np.maximum(power, 0) * dt)) / 3600.0, float(np.sum(np.minimum(power, 0) * dt)) / 3600.0
 
 
 def charge_depleting(vehicle, trip):
-    result = simulate(vehicle, trip, RuleController(vehicle, charge_sustain_soc=0.0),
-                      PlantConfig(initial_soc=vehicle.soc_max))
+    config = PlantConfig(initial_soc=vehicle.soc_max)
+    result = simulate(vehicle, trip, RuleController(vehicle, charge_sustain_soc=0.0), config)
     km = result.distance_m / 1000.0
     return {'wh_per_km': result.electric_energy_j / 3600.0 / km, 'km': km, 'fuel_kg': result.fuel_kg,
             'soc_used': vehicle.soc_max - result.final_soc, 'speed_rms_kmh': result.speed_rms_error_mps * 3.6,
-            'shortfall_s': result.shortfall_steps * 0.01, 'engine_starts': result.engine_starts}
+            'shortfall_s': result.shortfall_steps * config.dt, 'engine_starts': result.engine_starts}
 
 
-def charge_sustaining(vehicle, trip, final_soc, lambda0, kp, ki):
-    from phev_core.quasi_static import fit_quasi_static_model
+def charge_sustaining(model, trip, final_soc, lambda0, kp, ki):
     from phev_ecms.controller import EcmsController
     from phev_ecms.ecms import ECMS
     from phev_ecms.equivalence import CDCSLaw
 
-    model = fit_quasi_static_model(vehicle)
+    vehicle = model.vehicle
     runs = []
     for offset in CS_SOC_OFFSETS:
         controller = EcmsController(ECMS(model), CDCSLaw(final_soc, lambda0, kp, ki))
@@ -145,7 +140,8 @@ def main(argv=None):
     except InputError as error:
         print(f"cycle: error: {error}", file=sys.stderr)
         return 2
-    positive, negative = tractive_energy_wh(vehicle, trip)
+    model = fit_quasi_static_model(vehicle)
+    positive, negative = tractive_energy_wh(model, trip)
     km = float(np.sum(0.5 * (trip.speed_mps[1:] + trip.speed_mps[:-1]) * np.diff(trip.time_s))) / 1000.0
     print(f"cycle {trip.name}: {trip.duration_s:.0f} s, {km:.2f} km, mean {km / trip.duration_s * 3600:.1f} km/h; "
           f"vehicle {vehicle.name}")
@@ -158,7 +154,7 @@ def main(argv=None):
         print(f"  speed trace: RMS error {r['speed_rms_kmh']:.2f} km/h, shortfall {r['shortfall_s']:.1f} s; "
               f"engine starts {r['engine_starts']} (fuel {r['fuel_kg'] * 1e3:.1f} g: where the motor alone could not)")
         return 0
-    runs, fit = charge_sustaining(vehicle, trip, args.final_soc, args.lambda0, args.kp, args.ki)
+    runs, fit = charge_sustaining(model, trip, args.final_soc, args.lambda0, args.kp, args.ki)
     for run in runs:
         print(f"  CS from SoC {run['initial_soc']:.2f}: fuel {run['fuel_kg'] * 1e3:.1f} g, final SoC "
               f"{run['final_soc']:.3f}, net battery energy {run['net_battery_wh']:+.1f} Wh, speed RMS "
