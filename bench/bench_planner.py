@@ -2,7 +2,8 @@
 
 The route: the expressway commute there and back (A -> B -> A, 48-49 km), each way
 fitted from its training trips and joined. Figures: one convex solve per model (median
-of 5 re-solves with the Parameters already canonicalised), the whole threshold iteration
+of 5 re-solves; at N ~ 500 each solve is canonicalised with its values in place, see
+phev_planner.convex.DPP_MAX_SEGMENTS), the whole threshold iteration
 per model, the DP with M = 400 SoC points and all gears and engine states, the whole
 plan (all three methods). Baseline in the same run: a plain-Python loop DP (state by
 state, control by control) on a reduced grid, against the vectorised DP on that grid.
@@ -113,7 +114,7 @@ def collect(quick=False):
     rows = [('route', f'{route.boundaries_m[-1] / 1000:.1f} km, N = {route.segments}', 'N = 500', '-')]
     for method, budget in (('simplified', '< 0.3 s'), ('detailed', '< 0.5 s')):
         planner = ConvexPlanner(model, route, x0, xf, method)
-        planner.solve(0.0)                      # first solve canonicalises
+        planner.solve(0.0)                      # first solve (canonicalises, on a short route)
         times = [planner.solve(150.0)[2] for _ in range(5)]
         rows.append((f'{method} convex, one solve', f'{statistics.median(times):.3f} s (max {max(times):.3f})', budget,
                      '-'))

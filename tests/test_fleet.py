@@ -129,6 +129,85 @@ def test_a_killed_worker_s_task_is_retried(fleet):
     assert all((fleet / row['path'] / 'metadata.yaml').exists() for row in index if row['status'] == 'ok')
 
 
+def test_planner_node_serves_the_fleet_s_plan_store(fleet):
+    """planner_node as its executable with fleet:=DIR: the latched topic carries the started
+    commuter's stored plan; the service returns two other commuters' plans, one stored and
+    one missing (computed, stored, and then the same bag on disk), and names a bad id."""
+    if not (fleet / store.PLAN_INDEX).exists():
+        pytest.skip('needs the plans of the test above')
+    import rclpy
+    from ament_index_python.packages import get_package_prefix
+    from phev_core import topics
+    from phev_core.plan import plan_from_msg
+    from phev_msgs.msg import DischargePlan
+    from phev_msgs.srv import ComputePlan
+
+    index = {(row['commuter_id'], row['method']): row for row in store.read_table(fleet / store.PLAN_INDEX)}
+    missing = store.plan_dir(fleet, 'c000002', 'dp')
+    shutil.rmtree(missing)
+    domain = 40 + os.getpid() % 50
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    executable = Path(get_package_prefix('phev_planner')) / 'lib' / 'phev_planner' / 'planner_node'
+    server = subprocess.Popen([str(executable), '--ros-args', '-p', f'fleet:={fleet}', '-p', 'route_id:=c000001',
+                               '-p', 'method:=detailed'], env=env, text=True, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        from rclpy.executors import SingleThreadedExecutor
+
+        node = rclpy.create_node('fleet_client', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        published = []
+        node.create_subscription(DischargePlan, topics.PLAN.name, published.append, topics.PLAN.qos_profile())
+        client = node.create_client(ComputePlan, topics.COMPUTE_PLAN_SERVICE)
+        assert client.wait_for_service(timeout_sec=60.0), server.stderr.read() if server.poll() is not None else ''
+
+        def call(route_id, method, soc=0.0, final_soc=0.0):
+            future = client.call_async(ComputePlan.Request(route_id=route_id, method=method, position_m=0.0,
+                                                           soc=soc, final_soc=final_soc))
+            executor.spin_until_future_complete(future, timeout_sec=120.0)
+            assert future.done()
+            return future.result()
+
+        stored = call('c000000', DischargePlan.METHOD_CONVEX_DETAILED)
+        assert stored.success and stored.message.startswith('stored detailed plan of c000000'), stored.message
+        plan = plan_from_msg(stored.plan)
+        assert plan.route_id == 'c000000' and plan.method == 'detailed'
+        assert plan.predicted_cost_eur == pytest.approx(index['c000000', 'detailed']['predicted_cost_eur'], rel=1e-12)
+
+        computed = call('c000002', DischargePlan.METHOD_DYNAMIC_PROGRAMMING, soc=0.85, final_soc=0.30)   # the scenario window
+        assert computed.success and computed.message.startswith('computed and stored dp plan'), computed.message
+        plan = plan_from_msg(computed.plan)
+        on_disk = load_plan(missing)
+        assert plan.route_id == on_disk.route_id == 'c000002' and plan.method == 'dp'
+        assert plan.predicted_cost_eur == pytest.approx(on_disk.predicted_cost_eur, rel=1e-12)
+        assert plan.predicted_cost_eur == pytest.approx(index['c000002', 'dp']['predicted_cost_eur'], rel=1e-6)
+        assert (plan.cost_to_go == on_disk.cost_to_go).all()
+
+        unknown = call('c000099', DischargePlan.METHOD_DYNAMIC_PROGRAMMING)
+        assert not unknown.success and "route_id = 'c000099'" in unknown.message and 'no such commuter' in unknown.message
+        infeasible = call('c000003', DischargePlan.METHOD_DYNAMIC_PROGRAMMING)
+        assert not infeasible.success and infeasible.message
+
+        deadline = time.monotonic() + 10.0
+        while not published and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert published, 'no plan on the latched topic'
+        latched = plan_from_msg(published[-1])       # the started commuter's, not the ones served since
+        assert latched.route_id == 'c000001' and latched.method == 'detailed'
+        assert latched.predicted_cost_eur == pytest.approx(index['c000001', 'detailed']['predicted_cost_eur'],
+                                                           rel=1e-12)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        server.send_signal(signal.SIGINT)
+        out, err = server.communicate(timeout=10)
+    assert server.returncode == 0 and 'Traceback' not in err, err[-2000:]
+
+
 def test_evaluation_and_report(fleet):
     if not (fleet / store.PLAN_INDEX).exists():
         pytest.skip('needs the plans of the test above')

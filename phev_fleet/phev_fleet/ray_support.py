@@ -45,6 +45,13 @@ def guarded(function):
     return task
 
 
+def longest_first(items, size):
+    """The items in decreasing ``size(item)`` (a proxy of the task's cost, e.g. the route's
+    length): the long tasks start first, so the last ones to finish are short and the
+    workers stay busy to the end (longest-processing-time-first scheduling)."""
+    return sorted(items, key=size, reverse=True)
+
+
 def run_on_ray(args, function, items, label):
     """Start Ray (``start_ray``), run the tasks (``run_tasks``), shut it down; the rows."""
     ray = start_ray(args)

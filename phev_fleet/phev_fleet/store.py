@@ -10,22 +10,12 @@ than ``SHARD_SIZE`` entries, with Parquet tables that answer queries without ope
 
 from pathlib import Path
 
-SHARD_SIZE = 1000
+from phev_planner.plan_store import SHARD_SIZE, commuter_dir, plan_dir, shard
+
+__all__ = ["SHARD_SIZE", "commuter_dir", "plan_dir", "shard", "MANIFEST", "PLAN_INDEX", "write_table", "read_table"]
+
 MANIFEST = 'fleet.parquet'
 PLAN_INDEX = Path('plans') / 'index.parquet'
-
-
-def shard(commuter_id):
-    """Shard folder name of a commuter id 'c000123' (index // SHARD_SIZE)."""
-    return f's{int(commuter_id[1:]) // SHARD_SIZE:04d}'
-
-
-def commuter_dir(fleet, commuter_id):
-    return Path(fleet) / 'commuters' / shard(commuter_id) / commuter_id
-
-
-def plan_dir(fleet, commuter_id, method):
-    return Path(fleet) / 'plans' / shard(commuter_id) / commuter_id / method
 
 
 def write_table(rows, path, schema_names):

@@ -7,8 +7,11 @@ converges (``optimise_threshold``: a scan over demand quantiles, refined by
 golden-section search between the best scan point's neighbours; every solve's cost is
 logged).
 
-Two models, both built once with cvxpy Parameters for the engine state, so that the
-re-solves of the threshold iteration skip canonicalisation:
+Two models, both built once with cvxpy Parameters for the engine state. On short routes
+the re-solves of the threshold iteration reuse one parametrised (DPP) canonicalisation; on
+long ones each solve is canonicalised with the values in place (``DPP_MAX_SEGMENTS``):
+the parametrised canonicalisation of this program grows with the square of the segments
+(743 segments: 5.2 s and 1.9 GB, against 0.15 s and no growth per direct solve):
 
 - simplified (QCLP, state x = SoC): the whole electric path as Eq. 16,
   x_k+1 <= x_k + t_k (b0 T^2 + b1 T + b2)   (b0 <= 0: concave right-hand side);
@@ -48,6 +51,10 @@ TORQUE_UNIT = 100.0      # N m per variable unit
 POWER_UNIT = 1e3         # W per kW
 ENERGY_UNIT = 1e6        # J per MJ
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+# Whole threshold iterations measured (detailed model): 142 segments 0.36 s with DPP, 0.61 s
+# direct; 491 segments 3.8 s and 1.1 GB with DPP, 1.9 s and 0.26 GB direct; 743 segments
+# 7.7 s and 2.2 GB with DPP, 2.7 s and 0.27 GB direct (process peak RSS).
+DPP_MAX_SEGMENTS = 250
 
 
 @dataclass
@@ -189,7 +196,7 @@ class ConvexPlanner:
         try:
             with warnings.catch_warnings():   # an inaccurate solution is reported by its status
                 warnings.simplefilter('ignore', UserWarning)
-                self.problem.solve(solver=cp.CLARABEL)
+                self.problem.solve(solver=cp.CLARABEL, ignore_dpp=self.inputs.count > DPP_MAX_SEGMENTS)
             status = self.problem.status
         except cp.error.SolverError as error:
             status = f'solver error: {error}'

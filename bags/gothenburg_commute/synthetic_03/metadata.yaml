@@ -6,21 +6,21 @@ rosbag2_bagfile_information:
     generator.driver_factor: '0.9956'
     generator.seed: '2026'
     generator.trip: '3'
-    generator.version: '2'
+    generator.version: '3'
     phev.start_time_known: 'false'
     phev.trip_name: synthetic_03
-    source: 'SYNTHETIC: phev_core synth_trips 2, route gothenburg_commute (gothenburg_commute.yaml)'
+    source: 'SYNTHETIC: phev_core synth_trips 3, route gothenburg_commute (gothenburg_commute.yaml)'
     synthetic: 'true'
   duration:
-    nanoseconds: 2366000000000
+    nanoseconds: 2727000000000
   files:
   - duration:
-      nanoseconds: 2366000000000
-    message_count: 4734
+      nanoseconds: 2727000000000
+    message_count: 5456
     path: synthetic_03_0.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 4734
+  message_count: 5456
   relative_file_paths:
   - synthetic_03_0.mcap
   ros_distro: jazzy
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 2367
+  - message_count: 2728
     topic_metadata:
       name: /vehicle/twist
       offered_qos_profiles:
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: geometry_msgs/msg/TwistStamped
       type_description_hash: RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-  - message_count: 2367
+  - message_count: 2728
     topic_metadata:
       name: /gps/fix
       offered_qos_profiles:

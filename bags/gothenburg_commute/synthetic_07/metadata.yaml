@@ -6,21 +6,21 @@ rosbag2_bagfile_information:
     generator.driver_factor: '1.0153'
     generator.seed: '2026'
     generator.trip: '7'
-    generator.version: '2'
+    generator.version: '3'
     phev.start_time_known: 'false'
     phev.trip_name: synthetic_07
-    source: 'SYNTHETIC: phev_core synth_trips 2, route gothenburg_commute (gothenburg_commute.yaml)'
+    source: 'SYNTHETIC: phev_core synth_trips 3, route gothenburg_commute (gothenburg_commute.yaml)'
     synthetic: 'true'
   duration:
-    nanoseconds: 2334000000000
+    nanoseconds: 2546000000000
   files:
   - duration:
-      nanoseconds: 2334000000000
-    message_count: 4670
+      nanoseconds: 2546000000000
+    message_count: 5094
     path: synthetic_07_0.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 4670
+  message_count: 5094
   relative_file_paths:
   - synthetic_07_0.mcap
   ros_distro: jazzy
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 2335
+  - message_count: 2547
     topic_metadata:
       name: /vehicle/twist
       offered_qos_profiles:
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: geometry_msgs/msg/TwistStamped
       type_description_hash: RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-  - message_count: 2335
+  - message_count: 2547
     topic_metadata:
       name: /gps/fix
       offered_qos_profiles:

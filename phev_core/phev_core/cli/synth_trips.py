@@ -11,8 +11,9 @@ import yaml
 
 from phev_core.errors import InputError
 from phev_core.output import ReplacedOutput
-from phev_core.synthetic import GENERATOR_VERSION, driving_statistics, load_route_description, synthetic_trip
-from phev_core.trip_bag import read_trip_bag, write_trip_bag
+from phev_core.synthetic import GENERATOR_VERSION, comparison_table, load_route_description, real_trips, \
+    synthetic_trip
+from phev_core.trip_bag import write_trip_bag
 
 
 def default_route():
@@ -79,20 +80,9 @@ def _generate(args, route, route_path, out):
 
 
 def print_comparison(synthetic, compare_dir):
-    real = []
-    for scenario in sorted(compare_dir.glob('*/scenario.yaml')):
-        data = yaml.safe_load(scenario.read_text())
-        if data.get('synthetic'):
-            continue
-        real += [read_trip_bag(scenario.parent / name) for name in data['training'] + data['validation']]
-    rows = [('synthetic', driving_statistics(synthetic))] + ([('real (bags/)', driving_statistics(real))] if real else [])
-    keys = [('trips', 'trips', '{:.0f}'), ('km', 'km', '{:.0f}'), ('speed_mean_kmh', 'mean km/h', '{:.1f}'),
-            ('speed_p95_kmh', 'p95 km/h', '{:.1f}'), ('accel_std_mps2', 'accel std m/s2', '{:.3f}'),
-            ('accel_p95_mps2', 'accel p95', '{:.3f}'), ('decel_p05_mps2', 'decel p5', '{:.3f}'),
-            ('stops_per_km', 'stops/km', '{:.3f}'), ('rpa_mps2', 'RPA m/s2', '{:.3f}'), ('idle_share', 'idle', '{:.3f}')]
-    print('\n' + '  '.join(f'{label:>14}' for _, label, _ in [('', 'data', '')] + keys))
-    for name, stats in rows:
-        print('  '.join([f'{name:>14}'] + [f'{fmt.format(stats[key]):>14}' for key, _, fmt in keys]))
+    real = real_trips(compare_dir)
+    print('\nDriving statistics by road class (urban / rural / motorway by speed, as the EU real-driving test):')
+    print(comparison_table([('synthetic', synthetic)] + ([('real', real)] if real else [])))
 
 
 if __name__ == '__main__':

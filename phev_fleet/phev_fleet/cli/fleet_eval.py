@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from phev_fleet import store
-from phev_fleet.ray_support import add_ray_arguments, run_on_ray
+from phev_fleet.ray_support import add_ray_arguments, longest_first, run_on_ray
 
 RUN_FIELDS = ('commuter_id', 'trip', 'strategy', 'fuel_kg', 'final_soc', 'ah_throughput', 'fuel_at_xf_kg',
               'misses_target', 'seconds')
@@ -51,7 +51,7 @@ def main(argv=None):
         if commuter['status'] == 'ok' and 'detailed' in plans:
             items.append(dict(row={'commuter_id': commuter['commuter_id']}, commuter=commuter,
                               plans=plans, trips=args.trips, bound=not args.no_bound, fleet=str(fleet)))
-    rows = run_on_ray(args, evaluate, items, 'fleet_eval')
+    rows = run_on_ray(args, evaluate, longest_first(items, lambda item: item['commuter']['distance_km']), 'fleet_eval')
     rows.sort(key=lambda row: row['commuter_id'])
     results = fleet / 'results'
     store.write_table([r for row in rows for r in row.get('runs', [])], results / 'runs.parquet', RUN_FIELDS)

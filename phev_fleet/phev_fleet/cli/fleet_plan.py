@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from phev_fleet import store
-from phev_fleet.ray_support import add_ray_arguments, run_on_ray
+from phev_fleet.ray_support import add_ray_arguments, longest_first, run_on_ray
 
 INDEX_FIELDS = ('commuter_id', 'method', 'status', 'reason', 'predicted_cost_eur', 'predicted_fuel_kg',
                 'solve_time_s', 'task_seconds', 'size_bytes', 'path')
@@ -31,41 +31,27 @@ def bag_size(path):
 
 def plan_commuter(item):
     """One commuter's plan for one method (a Ray task)."""
-    from phev_core.plan import load_plan
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.vehicle import default_vehicle_path, load_vehicle
-    from phev_planner.methods import compute_plan
-    from phev_planner.scenario_route import fit_scenario_route
-
-    import os
-    import shutil
-
-    from phev_core.errors import InputError
+    from phev_planner.plan_store import stored_or_computed_plan
 
     row = dict(item['row'])
-    path = Path(item['fleet']) / item['path']
-    if path.exists():
-        try:
-            plan = load_plan(path)                 # there and valid: nothing to do
-            return dict(row, status='ok', reason='', predicted_cost_eur=plan.predicted_cost_eur,
-                        predicted_fuel_kg=plan.predicted_fuel_kg, solve_time_s=plan.solve_time_s,
-                        size_bytes=bag_size(path), path=item['path'], skipped=True)
-        except InputError:
-            shutil.rmtree(path)                    # not a valid plan: planned again
-    scenario, fit = fit_scenario_route(Path(item['fleet']) / item['scenario'])
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
-    plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, row['method'])
-    # written aside and renamed: a worker killed while writing leaves no half bag at ``path``
-    # (in a sibling folder, so the bag keeps its name: <method>/<method>_0.mcap)
-    for stale in path.parent.glob(f'.partial-{path.name}-*'):
-        shutil.rmtree(stale, ignore_errors=True)
-    partial = path.parent / f'.partial-{path.name}-{os.getpid()}'
-    plan.save(partial / path.name)
-    os.replace(partial / path.name, path)
-    partial.rmdir()
+    plan, computed = stored_or_computed_plan(item['fleet'], row['commuter_id'], row['method'], model)
     return dict(row, status='ok', reason='', predicted_cost_eur=plan.predicted_cost_eur,
                 predicted_fuel_kg=plan.predicted_fuel_kg, solve_time_s=plan.solve_time_s,
-                size_bytes=bag_size(path), path=item['path'], skipped=False)
+                size_bytes=bag_size(Path(item['fleet']) / item['path']), path=item['path'], skipped=not computed)
+
+
+def plan_items(fleet, methods, manifest=None):
+    """The task items: one per commuter of the manifest that synthesised ok, and method,
+    the longest routes first."""
+    manifest = store.read_table(Path(fleet) / store.MANIFEST) if manifest is None else manifest
+    return longest_first([dict(row={'commuter_id': c['commuter_id'], 'method': method}, scenario=c['scenario'],
+                               fleet=str(fleet), distance_km=c['distance_km'],
+                               path=str(store.plan_dir(fleet, c['commuter_id'], method).relative_to(fleet)))
+                          for c in manifest if c['status'] == 'ok' for method in methods],
+                         lambda item: item['distance_km'])
 
 
 def main(argv=None):
@@ -84,9 +70,7 @@ def main(argv=None):
         print(f"fleet_plan: error: {fleet / store.MANIFEST}: no fleet manifest (run fleet_synth first)",
               file=sys.stderr)
         return 2
-    items = [dict(row={'commuter_id': c['commuter_id'], 'method': method}, scenario=c['scenario'], fleet=str(fleet),
-                  path=str(store.plan_dir(fleet, c['commuter_id'], method).relative_to(fleet)))
-             for c in manifest if c['status'] == 'ok' for method in methods]
+    items = plan_items(fleet, methods, manifest)
     previous = {(row['commuter_id'], row['method']): row for row in store.read_table(fleet / store.PLAN_INDEX)}
     rows = run_on_ray(args, plan_commuter, items, 'fleet_plan')
     for row in rows:     # a plan kept from an earlier run keeps the compute time it cost then

@@ -23,6 +23,10 @@ def build_parser():
     parser.add_argument('--out', required=True, help='fleet folder (created; reused by a rerun)')
     parser.add_argument('--initial-soc', type=float, default=0.85, help='x0 of every commuter (default %(default)s)')
     parser.add_argument('--final-soc', type=float, default=0.30, help='x_f of every commuter (default %(default)s)')
+    parser.add_argument('--compare', default='bags', help='folder of real trip bags whose driving statistics '
+                        'are printed beside a sample of the fleet\'s, by road class (default %(default)s)')
+    parser.add_argument('--compare-commuters', type=int, default=20,
+                        help='commuters in that sample (default %(default)s; 0: no comparison)')
     add_ray_arguments(parser)
     return parser
 
@@ -89,7 +93,25 @@ def main(argv=None):
     failed = [row for row in rows if row['status'] != 'ok']
     print(f"fleet_synth: {len(rows) - len(failed)} of {len(rows)} commuters in {fleet} (SYNTHETIC); "
           f"manifest {fleet / store.MANIFEST}" + (f"; {len(failed)} failed" if failed else ''))
+    if args.compare_commuters > 0:
+        print_comparison(fleet, [row for row in rows if row['status'] == 'ok'][:args.compare_commuters],
+                         Path(args.compare))
     return 1 if failed else 0
+
+
+def print_comparison(fleet, rows, compare_dir):
+    from phev_core.scenario import load_scenario
+    from phev_core.synthetic import comparison_table, real_trips
+    from phev_core.trip_bag import read_trip_bag
+
+    synthetic = []
+    for row in rows:
+        scenario = load_scenario(fleet / row['scenario'])
+        synthetic += [read_trip_bag(bag) for bag in scenario.training + scenario.validation]
+    real = real_trips(compare_dir) if compare_dir.is_dir() else []
+    print(f"\nDriving statistics by road class (by speed, as the EU real-driving test), {len(rows)} commuters"
+          + (f" against the real trips in {compare_dir}:" if real else f" ({compare_dir}: no real trips to compare):"))
+    print(comparison_table([('fleet', synthetic)] + ([('real', real)] if real else [])))
 
 
 if __name__ == '__main__':
