@@ -30,3 +30,23 @@ def test_fuel_is_balanced_to_x_f_and_a_run_below_x_f_leaves_its_trip_out(tmp_pat
     assert table['soc_ref_detailed']['fuel_corrected_kg'] == pytest.approx(0.950 - 0.010 * kg_per_soc)
     expected = ((0.950 - 0.010 * kg_per_soc) - 1.000) / 1.000 * 100
     assert f'{expected:+.1f} %' in text.splitlines()[4]           # the SoC-ref row, on corrected fuel
+
+
+def test_a_strategy_below_x_f_on_every_trip_is_flagged_and_takes_no_trip_out(tmp_path):
+    out = tmp_path / 'out'
+    runs = {   # trip: {strategy: (final SoC, fuel kg)}; cost_to_go misses x_f on both trips
+        'trip_a': {'cdcs': (0.300, 1.000), 'soc_ref_detailed': (0.300, 0.950), 'cost_to_go': (0.290, 0.930)},
+        'trip_b': {'cdcs': (0.300, 1.100), 'soc_ref_detailed': (0.301, 1.040), 'cost_to_go': (0.288, 1.000)},
+    }
+    for trip, strategies in runs.items():
+        for strategy, (soc, fuel) in strategies.items():
+            tiny_run_bag(out / 'runs' / f'{trip}_{strategy}', 'route', f'{trip}_{strategy}', trip=trip,
+                         final_soc=soc, fuel_kg=fuel, lambda0=-4.7, final_soc_target=0.30)
+    text, figures, table = report(out)
+    kg_per_soc = 4.7 / (FUEL_PRICE_EUR_PER_L / FUEL_DENSITY_KG_PER_L)
+    assert all(row['runs'] == 2 for row in table.values())          # both trips stay in the table
+    # its deficit is charged at the plan's marginal cost: 0.010 and 0.012 of SoC
+    assert table['cost_to_go']['fuel_corrected_kg'] == pytest.approx(0.930 + 1.000 + 0.022 * kg_per_soc)
+    row = next(line for line in text.splitlines() if line.startswith('| DP cost-to-go'))
+    assert '(MISSES x_f on every trip)' in row
+    assert 'MISSES x_f ON EVERY TRIP' in text and '0.290, 0.288' in text and 'LEFT OUT' not in text

@@ -221,17 +221,28 @@ def charge_balance(runs):
     return factor
 
 
+def systematic_misses(runs):
+    """Strategies that end below x_f on every trip they completed (two or more): a property
+    of the strategy, not of a trip, so they do not take trips out of the table; they stay in
+    it over the same trips, fuel charge-corrected and flagged."""
+    strategies = {r.strategy for r in runs}
+    return {s for s in strategies
+            if sum(r.complete for r in runs if r.strategy == s) >= 2
+            and all(r.misses_target for r in runs if r.strategy == s and r.complete)}
+
+
 def headline_trips(runs):
     """Trips that enter the comparison: complete for every strategy that ran, none of its
-    runs missing x_f. Returns (trips, {excluded trip: reason})."""
+    runs missing x_f (but for ``systematic_misses``). Returns (trips, {excluded trip: reason})."""
     strategies = {r.strategy for r in runs}
+    flagged = systematic_misses(runs)
     trips, excluded = [], {}
     for trip in sorted({r.trip for r in runs}):
         mine = {r.strategy: r for r in runs if r.trip == trip}
         reasons = [f"{s}: {'no run' if s not in mine else 'incomplete'}" for s in sorted(strategies)
                    if s not in mine or not mine[s].complete]
         reasons += [f"{r.strategy} ends at SoC {r.final_soc:.3f}, below x_f = {r.final_soc_target:.2f}"
-                    for r in mine.values() if r.complete and r.misses_target]
+                    for r in mine.values() if r.complete and r.misses_target and r.strategy not in flagged]
         if reasons:
             excluded[trip] = '; '.join(reasons)
         else:
@@ -308,7 +319,7 @@ def change(value, base):
     return (value - base) / base * 100.0 if base else math.nan
 
 
-def format_table(table, scenario='', synthetic=False):
+def format_table(table, scenario='', synthetic=False, flagged=()):
     base = table.get('cdcs')
     title = (f"Simulation results{' - ' + scenario if scenario else ''}{', SYNTHETIC trips' if synthetic else ''} "
              f"({max((row['runs'] for row in table.values()), default=0)} validation trips, like for like)")
@@ -322,7 +333,8 @@ def format_table(table, scenario='', synthetic=False):
         ah_change = f"{change(row['ah_throughput'], base['ah_throughput']):+.1f} %" if base else '-'
         mean, sd = row['per_trip_change']
         per_trip = f"{mean:+.1f} +- {sd:.1f} %" if base and math.isfinite(mean) else '-'
-        lines.append(f"| {STRATEGY_LABELS.get(strategy, strategy)} | {row['runs']} of {row['ran']} "
+        label = STRATEGY_LABELS.get(strategy, strategy) + (' (MISSES x_f on every trip)' if strategy in flagged else '')
+        lines.append(f"| {label} | {row['runs']} of {row['ran']} "
                      f"| {row['ah_throughput']:.1f} | {row['fuel_kg']:.3f} | {row['fuel_corrected_kg']:.3f} "
                      f"| {row['final_soc']:.3f} | {row['c_rate']:.2f} | {row['cost_eur']:.3f} | {row['engine_starts']} "
                      f"| {row['speed_rms_kmh']:.2f} | {row['plan_solve_s']:.2f} | {row['plan_bytes']} "
@@ -382,7 +394,14 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
     """report.md, report.csv and the figures; ``excluded`` and ``kg_per_soc`` as returned
     by ``headline_trips`` and ``charge_balance``."""
     out_dir = Path(out_dir)
-    text = format_table(table, scenario, synthetic)
+    flagged = systematic_misses([r for r in runs if r.strategy != BOUND])
+    text = format_table(table, scenario, synthetic, flagged)
+    if flagged:
+        text += '\n\nMISSES x_f ON EVERY TRIP (kept in the table over the same trips, fuel corrected from its final ' \
+                'SoC, flagged):\n' + '\n'.join(
+                    f"- {STRATEGY_LABELS.get(s, s)}: final SoC " + ', '.join(
+                        f"{r.final_soc:.3f}" for r in sorted(runs, key=lambda r: r.trip) if r.strategy == s and r.complete)
+                    + f" against x_f - {SOC_TARGET_TOLERANCE}" for s in sorted(flagged))
     if excluded:
         text += '\n\nLEFT OUT OF THE TABLE (like for like; listed, not hidden):\n' + '\n'.join(
             f"- {trip}: {reason}" for trip, reason in excluded.items())
