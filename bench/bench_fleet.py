@@ -42,6 +42,7 @@ class RaySampler:
 
     def __init__(self):
         self.workers, self.services, self._stop = {}, {}, threading.Event()
+        self.busy = set()          # workers seen running a task (title not 'ray::IDLE')
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self):
@@ -63,6 +64,8 @@ class RaySampler:
                 rss = rss_kib(entry.name)
                 if rss:
                     kind[entry.name] = max(kind.get(entry.name, 0), rss)
+                    if kind is self.workers and title != 'ray::IDLE':
+                        self.busy.add(entry.name)
             self._stop.wait(0.1)
 
     def __enter__(self):
@@ -101,7 +104,8 @@ def measure(fleet, cpus, tasks_noop):
     return {
         'cpus': cpus, 'tasks': len(rows), 'init_s': init_s, 'plan_wall_s': plan_wall,
         'task_s': [row['task_seconds'] for row in rows], 'noop_per_task_s': noop_wall / tasks_noop,
-        'worker_rss_mib': [kib / 1024 for kib in sampler.workers.values()],
+        'worker_rss_mib': [kib / 1024 for pid, kib in sampler.workers.items() if pid in sampler.busy],
+        'idle_rss_mib': [kib / 1024 for pid, kib in sampler.workers.items() if pid not in sampler.busy],
         'service_rss_mib': sum(sampler.services.values()) / 1024,
     }
 
@@ -135,8 +139,9 @@ def collect(quick):
         ('Ray per-task overhead (no-op task, 1 worker)', f'{overhead * 1e3:.2f} ms', '-',
          f"{overhead / task_cost:.2%} of a plan task; 2 workers {two['noop_per_task_s'] * 1e3:.2f} ms"),
         ('memory per Ray worker (peak RSS, 2 workers)',
-         f"{max(workers):.0f} MiB max, {statistics.mean(workers):.0f} MiB mean of {len(workers)}", '-',
-         f"Ray services {two['service_rss_mib']:.0f} MiB"),
+         f"{max(workers):.0f} MiB max, {statistics.mean(workers):.0f} MiB mean of {len(workers)} that ran tasks",
+         '-', f"idle workers {', '.join(f'{m:.0f}' for m in two['idle_rss_mib']) or 'none'} MiB; Ray services "
+              f"{two['service_rss_mib']:.0f} MiB"),
     ]
     for cores in (2, 64, 1024):
         wall = PROJECTED * per_commuter / (cores * (efficiency if cores > 1 else 1.0))

@@ -86,11 +86,20 @@ def main(argv=None):
              "like-for-like over the trips every strategy completed within 0.005 of x_f, against CDCS. A commuter "
              "whose charge-corrected CDCS fuel is not positive (trips that stay electric) has no percentage.", '',
              '## Fuel saving against CDCS, per commuter', '']
+    # grams only where the percentage exists: on trips that stay electric under CDCS the
+    # "saving" is the charge correction of small SoC differences between the plant and the
+    # bound's model, not fuel
+    electric = sorted({r['commuter_id'] for r in rows if r['strategy'] == 'cdcs' and r['trips_used']
+                       and not math.isfinite(r['saving_vs_cdcs_pct'])})
     for strategy in strategies:
-        grams = finite(r['saving_g_per_trip'] for r in rows if r['strategy'] == strategy)
+        grams = finite(r['saving_g_per_trip'] for r in rows if r['strategy'] == strategy
+                       and math.isfinite(r['saving_vs_cdcs_pct']))
         lines.append(f"- {LABELS[strategy]}: " + summary_line(r['saving_vs_cdcs_pct'] for r in rows
                                                                  if r['strategy'] == strategy)
                      + (f"; median {statistics.median(grams):+.0f} g of fuel per trip" if grams else ''))
+    if electric:
+        lines.append(f"- {len(electric)} commuters' like-for-like trips stay electric under CDCS (no fuel to save; "
+                     "not in these figures)")
     shares = {s: finite(r['share_of_bound_pct'] for r in rows if r['strategy'] == s) for s in strategies}
     for strategy in strategies[:-1] if 'hindsight_bound' in strategies else []:
         if shares[strategy]:
@@ -98,7 +107,9 @@ def main(argv=None):
     for key, title in (('band', 'distance band'), ('route_type', 'route type'), ('hilliness', 'hilliness')):
         lines += ['', f'## By {title}', '', f"| {title} | commuters | " + ' | '.join(LABELS[s] for s in strategies) + ' |',
                   '|---|---|' + '---|' * len(strategies)]
-        for value in sorted({r[key] for r in rows}):
+        # distance bands in distance order ('8-16 km' after '0-8 km', not after '48-81 km')
+        order = (lambda v: (float(v.split('-')[0].rstrip('+ km')), v)) if key == 'band' else (lambda v: v)
+        for value in sorted({r[key] for r in rows}, key=order):
             group = [r for r in rows if r[key] == value]
             cells = []
             for strategy in strategies:
