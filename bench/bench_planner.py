@@ -100,6 +100,42 @@ def hindsight_row(model):
             f'{times[cores]:.1f} s on {cores} threads', '< 10 s', f'one thread: {times[1]:.1f} s')
 
 
+CANONICALISATION_CHILD = """
+import resource, sys, time
+sys.path.insert(0, {bench!r})
+import bench_planner
+import phev_planner.convex as convex
+from phev_core.quasi_static import fit_quasi_static_model
+from phev_core.vehicle import default_vehicle_path, load_vehicle
+if {dpp}:
+    convex.DPP_MAX_SEGMENTS = 10 ** 9          # the parametrised canonicalisation at any size
+model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
+route = bench_planner.round_trip_route(segment_m=98.0, grid_m=9.8)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+start = time.perf_counter()
+solution = convex.ConvexPlanner(model, route, 0.85, 0.30, 'detailed').optimise_threshold()
+print(time.perf_counter() - start, before / 1024, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+      solution.cost_eur)
+"""
+
+
+def canonicalisation_row():
+    """The detailed threshold iteration in a fresh process each way: canonicalised per solve
+    (the planner at N ~ 500) against one parametrised (DPP) canonicalisation; time, the
+    process's peak RSS before and after, and the optimal cost (must agree)."""
+    import subprocess
+
+    figures = {}
+    for dpp in (False, True):
+        code = CANONICALISATION_CHILD.format(bench=str(Path(__file__).resolve().parent), dpp=dpp)
+        out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
+        figures[dpp] = [float(v) for v in out.split()[-4:]]
+    (t, before, peak, cost), (t_dpp, _, peak_dpp, cost_dpp) = figures[False], figures[True]
+    return ('detailed convex, threshold iteration, fresh process', f'{t:.2f} s, peak RSS {peak:.0f} MiB '
+            f'(before it {before:.0f})', '-', f'one DPP canonicalisation: {t_dpp:.2f} s, {peak_dpp:.0f} MiB; '
+            f'costs agree within {abs(cost - cost_dpp) / cost:.0e}')
+
+
 def collect(quick=False):
     """The rows (figure, value, budget, baseline) of this benchmark."""
     from phev_core.quasi_static import fit_quasi_static_model
@@ -140,6 +176,7 @@ def collect(quick=False):
     agree = float(np.max(np.abs(naive[finite] - fast.cost_to_go[0][finite]))) if finite.any() else math.nan
     rows.append(('DP baseline: plain loops, M = 40', f'{naive_time:.2f} s', '-',
                  f'compiled, M = 40: {fast_time:.3f} s ({naive_time / fast_time:.0f}x), J_0 agrees within {agree:.1e} EUR'))
+    rows.append(canonicalisation_row())
     rows.append(hindsight_row(model))
     start = time.perf_counter()
     for method in PLANNER_METHODS:
