@@ -179,7 +179,8 @@ def full_stack(duration_s, record):
                 Parameter('use_sim_time', value=True)]))
         nodes.append(PlannerNode(context=context, parameter_overrides=[
             Parameter('scenario', value=str(ROOT / 'bags' / 'hilly_cd' / 'scenario.yaml'))]))
-        nodes.append(EcmsNode(context=context))
+        nodes.append(EcmsNode(context=context, parameter_overrides=[
+            Parameter('command_subscribers', value=2 if record else 1)]))
         plant = PlantNode(context=context, parameter_overrides=[
             Parameter('trip_bag', value=str(ROOT / 'bags' / 'hilly_cd' / 'trip_024')),
             Parameter('initial_soc', value=0.4), Parameter('max_duration_s', value=float(duration_s)),
@@ -236,7 +237,7 @@ def separate_processes(duration_s, domain=231):
     processes = [start('phev_bringup', 'recorder', f'out:={out}', 'use_sim_time:=true'),
                  start('phev_planner', 'planner_node', f"scenario:={ROOT / 'bags' / 'hilly_cd' / 'scenario.yaml'}",
                        'use_sim_time:=true'),
-                 start('phev_ecms', 'ecms_node', 'use_sim_time:=true')]
+                 start('phev_ecms', 'ecms_node', 'use_sim_time:=true', 'command_subscribers:=2')]
     plant = start('phev_plant_sim', 'plant_node', f"trip_bag:={ROOT / 'bags' / 'hilly_cd' / 'trip_024'}",
                   'initial_soc:=0.4', f'max_duration_s:={float(duration_s)}', 'state_subscribers:=2')
     try:

@@ -223,3 +223,15 @@ def test_evaluation_and_report(fleet):
     for figure in ('fig_fleet_savings_hist.png', 'fig_fleet_savings_cdf.png'):
         assert (fleet / figure).stat().st_size > 5000
     shutil.rmtree(fleet / 'results')
+
+
+def test_unknown_plan_methods_are_named_in_one_line(tmp_path):
+    from ament_index_python.packages import get_package_prefix
+
+    for package, name, args in (('phev_fleet', 'fleet_plan', ['--fleet', str(tmp_path)]),
+                                ('phev_planner', 'plan', ['--scenario', 'x.yaml', '--out', str(tmp_path / 'p')])):
+        executable = Path(get_package_prefix(package)) / 'lib' / package / name
+        result = subprocess.run([str(executable), *args, '--methods', 'detailed,convexx'], capture_output=True,
+                                text=True, timeout=120)
+        assert result.returncode == 2 and 'Traceback' not in result.stderr
+        assert f"{name}: error: --methods: methods = 'detailed,convexx': unknown ['convexx']" in result.stderr

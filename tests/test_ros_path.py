@@ -91,7 +91,8 @@ def run_stack(inputs, mode, domain, run_dir):
     plant = start('phev_plant_sim', 'plant_node', domain, '-p', f'trip_bag:={bag}', '-p', f'mode:={mode}',
                   '-p', 'initial_soc:=0.40', '-p', 'state_subscribers:=2')
     recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', f'use_sim_time:={sim_time}')
-    ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', f'use_sim_time:={sim_time}')
+    ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', f'use_sim_time:={sim_time}',
+                 '-p', 'command_subscribers:=2')
     time.sleep(1.0)                                   # the ECMS is up long before the plan exists
     planner = start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}',
                     '-p', f'use_sim_time:={sim_time}')

@@ -130,7 +130,7 @@ def _run_one(spec, progress, stop):
 
     law = RUN_STRATEGIES[spec.strategy].law
     shared = shared_parameters()
-    ecms_parameters = {**shared.get('ecms', {}), 'strategy': law, 'vehicle': spec.vehicle}
+    ecms_parameters = {**shared.get('ecms', {}), 'strategy': law, 'vehicle': spec.vehicle, 'command_subscribers': 2}
     if spec.kp is not None:
         ecms_parameters['kp'] = spec.kp
     if spec.ki is not None:

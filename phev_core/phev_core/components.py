@@ -28,9 +28,8 @@ def cell_current_many(ocv, power, cells, resistance):
         return np.where(disc >= 0, (ocv - np.sqrt(disc)) / (2.0 * resistance), np.nan)
 
 
-def pack_power(ocv, current, cells, resistance):
-    """Pack power delivered at cell current ``current`` (Eq. 10), P = n (V I - R I^2)."""
-    return cells * (ocv * current - resistance * current * current)
+# Eq. 10's pack power: the compiled kernel, for floats and numpy arrays alike
+pack_power = compiled.pack_power
 
 
 def battery_power_limits(ocv, cells, resistance, current_min, current_max, minimum=min):

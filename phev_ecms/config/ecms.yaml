@@ -13,3 +13,4 @@ ecms:
     decision_period_s: 2.0
     cdcs_lambda0: -4.6           # lambda0 of the detailed plans on the real routes (-4.4..-4.7)
     final_soc: 0.30
+    command_subscribers: 1       # 2 when a recorder records the run: answer states once both readers match

@@ -7,8 +7,11 @@ flag. Time is the state's stamp, so the node works alike in lockstep (sim time) 
 realtime.
 
 Start: the command publisher is created once the node has a usable plan (or, for CDCS,
-at once); a plant starts its trip only when it sees that publisher, so the plan is used
-from the first step in any start order. Without a usable plan after ``plan_wait_s``
+at once), and the state subscription once that publisher has matched
+``command_subscribers`` readers (the plant, plus a recorder); a plant waiting for its
+state subscribers starts its trip only then, so the plan is used from the first step in
+any start order and every command reaches the recorder too (a command published before
+the publisher had matched a late reader would be lost to it: volatile QoS). Without a usable plan after ``plan_wait_s``
 (none, another route, the wrong method, a malformed plan: refused with the reason) it
 answers with CDCS, flags every command and logs once, and switches to the plan when a
 valid one arrives; a later bad plan is refused and the last valid one kept. A state with NaN or out-of-range fields, or older than the last
@@ -43,6 +46,8 @@ PARAMETERS = (
     ('cdcs_lambda0', -4.6, 'lambda0 of CDCS when no plan gives one, EUR per unit SoC', (-1000.0, 0.0), True),
     ('final_soc', 0.30, 'x_f of CDCS when no plan gives one', (0.0, 1.0), True),
     ('plan_wait_s', 10.0, 'wait this long for a plan before answering states with CDCS (flagged)', (0.0, 3600.0), True),
+    ('command_subscribers', 1, 'command readers to be matched before states are taken: the plant, plus 1 for a '
+     'recorder', (1, 16), True),
 )
 
 
@@ -89,19 +94,25 @@ class EcmsNode(Node):
         # first state is answered with the plan, whatever the start order of the nodes.
         self.command_pub = None
         self.create_subscription(DischargePlan, topics.PLAN.name, self.on_plan, topics.PLAN.qos_profile())
-        self.create_subscription(PlantState, topics.STATE.name, self.on_state, topics.STATE.qos_profile())
+        self.steady = SteadyClock(clock_type=ClockType.STEADY_TIME)
+        self.match_timer = None
         self.out = PowertrainCommand()
         self.get_logger().info(f"strategy {self.strategy}, kp {self.kp}, ki {self.ki}")
         if self.law is FALLBACK_LAW:
             self.become_ready()
         else:
-            self.plan_timer = self.create_timer(get('plan_wait_s'), self.on_plan_wait,
-                                                clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
+            self.plan_timer = self.create_timer(get('plan_wait_s'), self.on_plan_wait, clock=self.steady)
 
     def become_ready(self):
         if self.command_pub is None:
             self.command_pub = self.create_publisher(PowertrainCommand, topics.COMMAND.name,
                                                      topics.COMMAND.qos_profile())
+            self.match_timer = self.create_timer(0.01, self.subscribe_states_when_matched, clock=self.steady)
+
+    def subscribe_states_when_matched(self):
+        if self.command_pub.get_subscription_count() >= self.get_parameter('command_subscribers').value:
+            self.match_timer.cancel()
+            self.create_subscription(PlantState, topics.STATE.name, self.on_state, topics.STATE.qos_profile())
 
     def on_plan_wait(self):
         self.plan_timer.cancel()
@@ -142,10 +153,7 @@ class EcmsNode(Node):
         self.get_logger().info(f"using {plan.method} plan for {plan.route_id} ({plan.route.segments} segments)")
         self.become_ready()
 
-    def on_state(self, msg):
-        if self.command_pub is None:       # not ready: no plan yet and plan_wait_s not over
-            self.log_once('state received before the plan: not answered until ready')
-            return
+    def on_state(self, msg):       # subscribed once ready (subscribe_states_when_matched)
         self.states += 1
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         problem = state_problem(msg, self.gears)

@@ -71,6 +71,15 @@ PLANNER_METHODS = {method.name: method for method in (
 assert set(PLANNER_METHODS) == set(PLAN_METHODS), 'every plan method needs a planner method'
 
 
+def parse_methods(text, option='--methods'):
+    """The method names of a comma-separated option value; InputError naming the unknown ones."""
+    methods = [m.strip() for m in text.split(',') if m.strip()]
+    unknown = [m for m in methods if m not in PLANNER_METHODS]
+    if unknown or not methods:
+        raise InputError(option, 'methods', text, f"unknown {unknown}; expected some of {sorted(PLANNER_METHODS)}")
+    return methods
+
+
 def compute_plan(model, route, initial_soc, final_soc, method, soc_points=400, log=None, start_position_m=0.0):
     """Plan ``method`` on ``route`` (from ``start_position_m``, for re-planning) and SoC window."""
     if method not in PLANNER_METHODS:

@@ -55,15 +55,15 @@ def plan_items(fleet, methods, manifest=None):
 
 
 def main(argv=None):
-    from phev_core.plan import PLAN_METHODS
+    from phev_core.errors import InputError
+    from phev_planner.methods import parse_methods
 
     args = build_parser().parse_args(argv)
     fleet = Path(args.fleet)
-    methods = [m.strip() for m in args.methods.split(',') if m.strip()]
-    unknown = [m for m in methods if m not in PLAN_METHODS]
-    if unknown or not methods:
-        print(f"fleet_plan: error: --methods {args.methods!r}: unknown {unknown}; use {list(PLAN_METHODS)}",
-              file=sys.stderr)
+    try:
+        methods = parse_methods(args.methods)
+    except InputError as error:
+        print(f"fleet_plan: error: {error}", file=sys.stderr)
         return 2
     manifest = store.read_table(fleet / store.MANIFEST)
     if not manifest:

@@ -10,7 +10,7 @@ from pathlib import Path
 from phev_core.errors import InputError
 from phev_core.quasi_static import fit_quasi_static_model
 from phev_core.vehicle import default_vehicle_path, load_vehicle
-from phev_planner.methods import PLANNER_METHODS, compute_plan
+from phev_planner.methods import compute_plan, parse_methods
 from phev_planner.scenario_route import fit_scenario_route
 
 
@@ -30,11 +30,10 @@ def build_parser():
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    methods = [m.strip() for m in args.methods.split(',') if m.strip()]
-    unknown = [m for m in methods if m not in PLANNER_METHODS]
-    if unknown or not methods:
-        print(f"plan: error: --methods = {args.methods!r}: unknown {unknown}; expected some of {sorted(PLANNER_METHODS)}",
-              file=sys.stderr)
+    try:
+        methods = parse_methods(args.methods)
+    except InputError as error:
+        print(f"plan: error: {error}", file=sys.stderr)
         return 2
     log = (lambda text: None) if args.quiet else (lambda text: print(f"  {text}", flush=True))
     try:
