@@ -8,17 +8,22 @@ from phev_core.quasi_static import FUEL_PRICE_EUR_PER_L, FUEL_DENSITY_KG_PER_L
 from test_hostile_files import tiny_run_bag
 
 
+def report_of(out, runs):
+    """The report of run bags made from {trip: {strategy: (final SoC, fuel kg)}}, lambda0 -4.7, x_f 0.30."""
+    for trip, strategies in runs.items():
+        for strategy, (soc, fuel) in strategies.items():
+            tiny_run_bag(out / 'runs' / f'{trip}_{strategy}', 'route', f'{trip}_{strategy}', trip=trip,
+                         final_soc=soc, fuel_kg=fuel, lambda0=-4.7, final_soc_target=0.30)
+    return report(out)
+
+
 def test_fuel_is_balanced_to_x_f_and_a_run_below_x_f_leaves_its_trip_out(tmp_path):
     out = tmp_path / 'out'
     runs = {   # trip: {strategy: (final SoC, fuel kg)}
         'trip_a': {'cdcs': (0.300, 1.000), 'soc_ref_detailed': (0.310, 0.950), 'cost_to_go': (0.297, 0.960)},
         'trip_b': {'cdcs': (0.302, 1.100), 'soc_ref_detailed': (0.300, 1.040), 'cost_to_go': (0.280, 0.900)},
     }
-    for trip, strategies in runs.items():
-        for strategy, (soc, fuel) in strategies.items():
-            tiny_run_bag(out / 'runs' / f'{trip}_{strategy}', 'route', f'{trip}_{strategy}', trip=trip,
-                         final_soc=soc, fuel_kg=fuel, lambda0=-4.7, final_soc_target=0.30)
-    text, figures, table = report(out)
+    text, figures, table = report_of(out, runs)
     # by hand: 4.7 EUR per unit SoC at 1.75 EUR/l and 0.745 kg/l is 4.7 / 2.349 = 2.0009 kg per unit SoC
     kg_per_soc = 4.7 / (FUEL_PRICE_EUR_PER_L / FUEL_DENSITY_KG_PER_L)
     corrected = {f.name: f.fuel_corrected_kg for f in figures}
@@ -38,11 +43,7 @@ def test_a_strategy_below_x_f_on_every_trip_is_flagged_and_takes_no_trip_out(tmp
         'trip_a': {'cdcs': (0.300, 1.000), 'soc_ref_detailed': (0.300, 0.950), 'cost_to_go': (0.290, 0.930)},
         'trip_b': {'cdcs': (0.300, 1.100), 'soc_ref_detailed': (0.301, 1.040), 'cost_to_go': (0.288, 1.000)},
     }
-    for trip, strategies in runs.items():
-        for strategy, (soc, fuel) in strategies.items():
-            tiny_run_bag(out / 'runs' / f'{trip}_{strategy}', 'route', f'{trip}_{strategy}', trip=trip,
-                         final_soc=soc, fuel_kg=fuel, lambda0=-4.7, final_soc_target=0.30)
-    text, figures, table = report(out)
+    text, figures, table = report_of(out, runs)
     kg_per_soc = 4.7 / (FUEL_PRICE_EUR_PER_L / FUEL_DENSITY_KG_PER_L)
     assert all(row['runs'] == 2 for row in table.values())          # both trips stay in the table
     # its deficit is charged at the plan's marginal cost: 0.010 and 0.012 of SoC
