@@ -235,3 +235,15 @@ def test_unknown_plan_methods_are_named_in_one_line(tmp_path):
                                 text=True, timeout=120)
         assert result.returncode == 2 and 'Traceback' not in result.stderr
         assert f"{name}: error: --methods: methods = 'detailed,convexx': unknown ['convexx']" in result.stderr
+
+
+def test_planner_node_names_a_bad_commuter_in_one_line(fleet):
+    from ament_index_python.packages import get_package_prefix
+
+    executable = Path(get_package_prefix('phev_planner')) / 'lib' / 'phev_planner' / 'planner_node'
+    for route_id, expected in (('c000077', f"route_id = 'c000077': no such commuter in the fleet {fleet}"),
+                               ('x12', "route_id = 'x12': expected a commuter id like 'c000123'")):
+        result = subprocess.run([str(executable), '--ros-args', '-p', f'fleet:={fleet}', '-p', f'route_id:={route_id}'],
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode != 0 and 'Traceback' not in result.stderr
+        assert expected in result.stderr.strip().splitlines()[-1]
