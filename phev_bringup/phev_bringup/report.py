@@ -26,6 +26,7 @@ import yaml
 
 from phev_bringup.runner import BOUNDS_DIR, RUN_STRATEGIES
 from phev_core import topics
+from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_per_unit_soc, misses_target
 from phev_core.errors import InputError
 from phev_core.plan import METHOD_BY_ID
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, energy_cost_eur
@@ -202,7 +203,6 @@ def read_run(bag_dir, capacity_ah=None):
     return figures
 
 
-SOC_TARGET_TOLERANCE = 0.005
 
 
 def charge_balance(runs):
@@ -213,11 +213,11 @@ def charge_balance(runs):
     factor in kg per unit SoC (nan without a plan)."""
     lambdas = [r.plan_lambda0 for r in runs if r.plan_method == 'detailed' and math.isfinite(r.plan_lambda0)] or \
               [r.plan_lambda0 for r in runs if math.isfinite(r.plan_lambda0) and r.plan_lambda0 < 0]
-    factor = abs(lambdas[0]) / FUEL_PRICE_EUR_PER_KG if lambdas else math.nan
+    factor = kg_per_unit_soc(lambdas[0]) if lambdas else math.nan
     for r in runs:
         if r.complete and math.isfinite(factor) and math.isfinite(r.final_soc_target):
-            r.fuel_corrected_kg = r.fuel_kg + (r.final_soc_target - r.final_soc) * factor
-            r.misses_target = r.final_soc < r.final_soc_target - SOC_TARGET_TOLERANCE
+            r.fuel_corrected_kg = fuel_at_target(r.fuel_kg, r.final_soc, r.final_soc_target, factor)
+            r.misses_target = misses_target(r.final_soc, r.final_soc_target)
     return factor
 
 

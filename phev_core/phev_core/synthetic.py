@@ -310,15 +310,14 @@ def driving_statistics(trips, road=None):
 
 def real_trips(folder):
     """Every trip of the real (not synthetic) scenarios under ``folder`` (a bags/ folder)."""
-    import yaml
-
+    from phev_core.scenario import load_scenario
     from phev_core.trip_bag import read_trip_bag
 
     trips = []
-    for scenario in sorted(Path(folder).glob('*/scenario.yaml')):
-        data = yaml.safe_load(scenario.read_text())
-        if not data.get('synthetic'):
-            trips += [read_trip_bag(scenario.parent / name) for name in data['training'] + data['validation']]
+    for path in sorted(Path(folder).glob('*/scenario.yaml')):
+        scenario = load_scenario(path)
+        if not scenario.synthetic:
+            trips += [read_trip_bag(bag) for bag in scenario.training + scenario.validation]
     return trips
 
 

@@ -2,36 +2,29 @@
 strategy with the library plant (compiled loop, no ROS), plus the hindsight bound, and the
 charge-balanced comparison against CDCS as the commute report does it: fuel corrected to
 x_f with the detailed plan's marginal cost of charge, only trips every strategy completed
-within SOC_TARGET_TOLERANCE of x_f (like-for-like), misses flagged.
+within phev_core.charge_balance.SOC_TARGET_TOLERANCE of x_f (like-for-like), misses flagged.
+Unlike the commute report, a strategy that misses x_f on every trip of a commuter takes
+those trips out here too (the report keeps it in the table, flagged).
 """
 
-import functools
 import math
 import time
 from pathlib import Path
 
 STRATEGIES = (('cdcs', None), ('soc_reference', 'detailed'), ('cost_to_go_pi', 'dp'))
-SOC_TARGET_TOLERANCE = 0.005           # as phev_bringup's report
-
-
-@functools.lru_cache(maxsize=1)
-def vehicle_model():
-    """The Table 1 vehicle's quasi-static model, fitted once per worker process."""
-    from phev_core.quasi_static import fit_quasi_static_model
-    from phev_core.vehicle import default_vehicle_path, load_vehicle
-    return fit_quasi_static_model(load_vehicle(default_vehicle_path()))
 
 
 def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     """(run rows, summary rows) of one commuter. ``plan_paths``: method -> plan bag (relative to ``fleet``)."""
     from phev_core.plan import load_plan
-    from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG
+    from phev_core.charge_balance import kg_per_unit_soc
     from phev_core.scenario import load_scenario
     from phev_core.trip_bag import read_trip_bag
     from phev_ecms.controller import EcmsController
     from phev_ecms.ecms import ECMS
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_plant_sim.plant import PlantConfig, simulate
+    from phev_fleet.ray_support import vehicle_model
     from phev_planner.hindsight import hindsight_bound
 
     start = time.perf_counter()
@@ -40,7 +33,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     plans = {method: load_plan(Path(fleet) / path) for method, path in plan_paths.items()}
     if 'detailed' not in plans:
         raise ValueError(f"{commuter['commuter_id']}: no detailed plan (the charge balance needs its lambda0)")
-    kg_per_soc = abs(plans['detailed'].lambda0) / FUEL_PRICE_EUR_PER_KG
+    kg_per_soc = kg_per_unit_soc(plans['detailed'].lambda0)
     settings = LawSettings(final_soc=scenario.final_soc)
     runs = []
     for bag in scenario.validation[:trips]:
@@ -63,9 +56,11 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
 
 
 def _run_row(commuter, trip, strategy, fuel, final_soc, ah, target, kg_per_soc, seconds):
+    from phev_core.charge_balance import fuel_at_target, misses_target
+
     return dict(commuter_id=commuter['commuter_id'], trip=trip, strategy=strategy, fuel_kg=fuel, final_soc=final_soc,
-                ah_throughput=ah, fuel_at_xf_kg=fuel + (target - final_soc) * kg_per_soc,
-                misses_target=final_soc < target - SOC_TARGET_TOLERANCE, seconds=seconds)
+                ah_throughput=ah, fuel_at_xf_kg=fuel_at_target(fuel, final_soc, target, kg_per_soc),
+                misses_target=misses_target(final_soc, target), seconds=seconds)
 
 
 def summarise(commuter, runs, seconds):

@@ -6,6 +6,7 @@ reason (never fatal to the others); a task whose worker dies is retried by Ray
 one line per completion on stderr with the rate and the ETA.
 """
 
+import functools
 import os
 import sys
 import time
@@ -28,6 +29,15 @@ def start_ray(args):
     else:
         ray.init(num_cpus=args.cpus, include_dashboard=False, log_to_driver=False)
     return ray
+
+
+@functools.lru_cache(maxsize=1)
+def vehicle_model():
+    """The Table 1 vehicle's quasi-static model, fitted once per worker process and shared
+    by every task the worker runs (plans and evaluations)."""
+    from phev_core.quasi_static import fit_quasi_static_model
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
+    return fit_quasi_static_model(load_vehicle(default_vehicle_path()))
 
 
 def guarded(function):

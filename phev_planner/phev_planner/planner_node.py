@@ -99,11 +99,16 @@ class PlannerNode(Node):
             f"published {plan.method} plan for {plan.route_id}: {plan.route.segments} segments, "
             f"predicted cost {plan.predicted_cost_eur:.4f} EUR, {plan.size_bytes} bytes")
 
-    def check_request(self, request, route):
-        """The method of a request on ``route`` with its SoC window; InputError naming the field."""
+    @staticmethod
+    def request_method(request):
         method = METHOD_BY_ID.get(request.method)
         if method is None:
             raise InputError('request', 'method', request.method, f"expected one of {sorted(METHOD_BY_ID)}")
+        return method
+
+    def check_request(self, request, route):
+        """The method of a request on ``route`` with its SoC window; InputError naming the field."""
+        method = self.request_method(request)
         v = self.model.vehicle
         for name in ('soc', 'final_soc'):
             value = getattr(request, name)
@@ -121,12 +126,12 @@ class PlannerNode(Node):
         if self.fleet is None and route_id != self.route.route_id:
             raise InputError('request', 'route_id', route_id, f"this planner serves {self.route.route_id!r}")
         route = self.route
-        if self.fleet is not None:
+        # the store is read for another commuter, or at the route's start (a request for the
+        # stored plan); a re-plan of this node's own route from mid-route needs none of it
+        if self.fleet is not None and (route_id != self.route.route_id or request.position_m == 0.0):
             from phev_planner.plan_store import stored_or_computed_plan
 
-            method = METHOD_BY_ID.get(request.method)
-            if method is None:
-                raise InputError('request', 'method', request.method, f"expected one of {sorted(METHOD_BY_ID)}")
+            method = self.request_method(request)
             stored, computed = stored_or_computed_plan(self.fleet, route_id, method, self.model, self.soc_points,
                                                        self.get_logger().info)
             window = (request.soc, request.final_soc) in ((0.0, 0.0), (stored.initial_soc, stored.final_soc))

@@ -31,13 +31,11 @@ def bag_size(path):
 
 def plan_commuter(item):
     """One commuter's plan for one method (a Ray task)."""
-    from phev_core.quasi_static import fit_quasi_static_model
-    from phev_core.vehicle import default_vehicle_path, load_vehicle
+    from phev_fleet.ray_support import vehicle_model
     from phev_planner.plan_store import stored_or_computed_plan
 
     row = dict(item['row'])
-    model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
-    plan, computed = stored_or_computed_plan(item['fleet'], row['commuter_id'], row['method'], model)
+    plan, computed = stored_or_computed_plan(item['fleet'], row['commuter_id'], row['method'], vehicle_model())
     return dict(row, status='ok', reason='', predicted_cost_eur=plan.predicted_cost_eur,
                 predicted_fuel_kg=plan.predicted_fuel_kg, solve_time_s=plan.solve_time_s,
                 size_bytes=bag_size(Path(item['fleet']) / item['path']), path=item['path'], skipped=not computed)

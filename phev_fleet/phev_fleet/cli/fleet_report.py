@@ -10,6 +10,7 @@ import statistics
 import sys
 from pathlib import Path
 
+from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 from phev_fleet import store
 
 LABELS = {'soc_reference': 'SoC-ref detailed', 'cost_to_go_pi': 'DP cost-to-go + PI', 'hindsight_bound': 'hindsight bound'}
@@ -83,7 +84,7 @@ def main(argv=None):
     lines = [f"# Fleet report: {fleet.name} (SYNTHETIC commuters)", '',
              f"{len(manifest)} commuters; {sum(r['status'] == 'ok' for r in index)} of {len(index)} plans ok; "
              f"{sum(r['status'] == 'ok' for r in status)} commuters evaluated. Savings: fuel corrected to x_f, "
-             "like-for-like over the trips every strategy completed within 0.005 of x_f, against CDCS. A commuter "
+             f"like-for-like over the trips every strategy completed within {SOC_TARGET_TOLERANCE} of x_f, against CDCS. A commuter "
              "whose charge-corrected CDCS fuel is not positive (trips that stay electric) has no percentage.", '',
              '## Fuel saving against CDCS, per commuter', '']
     # grams only where the percentage exists: on trips that stay electric under CDCS the
