@@ -118,3 +118,14 @@ def test_generator_matches_the_real_logs_per_road_class():
     ours, theirs = driving_statistics(synthetic, 'urban'), driving_statistics(real, 'urban')
     for key in ('stops_per_km', 'idle_share'):
         assert ours[key] == pytest.approx(theirs[key], rel=0.35), key
+
+
+def test_a_route_with_an_unknown_kind_of_road_is_named_in_one_line(tmp_path):
+    text = ROUTE.read_text().replace('road: rural', 'road: gravel', 1)
+    route = tmp_path / 'route.yaml'
+    route.write_text(text)
+    result = subprocess.run([str(SYNTH), '--route', str(route), '--out', str(tmp_path / 'out'), '--trips', '2'],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert f"{route}: sections[2].road = 'gravel': expected one of urban, rural, motorway" in result.stderr
+    assert not (tmp_path / 'out').exists()
