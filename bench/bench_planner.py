@@ -80,24 +80,27 @@ def naive_dp(problem):
 
 
 def hindsight_row(model):
-    """The hindsight-bound DP on one 48 km trip at 1 s stages (the comparison's bound), on
-    every core; baseline: the same on one thread."""
+    """The hindsight-bound DP on one 48 km trip at 1 s stages (the comparison's bound, on the
+    plant's physics with its shortcuts), on every core; baselines: the same on one thread,
+    and the bound as it was before (the planning model's physics, every state and control)."""
     import numba
 
     from phev_core.trip_bag import read_trip_bag
     from phev_planner.hindsight import hindsight_bound
 
     trip = read_trip_bag(ROOT / 'bags' / 'gothenburg_commute' / 'synthetic_00')
+    cores = numba.config.NUMBA_NUM_THREADS
     times = {}
-    for threads in (numba.config.NUMBA_NUM_THREADS, 1):
+    for label, threads, options in (('bound', cores, {}), ('one thread', 1, {}),
+                                    ('before', cores, dict(physics='model', shortcuts=False))):
         numba.set_num_threads(threads)
         start = time.perf_counter()
-        bound = hindsight_bound(model, trip, 0.85, 0.30)
-        times[threads] = time.perf_counter() - start
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    cores = numba.config.NUMBA_NUM_THREADS
-    return (f'hindsight-bound DP, {trip.length_m / 1000:.0f} km trip, {bound.stages} stages of 1 s',
-            f'{times[cores]:.1f} s on {cores} threads', '< 10 s', f'one thread: {times[1]:.1f} s')
+        bound = hindsight_bound(model, trip, 0.85, 0.30, **options)
+        times[label] = time.perf_counter() - start
+    numba.set_num_threads(cores)
+    return (f'hindsight-bound DP (plant physics), {trip.length_m / 1000:.0f} km trip, {bound.stages} stages of 1 s',
+            f"{times['bound']:.1f} s on {cores} threads", '< 10 s (moonshot < 3 s)',
+            f"one thread: {times['one thread']:.1f} s; before (model physics, no shortcuts): {times['before']:.1f} s")
 
 
 CANONICALISATION_CHILD = """

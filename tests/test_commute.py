@@ -65,19 +65,25 @@ def test_report_numbers_match_the_bags(commute_run):
     out, stdout = commute_run
     text = (out / 'report.md').read_text()
     assert 'SoC-ref detailed' in text and 'CDCS' in text and 'fuel at x_f vs CDCS' in text
-    assert 'model vs plant: fuel, Ah' in text          # the quasi-static model along each run
+    assert 'model vs plant: fuel, Ah, net SoC drop' in text          # the quasi-static model along each run
     for png in ('fig_speed.png', 'fig_soc_reference.png', 'fig_soc.png'):
         assert (out / png).stat().st_size > 10000
     # the hindsight bound: a row of the table and of the CSV, from out/bounds (the DP on the 40 s driven)
     bound = yaml.safe_load((out / 'bounds' / 'trip_024.json').read_text())
-    assert bound['stages'] == 40 and bound['final_soc'] >= 0.30 and 'hindsight bound (DP, trip as driven)' in text
+    assert bound['stages'] == 40 and bound['final_soc'] >= 0.30 and 'hindsight bound (DP on the plant physics' in text
+    # the constant-lambda oracle: a row too, from out/oracle, and its lambda* in the price-of-charge table
+    oracle = yaml.safe_load((out / 'oracle' / 'trip_024.json').read_text())
+    assert 'constant-lambda oracle' in text and '## Price of charge' in text and f"{oracle['lambda_star']:.3f}" in text
+    assert "share of the oracle's fuel saving" in text
     csv_rows = (out / 'report.csv').read_text().splitlines()[1:]
-    assert len(csv_rows) == 6
+    assert len(csv_rows) == 7
     bound_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_hindsight_bound'))
     assert float(bound_row[6]) == pytest.approx(bound['ah_throughput'], rel=1e-6)
+    oracle_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_constant_lambda_oracle'))
+    assert float(oracle_row[7]) == pytest.approx(oracle['fuel_kg'], rel=1e-6)
     for row in csv_rows:
         cells = row.split(',')
-        if cells[1] == 'hindsight_bound':
+        if cells[1] in ('hindsight_bound', 'constant_lambda_oracle'):
             continue
         info, topics = decoded(out / 'runs' / cells[0])
         states = topics['/phev/plant/state']

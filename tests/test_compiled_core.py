@@ -29,7 +29,8 @@ COUNTS = ('engine_starts', 'shortfall_steps', 'fault_steps', 'fault_count')
 @pytest.fixture(scope='module')
 def vehicle_and_model():
     vehicle = load_vehicle(default_vehicle_path())
-    return vehicle, fit_quasi_static_model(vehicle)
+    # the reference was recorded with Eq. 3 and Eq. 16 as printed (no conduction term)
+    return vehicle, fit_quasi_static_model(vehicle, conduction_term=False)
 
 
 def reference_trip(route, name):
@@ -97,24 +98,56 @@ def test_the_compiled_loop_and_the_python_loop_agree_bit_for_bit(vehicle_and_mod
         assert np.ptp(compiled.trace['soc']) > 0.005 and any(compiled.trace['engine_on']), name   # both sources used
 
 
-def test_the_compiled_dp_recursion_equals_its_array_form(vehicle_and_model):
+@pytest.mark.parametrize('physics', ['model', 'plant'])
+def test_the_compiled_dp_recursion_equals_its_array_form(vehicle_and_model, physics):
     """Every stage of the compiled backward recursion against DPProblem.stage_costs (the
-    array form the forward pass uses), on a real 5 min trip at 1 s stages."""
+    array form the forward pass uses), on a real 5 min trip at 1 s stages: on the planning
+    model, and on the plant's physics with the bound's reachable band and dominated
+    controls left out."""
     from phev_planner.dp import DPProblem
     from phev_planner.hindsight import driven_route
+    from phev_planner.plant_physics import PlantPhysics
     from phev_planner.segments import segment_inputs
 
     _, model = vehicle_and_model
     trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 300.0)
     route = driven_route(trip)
+    options = {} if physics == 'model' else dict(physics=PlantPhysics(model.vehicle), reachable_band=True,
+                                                 prune_dominated=True)
     problem = DPProblem(model, route, 0.34, 0.30, soc_points=300, margin=0.0, soc_range=(0.28, 0.36),
-                        inputs=segment_inputs(route, model, tolerance=np.inf))
+                        inputs=segment_inputs(route, model, tolerance=np.inf), **options)
     layers = problem.solve().cost_to_go_by_engine_state
     column = problem.grid[:, None]
     on = problem.engine_on_columns
+    first, _ = problem._band()
     for k in range(0, problem.inputs.count, 7):
         for entering in (0, 1):
             costs, _ = problem.stage_costs(k, column, layers[k + 1], entering)
             expected = np.minimum(costs[:, ~on].min(axis=1), costs[:, on].min(axis=1))
-            assert np.array_equal(layers[k, entering], expected), (k, entering)
+            band = slice(first[k], None)          # below it (no way to x_f) UNREACHABLE, as expected has it
+            assert np.array_equal(layers[k, entering, band], expected[band]), (k, entering)
+            assert np.all(expected[:first[k]] >= 1e6) and np.all(layers[k, entering, :first[k]] >= 1e6)
     assert (layers[0, 0] < 1e6).sum() > 50            # a real problem: many reachable states
+    assert physics == 'model' or first.max() > 0       # the band leaves states out
+
+
+def test_the_bounds_band_and_pruning_change_no_result(vehicle_and_model):
+    """The hindsight bound's shortcuts (phev_planner.dp: the band of states that can still
+    reach x_f, controls beaten in fuel and battery power left out) against the plain DP on
+    the plant's physics, 10 min of a real trip: the same optimal cost and trajectory."""
+    from phev_planner.dp import DPProblem
+    from phev_planner.hindsight import driven_route
+    from phev_planner.plant_physics import PlantPhysics
+    from phev_planner.segments import segment_inputs
+
+    _, model = vehicle_and_model
+    trip = trip_segment(read_trip_bag(BAGS / 'hilly_dc' / 'trip_101'), 600.0)
+    route = driven_route(trip)
+    inputs = segment_inputs(route, model, tolerance=np.inf)
+    solve = lambda **options: DPProblem(model, route, 0.40, 0.34, soc_points=1101, margin=0.0,
+                                        soc_range=(0.32, 0.43), inputs=inputs, physics=PlantPhysics(model.vehicle),
+                                        **options).solve()
+    plain, fast = solve(), solve(reachable_band=True, prune_dominated=True)
+    assert fast.forward_cost_eur == pytest.approx(plain.forward_cost_eur, rel=1e-12)
+    assert np.array_equal(fast.soc, plain.soc) and fast.fuel_kg == pytest.approx(plain.fuel_kg, rel=1e-12)
+    assert plain.fuel_kg > 0.02 and plain.soc[-1] <= 0.345          # both sources used, x_f binds

@@ -82,8 +82,11 @@ def test_scalar_path_matches_the_vectorised_one(model):
     data = ecms_core.ecms_data(model, 0.01, 2.0)
     for w, t in ((60.0, 30.0), (333.0, 120.0)):
         assert ecms_core.fuel_rate_and_slope(data, w, t)[0] == pytest.approx(float(model.fuel_rate(w, t)), rel=1e-12)
-        d0, d1, d2 = (table1(data, int(data[slot]), w) for slot in (ecms_core.E_D0, ecms_core.E_D1, ecms_core.E_D2))
-        assert (d0 * t + d1) * t + d2 == pytest.approx(float(model.motor_power(w, t)), rel=1e-12)
+        d0, d1, d2, d3 = (table1(data, int(data[slot]), w)
+                          for slot in (ecms_core.E_D0, ecms_core.E_D1, ecms_core.E_D2, ecms_core.E_D3))
+        for torque in (t, -t):
+            assert (d0 * torque + d1) * torque + d2 + d3 * abs(torque) == pytest.approx(
+                float(model.motor_power(w, torque)), rel=1e-12)
     power, v = 25e3, model.vehicle
     current = cell_current(model.a0 * 0.5 + model.a1, power, v.cells_in_series, v.cell_resistance)
     assert -current / v.cell_capacity_c == pytest.approx(float(model.soc_rate(power, 0.5)), rel=1e-12)

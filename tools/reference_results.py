@@ -52,7 +52,7 @@ def main(argv=None):
     from phev_plant_sim.plant import PlantConfig, simulate
 
     vehicle = load_vehicle(default_vehicle_path())
-    model = fit_quasi_static_model(vehicle)
+    model = fit_quasi_static_model(vehicle, conduction_term=False)   # the model the reference was recorded with
     commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip()
     runs = []

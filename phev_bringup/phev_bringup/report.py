@@ -10,9 +10,12 @@ the plan's compute time and size from its /phev/plan message. Per strategy: Ah a
 summed over the validation trips, final SoC and C-rate averaged, as in Table 3, and each
 strategy's change against CDCS in %.
 
-The hindsight bound (out/bounds, written by the commute runner): the DP on each
-validation trip as driven, on the quasi-static model; a row of the table over the same
-trips, and for each strategy the share of the bound's saving against CDCS it realises.
+Two yardsticks, written by the commute runner, each a row of the table over the same
+trips: the hindsight bound (out/bounds: the DP on each validation trip as driven, costed
+with the plant's own physics, phev_planner.plant_physics) and the constant-lambda oracle
+(out/oracle: the ECMS in the plant with the one constant lambda* that ends the trip at
+x_f, phev_ecms.oracle). For each strategy the share of each one's saving against CDCS
+it realises, and the plans' lambda0 beside the trips' lambda*.
 """
 
 import csv
@@ -24,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from phev_bringup.runner import BOUNDS_DIR, RUN_STRATEGIES
+from phev_bringup.runner import BOUNDS_DIR, ORACLE_DIR, RUN_STRATEGIES
 from phev_core import topics
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_per_unit_soc, misses_target
 from phev_core.errors import InputError
@@ -32,10 +35,13 @@ from phev_core.plan import METHOD_BY_ID
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, energy_cost_eur
 
 BOUND = 'hindsight_bound'
+ORACLE = 'constant_lambda_oracle'
+YARDSTICKS = (ORACLE, BOUND)
 STRATEGY_ORDER = tuple(RUN_STRATEGIES)
-TABLE_ORDER = STRATEGY_ORDER + (BOUND,)
+TABLE_ORDER = STRATEGY_ORDER + YARDSTICKS
 STRATEGY_LABELS = {**{name: strategy.label for name, strategy in RUN_STRATEGIES.items()},
-                   BOUND: 'hindsight bound (DP, trip as driven)'}
+                   ORACLE: 'constant-lambda oracle (lambda* in hindsight, no feedback)',
+                   BOUND: 'hindsight bound (DP on the plant physics, trip as driven)'}
 
 
 @dataclass
@@ -66,6 +72,9 @@ class RunFigures:
     capacity_ah: float = math.nan
     model_fuel_kg: float = math.nan        # the quasi-static model along this run's trajectory
     model_ah_throughput: float = math.nan
+    model_soc_drop: float = math.nan       # its net SoC drop (initial - final) there
+    plant_soc_drop: float = math.nan       # the plant's over the same steps
+    lambda_star: float = math.nan          # the oracle's constant lambda (EUR per unit SoC)
     jam: tuple = None            # (start s, end s, position m) of a disturbance
     after_jam: dict = field(default_factory=dict)
     trace: dict = field(default_factory=dict)
@@ -95,16 +104,14 @@ def model_figures(figures, arrays, vehicle_path):
     """The quasi-static model's fuel and Ah along the run's own trajectory: the step from
     state k to k+1 at state k's speed, gear, SoC and engine state with state k+1's engine
     state, torques and current (phev_plant_sim.model_check)."""
-    from phev_plant_sim.model_check import model_along
+    from phev_plant_sim.model_check import model_along_states
 
     if len(arrays['time']) < 3:
         return
     model, motor = vehicle_models(vehicle_path)
     dt = float(np.median(np.diff(arrays['time'])))
-    figures.model_fuel_kg, _, figures.model_ah_throughput = model_along(
-        model, motor, dt, arrays['motor_speed_radps'][:-1], arrays['gear'][:-1].astype(int), arrays['soc'][:-1],
-        arrays['engine_on'][:-1] > 0, arrays['engine_on'][1:] > 0, arrays['engine_torque_nm'][1:],
-        arrays['motor_torque_nm'][1:], arrays['battery_current_a'][1:])
+    (figures.model_fuel_kg, figures.model_soc_drop, figures.model_ah_throughput,
+     figures.plant_soc_drop) = model_along_states(model, motor, dt, arrays)
 
 
 def read_run(bag_dir, capacity_ah=None):
@@ -272,6 +279,28 @@ def read_bounds(out_dir, capacity_ah):
     return rows, missing
 
 
+def read_oracles(out_dir, capacity_ah):
+    """The constant-lambda oracle's runs of a comparison as rows like a run's."""
+    import json
+
+    folder = Path(out_dir) / ORACLE_DIR
+    rows = []
+    for path in sorted(folder.glob('*.json')) if folder.is_dir() else []:
+        try:
+            o = json.loads(path.read_text())
+            rows.append(RunFigures(
+                name=f"{o['trip']}_{ORACLE}", strategy=ORACLE, trip=o['trip'], complete=True,
+                ah_throughput=o['ah_throughput'], fuel_kg=o['fuel_kg'], final_soc=o['final_soc'],
+                mean_c_rate=o['mean_c_rate'], cost_eur=o['cost_eur'], engine_starts=o['engine_starts'],
+                speed_rms_kmh=o['speed_rms_kmh'], plan_solve_s=o['seconds'], final_soc_target=o['final_soc_target'],
+                plan_method='constant lambda', capacity_ah=capacity_ah, lambda_star=o['lambda_star'],
+                problem='' if o['within_tolerance'] else 'no constant lambda ends within the tolerance of x_f'))
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise InputError(path, 'oracle', str(path), f"not an oracle file ({type(error).__name__}: {error})") \
+                from None
+    return rows
+
+
 def summarise(runs, trips):
     """Per strategy: totals and means over the headline ``trips`` (like for like), the
     charge-corrected fuel (``charge_balance`` done), the per-trip change of corrected
@@ -296,22 +325,27 @@ def summarise(runs, trips):
             'cost_eur': sum(r.cost_eur for r in done),
             'engine_starts': sum(r.engine_starts for r in done),
             'speed_rms_kmh': float(np.sqrt(np.mean([r.speed_rms_kmh ** 2 for r in done]))),
-            'plan_solve_s': done[0].plan_solve_s if strategy != BOUND else sum(r.plan_solve_s for r in done),
+            'plan_solve_s': done[0].plan_solve_s if strategy not in YARDSTICKS else sum(r.plan_solve_s for r in done),
             'plan_bytes': done[0].plan_bytes,
         }
-    bound, cdcs = table.get(BOUND), table.get('cdcs')
-    if bound is not None and bound['runs'] < len(trips):
-        del table[BOUND]                    # not like for like: the report says which trips lack one
-        bound = None
+    for yardstick in YARDSTICKS:
+        if yardstick in table and table[yardstick]['runs'] < len(trips):
+            del table[yardstick]            # not like for like: the report says which trips lack one
+    bound, oracle, cdcs = table.get(BOUND), table.get(ORACLE), table.get('cdcs')
     for row in table.values():
-        row['bound_share_fuel'] = row['bound_share_ah'] = math.nan
-        if bound is not None and cdcs is not None:
+        row['bound_share_fuel'] = row['bound_share_ah'] = row['oracle_share_fuel'] = math.nan
+        if cdcs is None:
+            continue
+        if bound is not None:
             fuel_saving = cdcs['fuel_corrected_kg'] - bound['fuel_corrected_kg']
             ah_saving = cdcs['ah_throughput'] - bound['ah_throughput']
             if fuel_saving > 0:
                 row['bound_share_fuel'] = (cdcs['fuel_corrected_kg'] - row['fuel_corrected_kg']) / fuel_saving * 100
             if ah_saving > 0:
                 row['bound_share_ah'] = (cdcs['ah_throughput'] - row['ah_throughput']) / ah_saving * 100
+        if oracle is not None and cdcs['fuel_corrected_kg'] - oracle['fuel_corrected_kg'] > 0:
+            row['oracle_share_fuel'] = ((cdcs['fuel_corrected_kg'] - row['fuel_corrected_kg'])
+                                        / (cdcs['fuel_corrected_kg'] - oracle['fuel_corrected_kg']) * 100)
     return table
 
 
@@ -326,8 +360,9 @@ def format_table(table, scenario='', synthetic=False, flagged=()):
     lines = [title, '',
              '| strategy | runs | Ah throughput | fuel kg | fuel kg at x_f | final SoC (mean) | C-rate (mean) | cost EUR '
              '| engine starts | speed RMS km/h | plan s | plan bytes | fuel at x_f vs CDCS | per trip (mean +- sd) '
-             '| Ah vs CDCS | share of the bound\'s fuel saving | share of its Ah saving |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '| Ah vs CDCS | share of the oracle\'s fuel saving | share of the bound\'s fuel saving '
+             '| share of its Ah saving |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for strategy, row in table.items():
         fuel_change = f"{change(row['fuel_corrected_kg'], base['fuel_corrected_kg']):+.1f} %" if base else '-'
         ah_change = f"{change(row['ah_throughput'], base['ah_throughput']):+.1f} %" if base else '-'
@@ -338,8 +373,8 @@ def format_table(table, scenario='', synthetic=False, flagged=()):
                      f"| {row['ah_throughput']:.1f} | {row['fuel_kg']:.3f} | {row['fuel_corrected_kg']:.3f} "
                      f"| {row['final_soc']:.3f} | {row['c_rate']:.2f} | {row['cost_eur']:.3f} | {row['engine_starts']} "
                      f"| {row['speed_rms_kmh']:.2f} | {row['plan_solve_s']:.2f} | {row['plan_bytes']} "
-                     f"| {fuel_change} | {per_trip} | {ah_change} | {share(row['bound_share_fuel'])} "
-                     f"| {share(row['bound_share_ah'])} |")
+                     f"| {fuel_change} | {per_trip} | {ah_change} | {share(row['oracle_share_fuel'])} "
+                     f"| {share(row['bound_share_fuel'])} | {share(row['bound_share_ah'])} |")
     return '\n'.join(lines)
 
 
@@ -362,7 +397,8 @@ def targets_text(runs, table, trips):
         verdict = lambda value, target: ('-' if not math.isfinite(value) else
                                          f"{value:.0f} % ({'met' if value >= target else f'MISSED by {target - value:.0f} points'})")
         lines.append(f"- {STRATEGY_LABELS[strategy]}: beats CDCS on {beaten} of {len(mine)} trips"
-                     f"{'' if beaten == len(mine) else ' (MISSED)'}; share of the bound's fuel saving "
+                     f"{'' if beaten == len(mine) else ' (MISSED)'}; share of the oracle's fuel saving "
+                     f"{share(row['oracle_share_fuel'])}; share of the bound's fuel saving "
                      f"{verdict(row['bound_share_fuel'], 70)} (target >= 70 %), of its Ah saving "
                      f"{verdict(row['bound_share_ah'], 60)} (target >= 60 %)")
     if 'soc_ref_detailed' in table:
@@ -377,12 +413,36 @@ def targets_text(runs, table, trips):
     return '\n'.join(lines)
 
 
+def price_of_charge_text(runs, trips):
+    """The oracle's lambda* per trip beside each plan's lambda0 (EUR per unit SoC): a plan
+    whose lambda0 is less negative than lambda* prices charge too cheaply (spends it early)."""
+    oracles = sorted((r for r in runs if r.strategy == ORACLE), key=lambda r: r.trip)
+    if not oracles:
+        return ''
+    lines = ['', '', '## Price of charge (EUR per unit SoC)', '',
+             '| trip | oracle lambda* | oracle final SoC | ' + ' | '.join(
+                 f"{STRATEGY_LABELS[s]} lambda0" for s in STRATEGY_ORDER
+                 if any(r.strategy == s and math.isfinite(r.plan_lambda0) for r in runs)) + ' |']
+    planned = [s for s in STRATEGY_ORDER if any(r.strategy == s and math.isfinite(r.plan_lambda0) for r in runs)]
+    lines.append('|' + '---|' * (3 + len(planned)))
+    for o in oracles:
+        lambdas = []
+        for strategy in planned:
+            run = next((r for r in runs if r.strategy == strategy and r.trip == o.trip), None)
+            lambdas.append(f"{run.plan_lambda0:.3f}" if run is not None and math.isfinite(run.plan_lambda0) else '-')
+        lines.append(f"| {o.trip}{'' if o.trip in trips else ' (not in the table)'} | {o.lambda_star:.3f} "
+                     f"| {o.final_soc:.4f}{'' if not o.problem else ' (' + o.problem + ')'} | " + ' | '.join(lambdas) + ' |')
+    return '\n'.join(lines)
+
+
 def model_agreement(run):
-    """The quasi-static model's fuel and Ah along the run, against the plant's, in %."""
+    """The quasi-static model's fuel and Ah along the run against the plant's, in %, and its
+    net SoC drop minus the plant's (the quantity the planners trade)."""
     if not math.isfinite(run.model_fuel_kg):
         return '-'
     fuel = f"{change(run.model_fuel_kg, run.fuel_kg):+.1f} %" if run.fuel_kg > 0 else 'no fuel'
-    return f"{fuel}, {change(run.model_ah_throughput, run.ah_throughput):+.1f} %"
+    return (f"{fuel}, {change(run.model_ah_throughput, run.ah_throughput):+.1f} %, "
+            f"{run.model_soc_drop - run.plant_soc_drop:+.4f}")
 
 
 def share(value):
@@ -394,7 +454,7 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
     """report.md, report.csv and the figures; ``excluded`` and ``kg_per_soc`` as returned
     by ``headline_trips`` and ``charge_balance``."""
     out_dir = Path(out_dir)
-    flagged = systematic_misses([r for r in runs if r.strategy != BOUND])
+    flagged = systematic_misses([r for r in runs if r.strategy not in YARDSTICKS])
     text = format_table(table, scenario, synthetic, flagged)
     if flagged:
         text += '\n\nMISSES x_f ON EVERY TRIP (kept in the table over the same trips, fuel corrected from its final ' \
@@ -414,9 +474,10 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
     if bounds_missing:
         text += '\n\nNO HINDSIGHT BOUND for ' + '; '.join(f"{trip}: {why}" for trip, why in bounds_missing.items())
     text += targets_text(runs, table, [t for t in {r.trip for r in runs} if t not in excluded])
+    text += price_of_charge_text(runs, [t for t in {r.trip for r in runs} if t not in excluded])
     failed = [r for r in runs if not r.complete]
     details = ['', '## Runs', '', '| run | trip | km | min | fuel kg | final SoC | Ah | C-rate | cost EUR | starts '
-               '| speed RMS km/h | faults | model vs plant: fuel, Ah | status |',
+               '| speed RMS km/h | faults | model vs plant: fuel, Ah, net SoC drop | status |',
                '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in sorted(runs, key=lambda r: (r.trip, STRATEGY_ORDER.index(r.strategy) if r.strategy in STRATEGY_ORDER else 9)):
         details.append(f"| {r.name} | {r.trip} | {r.distance_km:.2f} | {r.duration_s / 60:.1f} | {r.fuel_kg:.3f} "
@@ -441,11 +502,20 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              f"{FUEL_PRICE_EUR_PER_KG:.2f} EUR/kg, lambda0 of the detailed plan ({kg_per_soc:.3f} kg per unit "
              "SoC here): the fuel that recharges a deficit (a surplus is credited); the % against CDCS use it.",
              "Hindsight bound: the DP (Sec. 3.2) on each validation trip exactly as driven (1 s stages, standstill "
-             "kept, the same quasi-static model and controls, restart fuel per start), evaluated on that model, "
-             "not on the plant (along the plant's own trajectories the model's fuel agrees within 0.1 % and its Ah "
-             "within 0.6-2.5 % on the shipped routes: "
-             "phev_plant_sim.model_check; per run in the table above). Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
-             "fuel at x_f and on Ah."]
+             "kept, restart fuel per start), each stage costed with the plant's own physics (fuel map, completed "
+             "motor loss map with the idle inverter, nonlinear OCV, aux and converter; phev_planner.plant_physics). "
+             "Its freedoms beyond a causal controller in the plant: the whole trip known, its own gear each second "
+             "(the plant follows its shift schedule; restricted to the plant's gears the bound burns 0.5-2 % more on "
+             "the shipped routes), a decision every 1 s (the ECMS decides the engine every 2 s), no engine torque "
+             "lag, the logged speed itself. Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
+             "fuel at x_f and on Ah.",
+             f"Constant-lambda oracle: the ECMS in the plant with one constant lambda per trip and no feedback, "
+             f"lambda* found by bisection so that the trip ends within 0.002 of x_f (phev_ecms.oracle; where a jump of "
+             f"the final SoC leaves no such lambda, the closest run above x_f, flagged in the price-of-charge table). "
+             f"Share of its saving = (CDCS - strategy) / (CDCS - oracle), on fuel at x_f.",
+             "Model vs plant (per run): the quasi-static planning model evaluated at the run's own operating points "
+             "(phev_plant_sim.model_check): its fuel and Ah against the plant's, and its net SoC drop minus the "
+             "plant's."]
     if failed:
         notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
     (out_dir / 'report.md').write_text(text + '\n' + '\n'.join(details + notes) + '\n')
@@ -454,7 +524,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
         writer.writerow(['run', 'strategy', 'trip', 'complete', 'distance_km', 'duration_s', 'ah_throughput',
                          'fuel_kg', 'final_soc', 'mean_c_rate', 'cost_eur', 'engine_starts', 'speed_rms_kmh',
                          'fault_steps', 'plan_solve_s', 'plan_bytes', 'problem', 'final_soc_target',
-                         'fuel_corrected_kg', 'misses_final_soc', 'model_fuel_kg', 'model_ah_throughput'])
+                         'fuel_corrected_kg', 'misses_final_soc', 'model_fuel_kg', 'model_ah_throughput',
+                         'model_soc_drop', 'plant_soc_drop', 'plan_lambda0', 'lambda_star'])
         for r in runs:
             number = lambda x: f'{x:.9g}'
             writer.writerow([r.name, r.strategy, r.trip, r.complete, number(r.distance_km), number(r.duration_s),
@@ -462,7 +533,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
                              number(r.cost_eur), r.engine_starts, number(r.speed_rms_kmh), r.fault_steps,
                              number(r.plan_solve_s), r.plan_bytes, r.problem, number(r.final_soc_target),
                              number(r.fuel_corrected_kg), r.misses_target, number(r.model_fuel_kg),
-                             number(r.model_ah_throughput)])
+                             number(r.model_ah_throughput), number(r.model_soc_drop), number(r.plant_soc_drop),
+                             number(r.plan_lambda0), number(r.lambda_star)])
     plot_figures(out_dir, runs)
     return text
 
@@ -498,7 +570,7 @@ def plot_figures(out_dir, runs):
 
     fig, ax = plt.subplots(figsize=(11, 5))
     colours = {'soc_ref_detailed': 'C0', 'soc_ref_simplified': 'C1', 'cost_to_go': 'C2', 'cdcs': 'C3',
-               'soc_ref_replan': 'C4', 'cost_to_go_pi': 'C5', BOUND: 'k'}
+               'soc_ref_replan': 'C4', 'cost_to_go_pi': 'C5', BOUND: 'k', ORACLE: 'C7'}
     for strategy in TABLE_ORDER:
         for index, run in enumerate(r for r in runs if r.strategy == strategy and r.trace):
             ax.plot(run.trace['position_km'], run.trace['soc'], color=colours.get(strategy, 'C6'), lw=0.9, alpha=0.8,
@@ -541,6 +613,7 @@ def report(out_dir, capacity_ah=None, scenario=''):
         raise InputError(runs_dir, 'route_id', routes, f"runs of different routes cannot share one table: {by_route}")
     never_ran = [name for name in manifest[1] if name not in {r.name for r in runs}] if manifest else []
     bounds, bounds_missing = read_bounds(out_dir, runs[0].capacity_ah)
+    bounds += read_oracles(out_dir, runs[0].capacity_ah)
     kg_per_soc = charge_balance(runs + bounds)
     trips, excluded = headline_trips(runs)
     table = summarise(runs + bounds, trips)

@@ -352,11 +352,16 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle=''):
 
 
 BOUNDS_DIR = 'bounds'
+ORACLE_DIR = 'oracle'
 
 
 def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_path, threads=1):
-    """One trip's hindsight bound (a worker process, its compiled DP on ``threads`` threads):
-    the bound's file, or the reason there is none."""
+    """One trip's yardsticks (a worker process, its compiled DP on ``threads`` threads): the
+    hindsight bound into ``out_path`` (or <trip>.error with the reason there is none) and
+    the constant-lambda oracle into the oracle folder beside. Returns (bound or None,
+    reason, oracle)."""
+    import json
+
     import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
@@ -364,30 +369,42 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     from phev_core.trip import trip_segment
     from phev_core.trip_bag import read_trip_bag
     from phev_core.vehicle import default_vehicle_path, load_vehicle
+    from phev_ecms.controller import EcmsController
+    from phev_ecms.ecms import ECMS
+    from phev_ecms.oracle import constant_lambda_oracle
+    from phev_plant_sim.plant import PlantConfig, simulate
     from phev_planner.hindsight import hindsight_bound
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
     trip = trip_segment(read_trip_bag(trip_path), max_duration_s)
+    name = Path(out_path).stem
+    config = PlantConfig(initial_soc=initial_soc)
+    oracle = constant_lambda_oracle(lambda law: simulate(model.vehicle, trip, EcmsController(ECMS(model), law), config),
+                                    final_soc, name)
+    oracle_path = Path(out_path).parent.parent / ORACLE_DIR / f"{name}.json"
+    oracle_path.parent.mkdir(parents=True, exist_ok=True)
+    oracle_path.write_text(json.dumps(oracle.as_dict()))
     try:
         bound = hindsight_bound(model, trip, initial_soc, final_soc)
     except (ValueError, InputError) as error:
         Path(out_path).with_suffix('.error').write_text(str(error) + '\n')
-        return None, str(error)
-    bound = replace(bound, trip=Path(out_path).stem)
+        return None, str(error), oracle
+    bound = replace(bound, trip=name)
     bound.save(out_path)
-    return bound, ''
+    return bound, '', oracle
 
 
 def bound_scenario(scenario, trips, out_dir, log=print, vehicle='', max_duration_s=0.0, jobs=2):
-    """The hindsight bound (phev_planner.hindsight) of every validation trip into
-    out_dir/bounds/<trip>.json, ``jobs`` trips at a time; a trip whose bound cannot be
-    computed gets <trip>.error with the reason (the report lists it)."""
+    """The yardsticks of every validation trip, ``jobs`` trips at a time: the hindsight bound
+    (phev_planner.hindsight) into out_dir/bounds/<trip>.json, a trip whose bound cannot be
+    computed gets <trip>.error with the reason (the report lists it); the constant-lambda
+    oracle (phev_ecms.oracle) into out_dir/oracle/<trip>.json."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     folder = Path(out_dir) / BOUNDS_DIR
     folder.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
-    log(f"hindsight bounds: {len(trips)} trips, {jobs} at a time")
+    log(f"hindsight bounds and constant-lambda oracles: {len(trips)} trips, {jobs} at a time")
     threads = max(1, (os.cpu_count() or 1) // max(1, min(jobs, len(trips))))     # the cores shared out
     with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context('spawn')) as pool:
         futures = {pool.submit(_bound_job, str(trip), scenario.initial_soc, scenario.final_soc, vehicle,
@@ -395,7 +412,11 @@ def bound_scenario(scenario, trips, out_dir, log=print, vehicle='', max_duration
                    for trip in trips}
         for done, future in enumerate(as_completed(futures), 1):
             name = futures[future]
-            bound, reason = future.result()
+            bound, reason, oracle = future.result()
+            log(f"  constant-lambda oracle {name}: lambda* {oracle.lambda_star:.3f} EUR per unit SoC, fuel "
+                f"{oracle.fuel_kg:.3f} kg, final SoC {oracle.final_soc:.4f}"
+                f"{'' if oracle.within_tolerance else ' (no constant lambda lands within 0.002 of x_f)'} "
+                f"({oracle.runs} runs, {oracle.seconds:.1f} s)")
             if bound is None:
                 log(f"  hindsight bound {name}: none ({reason})")
             else:

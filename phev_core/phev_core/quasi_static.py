@@ -10,9 +10,20 @@ The speed-dependent coefficients are fitted by least squares to the plant's maps
   single affine piece is 11 % low at full load (enrichment) and the ECMS then runs the
   engine at full load. Between map speeds the two neighbouring rows are interpolated
   linearly, which keeps the function convex in T at every speed.
-- motor electric power quadratic in torque per speed:   P = d0 T^2 + d1 T + d2   (Eq. 3)
+- motor electric power per speed:  P = d0 T^2 + d1 T + d3 |T| + d2   (Eq. 3 plus d3 |T|)
 - cell open-circuit voltage affine in SoC:              Voc = a0 x + a1          (Eq. 8)
-- simplified model, SoC rate quadratic in motor torque: xdot = b0 T^2 + b1 T + b2 (Eq. 16)
+- simplified model, SoC rate per speed: xdot = b0 T^2 + b1 T + b3 |T| + b2 (Eq. 16 plus b3 |T|)
+
+The |T| terms (d3 >= 0, b3 <= 0) are ours: the inverter's conduction loss grows with |T|
+(phev_core.components.MotorLossModel, k3 |T|), and a single quadratic through it over the
+full torque range overstates the power at light load by a constant 0.5-0.6 kW (3/16 of
+k3 T_max, the least-squares error of a parabola through |T|). Every second of standstill
+or engine-only driving was booked as that drain: the model's net SoC drop along the
+plant's own trajectories was 1-21 % above the plant's (docs/architecture.md, "Model vs
+plant"). With d3 the power is the max of two quadratics that meet at T = 0 (still convex,
+so the convex programs keep it as an epigraph, and each branch is a quadratic the ECMS
+solves in closed form). ``conduction_term=False`` fits Eq. 3 and Eq. 16 as printed (d3 =
+b3 = 0), the paper's model.
 
 Everything is vectorised over numpy arrays (the planner evaluates whole routes);
 ``ScalarModel`` is the plain-float fast path for 100 Hz use.
@@ -121,8 +132,8 @@ class FitReport:
 class QuasiStaticModel:
     """Eqs. 1-11 and 16 with coefficients fitted to a vehicle's maps."""
 
-    def __init__(self, vehicle, engine_speed, fuel_slopes, fuel_offsets, motor_speed, d0, d1, d2, a0, a1,
-                 b0, b1, b2, engine_max_torque, motor_max_torque, motor_min_torque, start_fuel_kg, report):
+    def __init__(self, vehicle, engine_speed, fuel_slopes, fuel_offsets, motor_speed, d0, d1, d2, d3, a0, a1,
+                 b0, b1, b2, b3, engine_max_torque, motor_max_torque, motor_min_torque, start_fuel_kg, report):
         self.vehicle = vehicle
         # fuel pieces per map speed: (speeds, pieces) arrays of slope [kg/s/N m] and offset [kg/s]
         self.engine_speed, self.fuel_slopes, self.fuel_offsets = engine_speed, fuel_slopes, fuel_offsets
@@ -137,9 +148,9 @@ class QuasiStaticModel:
             self.fuel_row_pieces.append(pieces)
             self.fuel_row_kinks.append([(o0 - o1) / (s1 - s0) for (s0, o0), (s1, o1) in zip(pieces, pieces[1:])])
         self.start_fuel_kg = start_fuel_kg
-        self.motor_speed, self.d0, self.d1, self.d2 = motor_speed, d0, d1, d2
+        self.motor_speed, self.d0, self.d1, self.d2, self.d3 = motor_speed, d0, d1, d2, d3
         self.a0, self.a1 = a0, a1
-        self.b0, self.b1, self.b2 = b0, b1, b2
+        self.b0, self.b1, self.b2, self.b3 = b0, b1, b2, b3
         self.engine_max_torque_table = engine_max_torque
         self.motor_max_torque_table = motor_max_torque
         self.motor_min_torque_table = motor_min_torque
@@ -209,20 +220,22 @@ class QuasiStaticModel:
         return out_s, out_o
 
     def motor_coefficients(self, motor_speed):
-        return tuple(np.interp(motor_speed, self.motor_speed, d) for d in (self.d0, self.d1, self.d2))
+        """(d0, d1, d2, d3) at each motor speed."""
+        return tuple(np.interp(motor_speed, self.motor_speed, d) for d in (self.d0, self.d1, self.d2, self.d3))
 
     def motor_power(self, motor_speed, motor_torque):
-        """Motor electric power [W] (Eq. 3)."""
-        d0, d1, d2 = self.motor_coefficients(motor_speed)
+        """Motor electric power [W] (Eq. 3 with the conduction term)."""
+        d0, d1, d2, d3 = self.motor_coefficients(motor_speed)
         t = np.asarray(motor_torque, float)
-        return d0 * t * t + d1 * t + d2
+        return d0 * t * t + d1 * t + d2 + d3 * np.abs(t)
 
-    def motor_torque_at_power(self, d0, d1, d2, power):
-        """Eq. 3 solved for the torque: the larger root of d0 T^2 + d1 T + d2 = power (P
-        rises with T over the motor's range: the vertex lies far on the generating side);
-        where even the least-power torque draws more, that torque, -d1 / 2 d0.
-        Array path of ``ScalarModel.motor_torque_at_power``."""
-        return (-d1 + np.sqrt(np.maximum(d1 * d1 - 4.0 * d0 * (d2 - power), 0.0))) / (2.0 * d0)
+    def motor_torque_at_power(self, d0, d1, d2, d3, power):
+        """Motor power solved for the torque: on the branch of the power's side of P(0) =
+        d2, the larger root of d0 T^2 + (d1 +- d3) T + d2 = power (P rises with T over the
+        motor's range: the vertex lies far on the generating side); where even the
+        least-power torque draws more, that torque. Array path of ``ecms_core.motor_torque_at_power``."""
+        slope = np.where(np.asarray(power) >= d2, d1 + d3, d1 - d3)
+        return (-slope + np.sqrt(np.maximum(slope * slope - 4.0 * d0 * (d2 - power), 0.0))) / (2.0 * d0)
 
     def engine_max_torque(self, engine_speed):
         return self.engine_max_torque_table.many(engine_speed)
@@ -256,10 +269,14 @@ class QuasiStaticModel:
                                     v.cell_current_min, v.cell_current_max, minimum=np.minimum)
 
     # --- Eq. 16: the simplified model -----------------------------------------------
+    def simplified_coefficients(self, motor_speed):
+        """(b0, b1, b2, b3) of Eq. 16 at each motor speed."""
+        return tuple(np.interp(motor_speed, self.motor_speed, b) for b in (self.b0, self.b1, self.b2, self.b3))
+
     def simplified_soc_rate(self, motor_speed, motor_torque):
-        b = [np.interp(motor_speed, self.motor_speed, c) for c in (self.b0, self.b1, self.b2)]
+        b0, b1, b2, b3 = self.simplified_coefficients(motor_speed)
         t = np.asarray(motor_torque, float)
-        return b[0] * t * t + b[1] * t + b[2]
+        return b0 * t * t + b1 * t + b2 + b3 * np.abs(t)
 
     def scalar(self):
         return ScalarModel(self)
@@ -277,7 +294,7 @@ class ScalarModel:
         # the envelope's pieces and kinks per map speed
         self.fuel_rows, self.fuel_row_kinks = model.fuel_row_pieces, model.fuel_row_kinks
         self.start_fuel_kg = model.start_fuel_kg
-        self.d = [Table1D(model.motor_speed, d) for d in (model.d0, model.d1, model.d2)]
+        self.d = [Table1D(model.motor_speed, d) for d in (model.d0, model.d1, model.d2, model.d3)]
         self.a0, self.a1 = model.a0, model.a1
         self.engine_max_torque = model.engine_max_torque_table
         self.motor_max_torque = model.motor_max_torque_table
@@ -295,8 +312,23 @@ def _least_squares(columns, target):
     return coefficients, matrix @ coefficients - target
 
 
-def fit_quasi_static_model(vehicle, torque_points=41):
-    """Fit c, d, a and b (Eqs. 3, 4, 8, 16) to the vehicle's maps by linear least squares."""
+def _fit_with_abs(torque, target, conduction_term):
+    """Least squares of ``target`` on (T^2, T, 1) and, with ``conduction_term``, |T| with a
+    coefficient >= 0 (a conduction loss cannot be a gain; where the free fit gives it the
+    wrong sign, the constrained optimum is the fit without it). Returns (c0, c1, c2, c_abs), error."""
+    columns = (torque ** 2, torque, np.ones_like(torque))
+    if conduction_term:
+        coefficients, error = _least_squares(columns + (np.abs(torque),), target)
+        if coefficients[3] >= 0.0:
+            return coefficients, error
+    coefficients, error = _least_squares(columns, target)
+    return np.append(coefficients, 0.0), error
+
+
+def fit_quasi_static_model(vehicle, torque_points=41, conduction_term=True):
+    """Fit c, d, a and b (Eqs. 3, 4, 8, 16) to the vehicle's maps by linear least squares;
+    ``conduction_term``: with the |T| terms d3 and b3 (module docstring), else Eq. 3 and
+    Eq. 16 as printed."""
     engine, motor, battery = component_models(vehicle)
 
     # Eq. 4 made convex: per map speed, the envelope of the plant's fuel map from 0 N m
@@ -337,16 +369,23 @@ def fit_quasi_static_model(vehicle, torque_points=41):
     for speed in motor_speed:
         torque = np.linspace(motor.min_torque(speed), motor.max_torque(speed), torque_points)
         power = motor.electric_power_many(speed, torque)
-        coefficients, error = _least_squares((torque ** 2, torque, np.ones_like(torque)), power)
+        coefficients, error = _fit_with_abs(torque, power, conduction_term)
         d.append(coefficients)
         motor_errors.append(error)
         # Eq. 16: SoC rate of the simple model (fitted motor power, constant OCV at mid-window)
-        fitted_power = coefficients[0] * torque ** 2 + coefficients[1] * torque + coefficients[2] + aux
+        fitted_power = (coefficients[0] * torque ** 2 + coefficients[1] * torque + coefficients[2]
+                        + coefficients[3] * np.abs(torque) + aux)
         current = cell_current_many(ocv_mid, fitted_power, vehicle.cells_in_series, vehicle.cell_resistance)
         ok = np.isfinite(current)
         current = current[ok]
         rate = -current / vehicle.cell_capacity_c
-        coefficients_b, error_b = _least_squares((torque[ok] ** 2, torque[ok], np.ones(ok.sum())), rate)
+        # the conduction term's SoC rate to first order in the power (dI/dP = 1 / n V at no
+        # load); the quadratic takes the rest (a free fit trades |T| for the current's
+        # curvature and lands on the wrong sign)
+        b3 = -coefficients[3] / (vehicle.cells_in_series * ocv_mid * vehicle.cell_capacity_c)
+        coefficients_b, error_b = _least_squares((torque[ok] ** 2, torque[ok], np.ones(ok.sum())),
+                                                 rate - b3 * np.abs(torque[ok]))
+        coefficients_b = np.append(coefficients_b, b3)
         b.append(coefficients_b)
         soc_errors.append(error_b)
     d, b = np.array(d), np.array(b)
@@ -366,7 +405,8 @@ def fit_quasi_static_model(vehicle, torque_points=41):
     )
     return QuasiStaticModel(
         vehicle, fuel_map.u_array.copy(), fuel_slopes, fuel_offsets,
-        motor_speed, d[:, 0], d[:, 1], d[:, 2], float(a_fit[0]), float(a_fit[1]), b[:, 0], b[:, 1], b[:, 2],
+        motor_speed, d[:, 0], d[:, 1], d[:, 2], d[:, 3], float(a_fit[0]), float(a_fit[1]),
+        b[:, 0], b[:, 1], b[:, 2], b[:, 3],
         engine.max_torque_curve, motor.max_torque_curve, motor.min_torque_curve, engine.start_fuel_kg, report)
 
 

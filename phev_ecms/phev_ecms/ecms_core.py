@@ -22,7 +22,7 @@ MAX_GEARS = 8
 (E_STEP, E_START_PENALTY, E_DECISION_PERIOD, E_FUEL_PRICE, E_FINAL_RATIO, E_FINAL_EFFICIENCY, E_GEARS, E_IDLE_SPEED,
  E_ENGINE_TOP_SPEED, E_CELLS, E_RESISTANCE, E_CAPACITY, E_CURRENT_MIN, E_CURRENT_MAX, E_SOC_MIN, E_SOC_MAX, E_AUX,
  E_A0, E_A1, E_D0, E_D1, E_D2, E_ENGINE_MAX_TORQUE, E_MOTOR_MAX_TORQUE, E_MOTOR_MIN_TORQUE, E_FUEL_ROWS,
- E_GEAR_RATIO) = range(27)
+ E_D3, E_GEAR_RATIO) = range(28)
 E_GEAR_EFFICIENCY = E_GEAR_RATIO + MAX_GEARS
 E_SLOTS = E_GEAR_EFFICIENCY + MAX_GEARS
 E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA = range(3)
@@ -69,7 +69,7 @@ def ecms_data(model, step_s, decision_period_s):
     for g in range(MAX_GEARS):
         flat.set(E_GEAR_RATIO + g, v.gear_ratios[g] if g < len(v.gear_ratios) else 0.0)
         flat.set(E_GEAR_EFFICIENCY + g, v.gear_efficiencies[g] if g < len(v.gear_ratios) else 0.0)
-    for slot, table in zip((E_D0, E_D1, E_D2), scalar.d):
+    for slot, table in zip((E_D0, E_D1, E_D2, E_D3), scalar.d):
         flat.table(slot, table.packed)
     flat.table(E_ENGINE_MAX_TORQUE, scalar.engine_max_torque.packed)
     flat.table(E_MOTOR_MAX_TORQUE, scalar.motor_max_torque.packed)
@@ -106,13 +106,20 @@ def fuel_rate_and_slope(data, engine_speed, engine_torque):
 
 # --- pieces of Eq. 19 ----------------------------------------------------------------------
 @compiled
-def motor_torque_at_power(d0, d1, d2, power):
-    """The larger root of d0 T^2 + d1 T + d2 = power; NaN where even the least-power torque
-    draws more than ``power``."""
-    disc = d1 * d1 - 4.0 * d0 * (d2 - power)
+def motor_power(d0, d1, d2, d3, torque):
+    """The model's motor electric power (phev_core.quasi_static, Eq. 3 with d3 |T|)."""
+    return (d0 * torque + d1) * torque + d2 + d3 * abs(torque)
+
+
+@compiled
+def motor_torque_at_power(d0, d1, d2, d3, power):
+    """The larger root of d0 T^2 + (d1 +- d3) T + d2 = power on the branch of the power's
+    side of P(0) = d2; NaN where even the least-power torque draws more than ``power``."""
+    slope = d1 + d3 if power >= d2 else d1 - d3
+    disc = slope * slope - 4.0 * d0 * (d2 - power)
     if disc < 0.0:
         return math.nan
-    return (-d1 + math.sqrt(disc)) / (2.0 * d0)
+    return (-slope + math.sqrt(disc)) / (2.0 * d0)
 
 
 @compiled
@@ -122,7 +129,7 @@ def _battery(data, motor_power, ocv):
 
 
 @compiled
-def _motor_range(data, motor_speed, soc, ocv, d0, d1, d2):
+def _motor_range(data, motor_speed, soc, ocv, d0, d1, d2, d3):
     """Motor torque range from its map limits and the battery's current and SoC limits (as
     the plant enforces them: no motor discharge at soc_min, no charging at soc_max)."""
     t_min = table1(data, int(data[E_MOTOR_MIN_TORQUE]), motor_speed)
@@ -135,30 +142,31 @@ def _motor_range(data, motor_speed, soc, ocv, d0, d1, d2):
         p_high = min(p_high, 0.0)
     if soc >= data[E_SOC_MAX]:
         p_low = max(p_low, -aux)
-    # P(T) = d0 T^2 + d1 T + d2 rises with T over the motor's range (its vertex lies far on
-    # the generating side), so each power limit bounds T by the right-hand root
-    upper = motor_torque_at_power(d0, d1, d2, p_high)
-    # no root: even the least-power torque exceeds the discharge limit (take it), or every
-    # torque draws more than the charging limit (no bound)
-    t_max = min(t_max, -d1 / (2.0 * d0) if upper != upper else upper)
-    lower = motor_torque_at_power(d0, d1, d2, p_low)
+    # P(T) rises with T over the motor's range (the vertex of its generating branch lies
+    # far on the generating side), so each power limit bounds T by the right-hand root
+    upper = motor_torque_at_power(d0, d1, d2, d3, p_high)
+    # no root: even the least-power torque (the generating branch's vertex) exceeds the
+    # discharge limit (take it), or every torque draws more than the charging limit (no bound)
+    t_max = min(t_max, -(d1 - d3) / (2.0 * d0) if upper != upper else upper)
+    lower = motor_torque_at_power(d0, d1, d2, d3, p_low)
     if lower == lower:
         t_min = max(t_min, lower)
     return t_min, t_max
 
 
 @compiled
-def _battery_term(data, engine, shaft, gain, weight, ocv, d0, d1, d2):
-    """The battery part of d(cost)/d(T_ice), weight g dI/dP dP/dT_em (decreasing in T_ice);
-    inf beyond the cells' power (more engine torque helps there)."""
+def _battery_term(data, engine, shaft, gain, weight, ocv, d0, d1, d2, d3):
+    """The battery part of the right derivative d(cost)/d(T_ice), weight g dI/dP dP/dT_em
+    (decreasing in T_ice; at T_em = 0 the generating branch's slope, as T_em falls with
+    T_ice); inf beyond the cells' power (more engine torque helps there)."""
     motor = shaft - gain * engine
-    power = (d0 * motor + d1) * motor + d2 + data[E_AUX]
+    power = motor_power(d0, d1, d2, d3, motor) + data[E_AUX]
     cells = data[E_CELLS]
     disc = ocv * ocv - 4.0 * data[E_RESISTANCE] * power / cells
     if disc <= 0.0:
         return math.inf
     di_dp = 1.0 / (cells * math.sqrt(disc))          # = 1 / (n (V - 2 R I))
-    return weight * gain * di_dp * (2.0 * d0 * motor + d1)
+    return weight * gain * di_dp * (2.0 * d0 * motor + d1 + (d3 if motor > 0.0 else -d3))
 
 
 @compiled
@@ -167,25 +175,42 @@ def _fuel_slope(data, engine_speed, engine):
 
 
 @compiled
-def _derivative(data, engine, slope, shaft, gain, weight, ocv, d0, d1, d2):
-    return slope - _battery_term(data, engine, shaft, gain, weight, ocv, d0, d1, d2)
+def _derivative(data, engine, slope, shaft, gain, weight, ocv, d0, d1, d2, d3):
+    return slope - _battery_term(data, engine, shaft, gain, weight, ocv, d0, d1, d2, d3)
 
 
 @compiled
-def _minimise(data, shaft, gain, engine_speed, weight, low, high, ocv, d0, d1, d2, tolerance):
+def _minimise(data, shaft, gain, engine_speed, weight, low, high, ocv, d0, d1, d2, d3, tolerance):
     """Zero crossing of the increasing derivative on [low, high] (or the end where it has
     none). The fuel slope is constant between the envelope's kinks, so first the piece
     where the derivative changes sign is found (one evaluation per kink, in ascending
-    order over both map rows' kinks); the crossing is that piece's end kink (the fuel
-    slope jumps over zero) or the root of a smooth function inside it (Illinois)."""
-    if _derivative(data, low, _fuel_slope(data, engine_speed, low), shaft, gain, weight, ocv, d0, d1, d2) >= 0.0:
+    order over both map rows' kinks, after the motor power's own kink at T_em = 0 where
+    d3 > 0); the crossing is that piece's end kink (the slope jumps over zero) or the
+    root of a smooth function inside it (Illinois)."""
+    if _derivative(data, low, _fuel_slope(data, engine_speed, low), shaft, gain, weight, ocv, d0, d1, d2,
+                   d3) >= 0.0:
         return low
-    if _derivative(data, high, _fuel_slope(data, engine_speed, high), shaft, gain, weight, ocv, d0, d1, d2) <= 0.0:
+    if _derivative(data, high, _fuel_slope(data, engine_speed, high), shaft, gain, weight, ocv, d0, d1, d2,
+                   d3) <= 0.0:
         return high
     row0, row1, _ = _fuel_rows(data, engine_speed)
     m0, m1 = int(data[row0]), int(data[row1])
     kinks0, kinks1 = row0 + 1 + 2 * m0, row1 + 1 + 2 * m1
     a, b = low, high
+    motor_kink = shaft / gain                  # the engine torque at which T_em = 0
+    if d3 > 0.0 and low < motor_kink < high:
+        # the one-sided derivatives next to the kink (motoring branch below, generating above)
+        below, above = motor_kink - 1e-9, motor_kink + 1e-9
+        below = _derivative(data, below, _fuel_slope(data, engine_speed, below), shaft, gain, weight, ocv, d0, d1, d2,
+                            d3)
+        above = _derivative(data, above, _fuel_slope(data, engine_speed, above), shaft, gain, weight, ocv, d0, d1, d2,
+                            d3)
+        if below < 0.0 <= above:
+            return motor_kink                  # the minimum is at T_em = 0
+        if above < 0.0:
+            a = motor_kink
+        else:
+            b = motor_kink
     i0, i1 = 0, 0
     while i0 < m0 - 1 or i1 < m1 - 1:       # the two rows' kinks merged in ascending order
         if i1 >= m1 - 1 or (i0 < m0 - 1 and data[kinks0 + i0] <= data[kinks1 + i1]):
@@ -194,26 +219,26 @@ def _minimise(data, shaft, gain, engine_speed, weight, low, high, ocv, d0, d1, d
         else:
             kink = data[kinks1 + i1]
             i1 += 1
-        if not low < kink < high:
+        if not a < kink < b:
             continue
         if _derivative(data, kink, _fuel_slope(data, engine_speed, kink), shaft, gain, weight, ocv, d0, d1,
-                       d2) < 0.0:
+                       d2, d3) < 0.0:
             a = kink
         else:
             b = kink
             break
     slope = _fuel_slope(data, engine_speed, a)            # the fuel slope on [a, b)
-    if _derivative(data, b, slope, shaft, gain, weight, ocv, d0, d1, d2) <= 0.0:
+    if _derivative(data, b, slope, shaft, gain, weight, ocv, d0, d1, d2, d3) <= 0.0:
         return b                                          # the crossing is the kink at b
     # root of the increasing derivative with f(a) < 0 < f(b) (f may be -inf near a): Illinois
-    fa = _derivative(data, a, slope, shaft, gain, weight, ocv, d0, d1, d2)
-    fb = _derivative(data, b, slope, shaft, gain, weight, ocv, d0, d1, d2)
+    fa = _derivative(data, a, slope, shaft, gain, weight, ocv, d0, d1, d2, d3)
+    fb = _derivative(data, b, slope, shaft, gain, weight, ocv, d0, d1, d2, d3)
     side = 0
     if not math.isfinite(fa):
         fa = -abs(fb) * 1e3
     for _ in range(60):
         c = (a * fb - b * fa) / (fb - fa)
-        fc = _derivative(data, c, slope, shaft, gain, weight, ocv, d0, d1, d2)
+        fc = _derivative(data, c, slope, shaft, gain, weight, ocv, d0, d1, d2, d3)
         if not math.isfinite(fc):
             fc = -abs(fb) * 1e3
         if fc > 0.0:
@@ -241,14 +266,15 @@ def best_split(data, demand, motor_speed, gear, soc, lam, engine_on):
     d0 = table1(data, int(data[E_D0]), motor_speed)
     d1 = table1(data, int(data[E_D1]), motor_speed)
     d2 = table1(data, int(data[E_D2]), motor_speed)
+    d3 = table1(data, int(data[E_D3]), motor_speed)
     ocv = data[E_A0] * soc + data[E_A1]
-    t_min, t_max = _motor_range(data, motor_speed, soc, ocv, d0, d1, d2)
+    t_min, t_max = _motor_range(data, motor_speed, soc, ocv, d0, d1, d2, d3)
     weight = -lam * h / data[E_CAPACITY]           # EUR per A of cell current (>= 0 for lam <= 0)
     if not engine_on:
         # beyond the regen limit the friction brakes take the rest of a braking demand
         motor = t_max if shaft > t_max else t_min if shaft < t_min else shaft
         feasible = shaft <= t_max + 1e-9
-        current = _battery(data, (d0 * motor + d1) * motor + d2, ocv)
+        current = _battery(data, motor_power(d0, d1, d2, d3, motor), ocv)
         if current != current:
             return False, 0.0, motor, math.inf, False
         return False, 0.0, motor, weight * current, feasible
@@ -273,7 +299,7 @@ def best_split(data, demand, motor_speed, gear, soc, lam, engine_on):
             engine, motor = e_max, t_max
         else:
             engine, motor = 0.0, t_min
-        current = _battery(data, (d0 * motor + d1) * motor + d2, ocv)
+        current = _battery(data, motor_power(d0, d1, d2, d3, motor), ocv)
         if current != current:
             return True, engine, motor, math.inf, False
         cost = price * h * fuel_rate_and_slope(data, engine_speed, engine)[0] + weight * current
@@ -281,9 +307,9 @@ def best_split(data, demand, motor_speed, gear, soc, lam, engine_on):
     if weight <= 0.0:
         engine = low                                 # charge is free: least fuel
     else:
-        engine = _minimise(data, shaft, gain, engine_speed, weight, low, high, ocv, d0, d1, d2, 0.01)
+        engine = _minimise(data, shaft, gain, engine_speed, weight, low, high, ocv, d0, d1, d2, d3, 0.01)
     motor = shaft - gain * engine
-    current = _battery(data, (d0 * motor + d1) * motor + d2, ocv)
+    current = _battery(data, motor_power(d0, d1, d2, d3, motor), ocv)
     if current != current:
         return True, engine, motor, math.inf, False
     fuel = price * h * fuel_rate_and_slope(data, engine_speed, engine)[0]

@@ -1,5 +1,6 @@
 """One commuter's evaluation (fleet_eval's Ray task): every validation trip driven by every
-strategy with the library plant (compiled loop, no ROS), plus the hindsight bound, and the
+strategy with the library plant (compiled loop, no ROS), plus the two yardsticks (the
+constant-lambda oracle, phev_ecms.oracle, and the hindsight bound), and the
 charge-balanced comparison against CDCS as the commute report does it: fuel corrected to
 x_f with the detailed plan's marginal cost of charge, only trips every strategy completed
 within phev_core.charge_balance.SOC_TARGET_TOLERANCE of x_f (like-for-like), misses flagged.
@@ -12,6 +13,7 @@ import time
 from pathlib import Path
 
 STRATEGIES = (('cdcs', None), ('soc_reference', 'detailed'), ('cost_to_go_pi', 'dp'))
+ORACLE = 'constant_lambda_oracle'
 
 
 def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
@@ -23,6 +25,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     from phev_ecms.controller import EcmsController
     from phev_ecms.ecms import ECMS
     from phev_ecms.equivalence import LAWS, LawSettings
+    from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig, simulate
     from phev_fleet.ray_support import vehicle_model
     from phev_planner.hindsight import hindsight_bound
@@ -36,6 +39,8 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     kg_per_soc = kg_per_unit_soc(plans['detailed'].lambda0)
     settings = LawSettings(final_soc=scenario.final_soc)
     runs = []
+    config = PlantConfig(initial_soc=scenario.initial_soc)
+    drive = lambda trip, law: simulate(model.vehicle, trip, EcmsController(ECMS(model), law), config)
     for bag in scenario.validation[:trips]:
         trip = read_trip_bag(bag)
         for strategy, method in STRATEGIES:
@@ -43,10 +48,12 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
                 continue
             law = LAWS[strategy].from_plan(plans.get(method, plans['detailed']), settings)
             began = time.perf_counter()
-            result = simulate(model.vehicle, trip, EcmsController(ECMS(model), law),
-                              PlantConfig(initial_soc=scenario.initial_soc))
+            result = drive(trip, law)
             runs.append(_run_row(commuter, trip.name, strategy, result.fuel_kg, result.final_soc,
                                  result.ah_throughput, scenario.final_soc, kg_per_soc, time.perf_counter() - began))
+        oracle = constant_lambda_oracle(lambda law: drive(trip, law), scenario.final_soc, trip.name)
+        runs.append(_run_row(commuter, trip.name, ORACLE, oracle.fuel_kg, oracle.final_soc, oracle.ah_throughput,
+                             scenario.final_soc, kg_per_soc, oracle.seconds, lambda_star=oracle.lambda_star))
         if bound:
             began = time.perf_counter()
             limit = hindsight_bound(model, trip, scenario.initial_soc, scenario.final_soc)
@@ -55,33 +62,35 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     return runs, summarise(commuter, runs, time.perf_counter() - start)
 
 
-def _run_row(commuter, trip, strategy, fuel, final_soc, ah, target, kg_per_soc, seconds):
+def _run_row(commuter, trip, strategy, fuel, final_soc, ah, target, kg_per_soc, seconds, lambda_star=math.nan):
     from phev_core.charge_balance import fuel_at_target, misses_target
 
     return dict(commuter_id=commuter['commuter_id'], trip=trip, strategy=strategy, fuel_kg=fuel, final_soc=final_soc,
                 ah_throughput=ah, fuel_at_xf_kg=fuel_at_target(fuel, final_soc, target, kg_per_soc),
-                misses_target=misses_target(final_soc, target), seconds=seconds)
+                misses_target=misses_target(final_soc, target), seconds=seconds, lambda_star=lambda_star)
 
 
 def summarise(commuter, runs, seconds):
     """Per strategy: mean fuel at x_f over the trips every strategy completed, its saving
-    against CDCS and its share of the bound's saving."""
+    against CDCS and its shares of the oracle's and the bound's savings."""
     trips = sorted({r['trip'] for r in runs})
     by = {(r['trip'], r['strategy']): r for r in runs}
     strategies = sorted({r['strategy'] for r in runs})
     usable = [t for t in trips if all((t, s) in by and not by[t, s]['misses_target'] for s in strategies)]
     mean = lambda s: sum(by[t, s]['fuel_at_xf_kg'] for t in usable) / len(usable) if usable else math.nan
     cdcs, bound = mean('cdcs'), mean('hindsight_bound') if 'hindsight_bound' in strategies else math.nan
+    oracle = mean(ORACLE) if ORACLE in strategies else math.nan
     rows = []
     for strategy in strategies:
         value = mean(strategy)
         saving = (cdcs - value) / cdcs * 100.0 if usable and cdcs > 0 else math.nan
         share = (cdcs - value) / (cdcs - bound) * 100.0 if usable and cdcs - bound > 1e-9 else math.nan
+        oracle_share = (cdcs - value) / (cdcs - oracle) * 100.0 if usable and cdcs - oracle > 1e-9 else math.nan
         rows.append(dict(commuter_id=commuter['commuter_id'], distance_km=commuter['distance_km'],
                          route_type=commuter['route_type'], hilliness=commuter['hilliness'], band=commuter['band'],
                          strategy=strategy, trips_used=len(usable), trips=len(trips), fuel_at_xf_kg=value,
                          saving_vs_cdcs_pct=saving, saving_g_per_trip=(cdcs - value) * 1000.0 if usable else math.nan,
-                         share_of_bound_pct=share,
+                         share_of_bound_pct=share, share_of_oracle_pct=oracle_share,
                          misses=sum(by[t, strategy]['misses_target'] for t in trips if (t, strategy) in by),
                          eval_seconds=seconds))
     return rows

@@ -130,7 +130,7 @@ class ConvexPlanner:
             energy_of = lambda x: cells * charge_c * (a0 * x + a1) ** 2 / v_nom / ENERGY_UNIT   # Eq. 14, MJ
             state = cp.Variable(n + 1, name='battery_energy_mj')
             motor_power = cp.Variable(n, name='motor_power_kw')
-            d0, d1, d2 = model.motor_coefficients(inputs.motor_speed)
+            d0, d1, d2, d3 = model.motor_coefficients(inputs.motor_speed)
             aux_kw = v.auxiliary_battery_power() / POWER_UNIT
             battery_power = motor_power + aux_kw                                             # Eq. 9 (i)
             p_low, p_high = self._battery_power_limits()
@@ -139,7 +139,8 @@ class ConvexPlanner:
             decay = t * a0 / (resistance * charge_c)                                         # 1/s * s
             constraints.update({
                 'motor power (h)': motor_power >= cp.multiply(d0 * TORQUE_UNIT ** 2 / POWER_UNIT, cp.square(motor_torque))
-                + cp.multiply(d1 * TORQUE_UNIT / POWER_UNIT, motor_torque) + d2 / POWER_UNIT,
+                + cp.multiply(d1 * TORQUE_UNIT / POWER_UNIT, motor_torque) + d2 / POWER_UNIT
+                + cp.multiply(d3 * TORQUE_UNIT / POWER_UNIT, cp.abs(motor_torque)),         # conduction, d3 >= 0
                 'battery power min (j)': battery_power >= p_low / POWER_UNIT,
                 'battery power max (j)': battery_power <= p_high / POWER_UNIT,
                 'geometric mean (k)': cp.SOC(2 * state[:-1] - root_gain * battery_power,
@@ -152,9 +153,10 @@ class ConvexPlanner:
         else:
             energy_of = lambda x: x
             state = cp.Variable(n + 1, name='soc')
-            b0, b1, b2 = (np.interp(inputs.motor_speed, model.motor_speed, b) for b in (model.b0, model.b1, model.b2))
+            b0, b1, b2, b3 = model.simplified_coefficients(inputs.motor_speed)
             constraints['soc dynamics (h_s)'] = state[1:] <= state[:-1] + cp.multiply(t, cp.multiply(
-                b0 * TORQUE_UNIT ** 2, cp.square(motor_torque)) + cp.multiply(b1 * TORQUE_UNIT, motor_torque) + b2)
+                b0 * TORQUE_UNIT ** 2, cp.square(motor_torque)) + cp.multiply(b1 * TORQUE_UNIT, motor_torque) + b2
+                + cp.multiply(b3 * TORQUE_UNIT, cp.abs(motor_torque)))                      # b3 <= 0: concave
             self._to_soc = lambda x: x
             self._state_per_soc = lambda x: np.ones_like(np.asarray(x, float))
             mid = 0.5 * (v.soc_min + v.soc_max)

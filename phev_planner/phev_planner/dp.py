@@ -67,28 +67,34 @@ class DPSolution:
     solve_time_s: float
     controls_per_stage: int
     cost_to_go_by_engine_state: np.ndarray = None   # (N+1) x 2 x M float64, engine off / on (unstored ramps)
+    battery_power: np.ndarray = None                # N, of the chosen controls
 
 
-class DPProblem:
-    def __init__(self, model, route, initial_soc, final_soc, soc_points=400, torque_levels=32, margin=0.02,
-                 kappa=1e4, infeasible_cost=100.0, unreachable_slope=50.0, inputs=None, soc_range=None):
-        self.model, self.route = model, route
-        self.initial_soc, self.final_soc = initial_soc, final_soc
-        v = model.vehicle
-        self.vehicle = v
-        self.inputs = segment_inputs(route, model) if inputs is None else inputs
-        # the grid spans the SoC window (or ``soc_range``, where the states of interest lie) plus the margin
-        low, high = (v.soc_min, v.soc_max) if soc_range is None else soc_range
-        self.grid = np.linspace(low - margin, high + margin, soc_points)
-        self.kappa, self.infeasible_cost, self.unreachable_slope = kappa, infeasible_cost, unreachable_slope
-        self.grid_penalty = self.penalty(self.grid)
-        self.controls = self._controls(torque_levels)
-        self.start_cost = FUEL_PRICE_EUR_PER_KG * model.start_fuel_kg
-        self.engine_on_columns = self.controls['on'][0] > 0      # control c runs the engine (same every stage)
+class ModelPhysics:
+    """The stage physics of the planning DP: the quasi-static model of Sec. 2 (convex fuel
+    fit, Eq. 3 motor power, Eq. 9 aux, Eq. 10 with the affine OCV of Eq. 8). A DP takes
+    its physics from an object with ``ocv``, ``stored_energy``, ``cell_current`` and
+    ``controls`` (phev_planner.plant_physics has the plant's)."""
 
-    def _controls(self, torque_levels):
-        """Per segment: engine on/off, gear, engine and motor torque, fuel cost, motor power."""
-        model, v, inp = self.model, self.vehicle, self.inputs
+    def __init__(self, model):
+        self.model = model
+
+    def ocv(self, soc):
+        return self.model.a0 * soc + self.model.a1
+
+    def stored_energy(self, soc):
+        """n Q times the integral of the OCV from 0 to ``soc`` [J]."""
+        v, a0, a1 = self.model.vehicle, self.model.a0, self.model.a1
+        return v.cells_in_series * v.cell_capacity_c * (0.5 * a0 * soc * soc + a1 * soc)
+
+    def cell_current(self, battery_power, soc):
+        v = self.model.vehicle
+        return cell_current_many(self.ocv(soc), battery_power, v.cells_in_series, v.cell_resistance)
+
+    def controls(self, inp, torque_levels):
+        """Per segment: engine on/off, gear, engine and motor torque, feasibility, fuel rate and
+        cost, battery power."""
+        model, v = self.model, self.model.vehicle
         n = inp.count
         ratios, efficiencies = np.asarray(v.gear_ratios), np.asarray(v.gear_efficiencies)
         eta_f = model.final_drive_efficiency(inp.wheel_torque)
@@ -124,14 +130,35 @@ class DPProblem:
                     fuel_cost=FUEL_PRICE_EUR_PER_KG * inp.time[:, None] * fuel_rate, fuel_rate=fuel_rate,
                     battery_power=battery_power)
 
+
+class DPProblem:
+    def __init__(self, model, route, initial_soc, final_soc, soc_points=400, torque_levels=32, margin=0.02,
+                 kappa=1e4, infeasible_cost=100.0, unreachable_slope=50.0, inputs=None, soc_range=None,
+                 physics=None, reachable_band=False, prune_dominated=False):
+        self.model, self.route = model, route
+        self.initial_soc, self.final_soc = initial_soc, final_soc
+        v = model.vehicle
+        self.vehicle = v
+        self.inputs = segment_inputs(route, model) if inputs is None else inputs
+        # the grid spans the SoC window (or ``soc_range``, where the states of interest lie) plus the margin
+        low, high = (v.soc_min, v.soc_max) if soc_range is None else soc_range
+        self.grid = np.linspace(low - margin, high + margin, soc_points)
+        self.kappa, self.infeasible_cost, self.unreachable_slope = kappa, infeasible_cost, unreachable_slope
+        self.grid_penalty = self.penalty(self.grid)
+        self.physics = ModelPhysics(model) if physics is None else physics
+        self.controls = self.physics.controls(self.inputs, torque_levels)
+        self.reachable_band = reachable_band
+        self.start_cost = FUEL_PRICE_EUR_PER_KG * model.start_fuel_kg
+        self.engine_on_columns = self.controls['on'][0] > 0      # control c runs the engine (same every stage)
+        if prune_dominated:
+            self.controls['feasible'] = self._undominated()
+
     @property
     def controls_per_stage(self):
         return self.controls['on'].shape[1]
 
     def recharge_cost(self, soc):
-        v, a0, a1 = self.vehicle, self.model.a0, self.model.a1
-        charge = v.cells_in_series * v.cell_capacity_c
-        energy = lambda x: charge * (0.5 * a0 * x * x + a1 * x)
+        energy = self.physics.stored_energy
         return ELECTRICITY_PRICE_EUR_PER_KWH / 3.6e6 * (energy(self.initial_soc) - energy(soc))
 
     def penalty(self, soc):
@@ -142,7 +169,7 @@ class DPProblem:
         """x_k+1 for states ``soc`` (shape (..., 1)) and every control of stage k; NaN if infeasible."""
         v, model = self.vehicle, self.model
         power = self.controls['battery_power'][k]
-        current = cell_current_many(model.a0 * soc + model.a1, power, v.cells_in_series, v.cell_resistance)
+        current = cell_current_many(self.physics.ocv(soc), power, v.cells_in_series, v.cell_resistance)
         # NaN (beyond the cells' power) fails both comparisons
         ok = (current <= v.cell_current_max) & (current >= v.cell_current_min) & self.controls['feasible'][k]
         return np.where(ok, soc - self.inputs.time[k] * current / v.cell_capacity_c, np.nan)
@@ -191,11 +218,58 @@ class DPProblem:
         # the recursion itself is compiled (dp_core.backward); stage_costs is its array form
         dp_core.backward(cost_to_go, grid, self.grid_penalty, np.ascontiguousarray(controls['battery_power']),
                          np.ascontiguousarray(controls['feasible']), np.ascontiguousarray(controls['fuel_cost']),
-                         np.ascontiguousarray(self.inputs.time, dtype=float), self.engine_on_columns, model.a0,
-                         model.a1, float(v.cells_in_series), v.cell_resistance, v.cell_current_min,
+                         np.ascontiguousarray(self.inputs.time, dtype=float), self.engine_on_columns,
+                         np.ascontiguousarray(self.physics.ocv(grid), dtype=float), *self._band(),
+                         float(v.cells_in_series), v.cell_resistance, v.cell_current_min,
                          v.cell_current_max, v.cell_capacity_c, self.start_cost, UNREACHABLE)
         elapsed = time.perf_counter() - start
         return self._finish(cost_to_go, elapsed)
+
+    def _undominated(self):
+        """The feasible controls no other control of the same engine state beats in both fuel
+        and battery power. Such a control can never be the better choice where the
+        cost-to-go does not rise with SoC (less power: less current at every SoC, so a
+        higher next SoC): true on the bound's grid except within a stage's charge of its
+        top, where a higher next SoC can leave the grid (the bound starts 0.05 below it)."""
+        c = self.controls
+        feasible = c['feasible'].copy()
+        fuel, power = c['fuel_cost'], c['battery_power']
+        for layer in (self.engine_on_columns, ~self.engine_on_columns):
+            columns = np.flatnonzero(layer)
+            for k in range(self.inputs.count):
+                usable = columns[feasible[k, columns]]
+                if usable.size < 2:
+                    continue
+                order = usable[np.lexsort((power[k, usable], fuel[k, usable]))]     # by fuel, then power
+                ordered_power = power[k, order]
+                best_before = np.minimum.accumulate(np.concatenate(([np.inf], ordered_power[:-1])))
+                feasible[k, order[ordered_power >= best_before]] = False
+        return feasible
+
+    def _band(self):
+        """Per stage, the first and last grid index the recursion evaluates: every state, or
+        with ``reachable_band`` only those from which x_f can still be reached (x_k >= x_f
+        minus the most charge the remaining stages can add, each stage's at the lowest OCV
+        of the grid, where a charging power moves the SoC most, less two grid points). Below
+        that the cost-to-go is UNREACHABLE, which it would be anyway: the band changes no
+        value. (A band of the states reachable from x_0 is not exact this way: the linear
+        interpolation next to its edge reads the states outside it, one grid point further
+        each stage.)"""
+        n, m = self.inputs.count, len(self.grid)
+        first, last = np.zeros(n, np.int64), np.full(n, m - 1, np.int64)
+        if not self.reachable_band:
+            return first, last
+        v = self.vehicle
+        power = np.where(self.controls['feasible'], self.controls['battery_power'], np.inf)
+        ocv = float(np.min(self.physics.ocv(self.grid)))
+        current = np.nan_to_num(cell_current_many(ocv, np.min(power, axis=1), v.cells_in_series, v.cell_resistance),
+                                nan=v.cell_current_min)
+        rise = self.inputs.time * np.maximum(-np.clip(current, v.cell_current_min, v.cell_current_max), 0.0) \
+            / v.cell_capacity_c
+        low = self.final_soc - np.cumsum(rise[::-1])[::-1]          # stage k's charge to the end
+        step = self.grid[1] - self.grid[0]
+        first = np.clip(np.floor((low - self.grid[0]) / step).astype(np.int64) - 2, 0, m - 1)
+        return first, last
 
     def forward(self, cost_to_go):
         """Follow the optimal policy from the initial SoC with the engine off (exact states,
@@ -240,7 +314,8 @@ class DPProblem:
             gear=pick('gear'), engine_torque=pick('engine_torque'), motor_torque=pick('motor_torque'),
             cost_eur=float(self.interpolate(cost_to_go[0, 0], np.array(self.initial_soc))),  # < UNREACHABLE: forward ok
             forward_cost_eur=forward_cost, fuel_kg=fuel, engine_starts=starts, solve_time_s=elapsed,
-            controls_per_stage=self.controls_per_stage, cost_to_go_by_engine_state=cost_to_go)
+            controls_per_stage=self.controls_per_stage, cost_to_go_by_engine_state=cost_to_go,
+            battery_power=pick('battery_power'))
 
     def _store(self, cost_to_go):
         """float32 J with unreachable states (below the reachable SoC of each row) continued as

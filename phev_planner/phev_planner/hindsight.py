@@ -1,7 +1,9 @@
 """The hindsight bound: the DP of Sec. 3.2 on a validation trip exactly as it was driven.
 
 A precomputed strategy plans on a route model fitted to earlier trips; the bound is what
-perfect knowledge of this trip would allow with the same models and controls. Stages are
+perfect knowledge of this trip would allow in the plant: the DP's stages are costed with
+the plant's own physics (phev_planner.plant_physics, which also lists the freedoms the
+bound has that a causal controller lacks), not with the planning model. Stages are
 the trip's own seconds (standstill kept: a stop costs the aux drain and, with the engine
 on, idle fuel), speed and acceleration from the logged speed, grade from the same GPS
 altitude profile the plant replays (phev_core.road). Demands beyond the powertrain are
@@ -82,21 +84,28 @@ class HindsightBound:
 BOUND_SOC_STEP = 1e-4
 
 
-def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP, step_s=1.0):
+def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP, step_s=1.0, physics='plant',
+                    shortcuts=True):
     """The DP on ``trip`` as driven; its Ah throughput from the cell currents of the optimal
-    controls along the exact SoC trajectory."""
+    controls along the exact SoC trajectory. ``physics``: 'plant' (the bound) or 'model'
+    (the same DP on the planning model, which is no bound: kept for comparison);
+    ``shortcuts``: only the states that can still reach x_f, and no control another beats
+    in both fuel and battery power (phev_planner.dp; the same result, tested)."""
+    from phev_planner.dp import ModelPhysics
+    from phev_planner.plant_physics import PlantPhysics
     from phev_planner.segments import segment_inputs
 
     v = model.vehicle
     route = driven_route(trip, step_s)
     start = time.perf_counter()
+    stage_physics = {'plant': PlantPhysics, 'model': lambda vehicle: ModelPhysics(model)}[physics](v)
     low, high = max(v.soc_min, min(final_soc, initial_soc) - 0.02), min(v.soc_max, max(final_soc, initial_soc) + 0.05)
     problem = DPProblem(model, route, initial_soc, final_soc, soc_points=int((high - low) / soc_step) + 1,
-                        margin=0.0, soc_range=(low, high), inputs=segment_inputs(route, model, tolerance=np.inf))
+                        margin=0.0, soc_range=(low, high), inputs=segment_inputs(route, model, tolerance=np.inf),
+                        physics=stage_physics, reachable_band=shortcuts, prune_dominated=shortcuts)
     solution = problem.solve()
     elapsed = time.perf_counter() - start
-    power = model.battery_power(model.motor_power(problem.inputs.motor_speed, solution.motor_torque))
-    current = model.cell_current(power, solution.soc[:-1])
+    current = problem.physics.cell_current(solution.battery_power, solution.soc[:-1])
     ah = float(np.sum(np.abs(current) * problem.inputs.time) / 3600.0)
     duration = float(np.sum(problem.inputs.time))
     capacity_ah = model.vehicle.capacity_ah

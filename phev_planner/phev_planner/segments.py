@@ -85,9 +85,9 @@ def powertrain_capability(model, inputs):
     the motor also within the battery's discharge power at the lowest SoC (Eq. 7)."""
     v = model.vehicle
     _, motor_max = model.motor_torque_limits(inputs.motor_speed)
-    d0, d1, d2 = model.motor_coefficients(inputs.motor_speed)
     _, battery_max = model.battery_power_limits(v.soc_min)
-    motor_max = np.minimum(motor_max, model.motor_torque_at_power(d0, d1, d2, battery_max - v.auxiliary_battery_power()))
+    motor_max = np.minimum(motor_max, model.motor_torque_at_power(*model.motor_coefficients(inputs.motor_speed),
+                                                                  battery_max - v.auxiliary_battery_power()))
     g = inputs.gear - 1
     engine_max = np.where(inputs.engine_usable, model.engine_max_torque(inputs.engine_speed), 0.0)
     return v.final_drive_efficiency * v.final_drive_ratio * (

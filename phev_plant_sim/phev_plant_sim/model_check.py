@@ -59,6 +59,24 @@ def model_along(model, motor, dt, motor_speed, gear, soc, was_on, engine_on, eng
     return fuel, float(-np.sum(rate) * dt), float(np.sum(np.abs(rate)) * dt * v.capacity_ah)
 
 
+def model_along_states(model, motor, dt, states):
+    """The model along a run given as its states, one per step (arrays named as the PlantState
+    fields: speed_mps, gear, soc, engine_on, engine_torque_nm, motor_torque_nm,
+    battery_current_a; a run bag's /phev/plant/state or ``simulate``'s trace at every
+    step): the step from state k to k+1 at state k's speed, gear, SoC and engine state
+    with state k+1's engine state, torques and current. Returns (model fuel kg, model net
+    SoC drop, model Ah, plant net SoC drop)."""
+    v = model.vehicle
+    motor_speed = np.asarray(states['speed_mps'], float) / v.wheel_radius * v.final_drive_ratio
+    engine_on = np.asarray(states['engine_on']) > 0
+    soc = np.asarray(states['soc'], float)
+    fuel, soc_drop, ah = model_along(
+        model, motor, dt, motor_speed[:-1], np.asarray(states['gear'])[:-1].astype(int), soc[:-1], engine_on[:-1],
+        engine_on[1:], np.asarray(states['engine_torque_nm'])[1:], np.asarray(states['motor_torque_nm'])[1:],
+        np.asarray(states['battery_current_a'])[1:])
+    return fuel, soc_drop, ah, float(soc[0] - soc[-1])
+
+
 def model_along_plant(model, trip, controller, config=PlantConfig()):
     """Run ``trip`` on the plant with ``controller`` and the model along it (see module)."""
     plant = Plant(model.vehicle, trip, config)

@@ -1,6 +1,7 @@
 """fleet_eval: every commuter's validation trips driven by every strategy (CDCS, SoC
 reference on the detailed plan, DP cost-to-go + PI on the DP plan) and the hindsight
-bound, with the library plant (compiled, no ROS in the loop), one Ray task per commuter.
+bound and the constant-lambda oracle, with the library plant (compiled, no ROS in the loop),
+one Ray task per commuter.
 Writes DIR/results/runs.parquet (one row per trip and strategy, fuel corrected to x_f)
 and DIR/results/commuters.parquet (per commuter and strategy: like-for-like mean, saving
 against CDCS, share of the bound's saving, compute seconds)."""
@@ -13,9 +14,10 @@ from phev_fleet import store
 from phev_fleet.ray_support import add_ray_arguments, longest_first, run_on_ray
 
 RUN_FIELDS = ('commuter_id', 'trip', 'strategy', 'fuel_kg', 'final_soc', 'ah_throughput', 'fuel_at_xf_kg',
-              'misses_target', 'seconds')
+              'misses_target', 'seconds', 'lambda_star')
 COMMUTER_FIELDS = ('commuter_id', 'distance_km', 'route_type', 'hilliness', 'band', 'strategy', 'trips_used', 'trips',
-                   'fuel_at_xf_kg', 'saving_vs_cdcs_pct', 'saving_g_per_trip', 'share_of_bound_pct', 'misses', 'eval_seconds')
+                   'fuel_at_xf_kg', 'saving_vs_cdcs_pct', 'saving_g_per_trip', 'share_of_bound_pct', 'share_of_oracle_pct',
+                   'misses', 'eval_seconds')
 STATUS_FIELDS = ('commuter_id', 'status', 'reason', 'task_seconds')
 
 

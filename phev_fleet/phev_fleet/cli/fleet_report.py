@@ -13,7 +13,8 @@ from pathlib import Path
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 from phev_fleet import store
 
-LABELS = {'soc_reference': 'SoC-ref detailed', 'cost_to_go_pi': 'DP cost-to-go + PI', 'hindsight_bound': 'hindsight bound'}
+LABELS = {'soc_reference': 'SoC-ref detailed', 'cost_to_go_pi': 'DP cost-to-go + PI',
+          'constant_lambda_oracle': 'constant-lambda oracle', 'hindsight_bound': 'hindsight bound'}
 
 
 def build_parser():
@@ -80,7 +81,8 @@ def main(argv=None):
     manifest = store.read_table(fleet / store.MANIFEST)
     index = store.read_table(fleet / store.PLAN_INDEX)
     status = store.read_table(fleet / 'results' / 'status.parquet')
-    strategies = [s for s in ('soc_reference', 'cost_to_go_pi', 'hindsight_bound') if any(r['strategy'] == s for r in rows)]
+    strategies = [s for s in ('soc_reference', 'cost_to_go_pi', 'constant_lambda_oracle', 'hindsight_bound')
+                  if any(r['strategy'] == s for r in rows)]
     lines = [f"# Fleet report: {fleet.name} (SYNTHETIC commuters)", '',
              f"{len(manifest)} commuters; {sum(r['status'] == 'ok' for r in index)} of {len(index)} plans ok; "
              f"{sum(r['status'] == 'ok' for r in status)} commuters evaluated. Savings: fuel corrected to x_f, "
@@ -102,9 +104,13 @@ def main(argv=None):
         lines.append(f"- {len(electric)} commuters' like-for-like trips stay electric under CDCS (no fuel to save; "
                      "not in these figures)")
     shares = {s: finite(r['share_of_bound_pct'] for r in rows if r['strategy'] == s) for s in strategies}
+    oracle_shares = {s: finite(r.get('share_of_oracle_pct', math.nan) for r in rows if r['strategy'] == s)
+                     for s in strategies}
     for strategy in strategies[:-1] if 'hindsight_bound' in strategies else []:
         if shares[strategy]:
-            lines.append(f"- {LABELS[strategy]}: median share of the bound's saving {statistics.median(shares[strategy]):.0f} %")
+            lines.append(f"- {LABELS[strategy]}: median share of the bound's saving {statistics.median(shares[strategy]):.0f} %"
+                         + (f", of the oracle's {statistics.median(oracle_shares[strategy]):.0f} %"
+                            if oracle_shares[strategy] and strategy != 'constant_lambda_oracle' else ''))
     for key, title in (('band', 'distance band'), ('route_type', 'route type'), ('hilliness', 'hilliness')):
         lines += ['', f'## By {title}', '', f"| {title} | commuters | " + ' | '.join(LABELS[s] for s in strategies) + ' |',
                   '|---|---|' + '---|' * len(strategies)]

@@ -1,0 +1,98 @@
+"""The constant-lambda oracle: the best this ECMS can do in the plant with one number per trip.
+
+The ECMS of Sec. 5.1 with a constant equivalence factor (no feedback, no plan) driven in
+the plant, lambda chosen in hindsight by bisection so that the trip ends at x_f. It is a
+yardstick between CDCS and the hindsight bound: a causal controller that knows the one
+right price of charge for this trip. A precomputed strategy that reaches most of its
+saving prices charge about right on average; one that beats it prices charge better than
+any single number does (the bound's DP is the limit of that).
+
+A more negative lambda makes charge dearer, so the final SoC rises as lambda falls (not
+strictly: engine decisions switch, so it can jump). The bisection keeps a bracket
+[lambda_low, lambda_high] with the final SoC above x_f at lambda_low and below at
+lambda_high and stops when a run ends within ``tolerance`` of x_f; where a jump leaves no
+lambda that does (the bracket narrows below ``lambda_resolution``: on hilly_cd trip_059 the
+final SoC jumps from 0.271 to 0.353 between lambda = -5.740 and -5.750, one long engine-on
+stretch charging or not), the run closest above x_f is taken and flagged.
+"""
+
+import time
+from dataclasses import asdict, dataclass
+
+from phev_ecms import ecms_core as core
+from phev_ecms.equivalence import CompiledLaw
+
+ORACLE_TOLERANCE = 0.002      # the oracle's run ends within this of x_f
+
+
+class ConstantLambdaLaw(CompiledLaw):
+    """lambda = lambda0 at every step (the SoC-reference law's arithmetic with zero gains;
+    the reference is never read)."""
+
+    name = 'constant_lambda'
+    strategy_id = core.LAW_SOC_REFERENCE
+
+    def __init__(self, lambda0):
+        self.lambda0 = float(lambda0)
+        self._compile(kp=0.0, ki=0.0, integral_limit=0.0, lambda0=self.lambda0, reference=([0.0, 1.0], [0.0, 0.0]))
+
+
+@dataclass(frozen=True)
+class OracleResult:
+    trip: str
+    lambda_star: float            # EUR per unit SoC
+    fuel_kg: float
+    final_soc: float
+    final_soc_target: float
+    ah_throughput: float
+    mean_c_rate: float
+    engine_starts: int
+    cost_eur: float
+    speed_rms_kmh: float
+    within_tolerance: bool        # ends within ORACLE_TOLERANCE of x_f
+    runs: int
+    seconds: float
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE, lambda_range=(-30.0, 0.0),
+                           lambda_resolution=1e-4, max_runs=40):
+    """The oracle of one trip. ``drive(law)`` runs the trip in the plant with the ECMS
+    following ``law`` and returns its result (fuel_kg, final_soc, ah_throughput,
+    mean_c_rate, engine_starts, cost_eur, speed_rms_error_mps, as phev_plant_sim's TripResult)."""
+    start = time.perf_counter()
+    runs = []
+
+    def run(lam):
+        result = drive(ConstantLambdaLaw(lam))
+        runs.append((lam, result))
+        return result
+
+    def finish(lam, result):
+        return OracleResult(trip, float(lam), result.fuel_kg, result.final_soc, final_soc, result.ah_throughput,
+                            result.mean_c_rate, int(result.engine_starts), result.cost_eur,
+                            result.speed_rms_error_mps * 3.6, abs(result.final_soc - final_soc) <= tolerance, len(runs), time.perf_counter() - start)
+
+    low, high = lambda_range                    # charge dearest at low, free at high
+    at_high = run(high)
+    if at_high.final_soc >= final_soc - tolerance:
+        return finish(high, at_high)            # x_f is met with free charge: nothing to price
+    at_low = run(low)
+    if at_low.final_soc < final_soc - tolerance:
+        return finish(low, at_low)              # even the dearest charge misses x_f (flagged)
+    if abs(at_low.final_soc - final_soc) <= tolerance:
+        return finish(low, at_low)
+    while len(runs) < max_runs and high - low > lambda_resolution:
+        middle = 0.5 * (low + high)
+        result = run(middle)
+        if abs(result.final_soc - final_soc) <= tolerance:
+            return finish(middle, result)
+        if result.final_soc > final_soc:
+            low = middle
+        else:
+            high = middle
+    above = [(lam, r) for lam, r in runs if r.final_soc >= final_soc - tolerance]
+    lam, result = min(above, key=lambda item: item[1].final_soc)
+    return finish(lam, result)
