@@ -47,6 +47,7 @@ def test_all_five_strategies_run_through_the_real_nodes(commute_run):
     assert runs == sorted(f'trip_024_{s}' for s in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go',
                                                     'cost_to_go_pi', 'cdcs'))
     assert '5 of 5 runs complete' in stdout
+    assert '[1 of 5 runs done, ' in stdout and '[5 of 5 runs done, ' in stdout and 's to go]' in stdout   # progress
     for name in runs:
         info, topics = decoded(out / 'runs' / name)
         counts = {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}

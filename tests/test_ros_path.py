@@ -129,9 +129,14 @@ def check_run(run_dir, trip, realtime):
     for topic, times in mcap_log_times_in_file_order(run_dir / f'{run_dir.name}_0.mcap').items():
         assert np.all(np.diff(times) >= 0), topic
     if realtime:
-        stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
-        period = (stamps[-1] - stamps[0]) / (len(stamps) - 1)
-        assert period == pytest.approx(0.01, rel=0.02)
+        # stamped with their deadlines: exactly 10 ms apart on the wall clock
+        stamps = np.array([s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec for s in states])
+        assert np.all(np.diff(stamps) == 10_000_000)
+        # and published on them: the recorder's receipt times keep the 10 ms grid with no drift
+        # (a late step is caught up: the spread of lateness, not its sum, is what remains)
+        received = np.asarray(log_times['/phev/plant/state'], float)
+        assert (received[-1] - received[0]) / (len(received) - 1) == pytest.approx(1e7, rel=0.01)
+        assert np.max(np.abs((received - received[0]) - (stamps - stamps[0]))) < 0.25e9
         assert abs(info['starting_time']['nanoseconds_since_epoch'] * 1e-9 - time.time()) < 600   # wall clock
     else:
         assert info['starting_time']['nanoseconds_since_epoch'] == 0             # sim time from 0, plan included
@@ -150,8 +155,14 @@ def test_separate_processes_in_realtime(inputs, tmp_path):
     root, bag, plan_bag, trip = inputs
     short = write_trip_bag(trip_segment(trip, 15.0), tmp_path / 'trip_15s')
     run_dir = tmp_path / 'realtime_run'
-    run_stack((root, short, plan_bag, trip_segment(trip, 15.0)), 'realtime', 180 + os.getpid() % 40, run_dir)
-    check_run(run_dir, trip_segment(trip, 15.0), realtime=True)
+    plant_err = run_stack((root, short, plan_bag, trip_segment(trip, 15.0)), 'realtime', 180 + os.getpid() % 40,
+                          run_dir)
+    states, _ = check_run(run_dir, trip_segment(trip, 15.0), realtime=True)
+    # the plant's own account of its deadlines, printed at the end of the trip
+    summary = [line for line in plant_err.splitlines() if 'realtime:' in line]
+    assert summary and f'realtime: {len(states)} steps, mean period' in summary[0], plant_err[-3000:]
+    summary = summary[0]
+    assert 'skipped steps 0' in summary and 'p99' in summary
 
 
 def test_recorder_refuses_an_existing_bag_in_one_line(tmp_path):

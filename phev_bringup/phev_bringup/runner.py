@@ -300,6 +300,7 @@ def run_all(specs, jobs=2, log=print, domain_base=None):
 
 
 def _run_queue(pending, running, outcome, slots, jobs, domain_base, context, queue, log):
+    total, started = len(pending) + len(running), time.monotonic()
     while pending or running:
         while pending and len(running) < jobs:
             slot = min(set(range(jobs)) - set(slots.values()))
@@ -327,7 +328,9 @@ def _run_queue(pending, running, outcome, slots, jobs, domain_base, context, que
         running.pop(name).join()
         slots.pop(name)
         outcome[name] = None if kind == 'done' else text
-        log(f"{'finished' if kind == 'done' else 'FAILED'} {name}: {text}")
+        done, elapsed = len(outcome), time.monotonic() - started
+        log(f"{'finished' if kind == 'done' else 'FAILED'} {name}: {text} [{done} of {total} runs done, "
+            f"{elapsed:.0f} s elapsed, about {elapsed / done * (total - done):.0f} s to go]")
 
 
 def plan_scenario(scenario_path, out_dir, log=print, vehicle=''):

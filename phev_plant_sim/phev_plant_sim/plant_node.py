@@ -8,9 +8,15 @@ phev_msgs/PowertrainCommand on /phev/ecms/command, in one of two modes:
   command for an older step is stale (ignored, flagged); no answer within
   ``command_timeout_s`` of wall time makes the plant go on with its limp-home rule
   (flagged). Deterministic: the same inputs give the same states, bit for bit.
-- realtime: wall clock. A 100 Hz timer integrates the last step with the latest command
-  held (zero-order hold) and publishes the next state; a command older than
-  ``command_timeout_s``, or none, is a fault (flagged, limp-home rule).
+- realtime: wall clock, on absolute deadlines: state k is due at start + k * 10 ms and
+  carries that time as its stamp. A 100 Hz timer on the same grid integrates the last step
+  with the latest command held (zero-order hold) and publishes the next state; a tick
+  that comes late publishes every state that is due by then (a late step is caught up,
+  never skipped, and the clock never stretches). A command older than
+  ``command_timeout_s``, or none, is a fault (flagged, limp-home rule). At the end the
+  node logs the steps, the mean period of the publish times, the lateness of each state
+  behind its deadline (median, p99, max) and the overruns (states published a whole
+  period or more late).
 
 Both modes start when a controller is ready: a subscriber on the state topic and a
 publisher on the command topic (the ECMS creates its publisher once it has its plan),
@@ -125,6 +131,8 @@ class PlantNode(Node):
         self.latest_time = None
         self.timer = None
         self.ticks = 0
+        self.lateness_ns = []           # realtime: per state, publish time - deadline
+        self.published_ns = []
         if self.mode == 'lockstep':
             # The plant is the sim-time source: it stamps from its step count and does not
             # subscribe to its own /clock (use_sim_time stays off for this node).
@@ -156,13 +164,15 @@ class PlantNode(Node):
                 self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = divmod(stamp, 1_000_000_000)
                 self.clock_pub.publish(self.clock_msg)
         else:
-            stamp = self.get_clock().now().nanoseconds
+            stamp = self.stamp0_ns + step * self.dt_ns          # the state's deadline on the wall clock
         msg = state_to_msg(self.plant, stamp, self.state_msg)
         self.state_pub.publish(msg)
         if msg.trip_finished:
             self.finish()
 
     def finish(self):
+        if not self.done and self.mode == 'realtime':
+            self.get_logger().info(realtime_summary(self.published_ns, self.lateness_ns, self.dt_ns))
         if not self.done:
             result = self.plant.result()
             self.get_logger().info(
@@ -217,7 +227,12 @@ class PlantNode(Node):
                     self.publish_state()
                 else:
                     self.timeout_timer.cancel()
-                    self.timer = self.create_timer(self.plant.config.dt, self.on_realtime_tick)
+                    # the deadline grid starts now; the timer's own grid (creation + m period) with it
+                    self.deadline0_ns = time.monotonic_ns()
+                    self.stamp0_ns = self.get_clock().now().nanoseconds
+                    self.timer = self.create_timer(self.plant.config.dt, self.on_realtime_tick,
+                                                   clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
+                    self.on_realtime_tick()
                 self.get_logger().info(f"controller ready on {self.command_topic}: driving the trip")
             else:
                 self.get_logger().info('waiting for a controller on ' + self.command_topic, throttle_duration_sec=5.0)
@@ -235,19 +250,38 @@ class PlantNode(Node):
 
     # --- realtime -------------------------------------------------------------------
     def on_realtime_tick(self):
-        """Integrate the step whose state went out on the last tick with the latest command
-        (zero-order hold; the ECMS answers within the 10 ms), then publish the new state."""
-        if self.done:
-            return
-        if self.ticks:
-            timeout = self.get_parameter('command_timeout_s').value
-            if self.latest is None or time.monotonic() - self.latest_time > timeout:
-                self.timeouts += 1
-                self.integrate(None, FAULT_COMMAND_TIMEOUT)
-            else:
-                self.integrate(command_from_msg(self.latest))
-        self.ticks += 1
-        self.publish_state()
+        """Every state due by now: integrate the step whose state went out last with the
+        latest command (zero-order hold; the ECMS answers within the 10 ms), then publish
+        the next state, stamped with its deadline."""
+        now = time.monotonic_ns()
+        due = (now - self.deadline0_ns) // self.dt_ns          # the last step whose deadline has come
+        timeout = self.get_parameter('command_timeout_s').value
+        while not self.done and self.ticks <= due:
+            if self.ticks:
+                if self.latest is None or time.monotonic() - self.latest_time > timeout:
+                    self.timeouts += 1
+                    self.integrate(None, FAULT_COMMAND_TIMEOUT)
+                else:
+                    self.integrate(command_from_msg(self.latest))
+            published = time.monotonic_ns()
+            self.lateness_ns.append(published - (self.deadline0_ns + self.ticks * self.dt_ns))
+            self.published_ns.append(published)
+            self.ticks += 1
+            self.publish_state()
+
+
+def realtime_summary(published_ns, lateness_ns, dt_ns):
+    """One line on a real-time trip: steps, mean period of the publish times, lateness behind
+    the deadlines (median, p99, max) and overruns (a whole period or more late)."""
+    import numpy as np
+
+    if len(published_ns) < 2:
+        return f"realtime: {len(published_ns)} steps"
+    late = np.asarray(lateness_ns, float) / 1e6
+    period = (published_ns[-1] - published_ns[0]) / (len(published_ns) - 1) / 1e6
+    return (f"realtime: {len(published_ns)} steps, mean period {period:.4f} ms (deadlines every {dt_ns / 1e6:g} ms), "
+            f"lateness median {np.median(late):.3f} ms, p99 {np.percentile(late, 99):.3f} ms, max {late.max():.3f} ms, "
+            f"overruns {int(np.sum(late >= dt_ns / 1e6))}, skipped steps 0")
 
 
 def main(args=None):
