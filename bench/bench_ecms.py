@@ -14,6 +14,9 @@
    same without the recorder as the baseline.
 4. The same stack as separate processes through their executables (the ROS-path
    test's setup), plant log "controller ready" to "trip finished" (budget >= 80x).
+5. The same four executables in real time (the plant on its 10 ms deadlines) with a busy
+   process beside them: the plant's own summary (mean period of its publish times,
+   lateness behind the deadlines, overruns); baseline the same without the busy process.
 
 Usage: python bench/bench_ecms.py [--quick]   (workspace sourced)
 """
@@ -218,11 +221,14 @@ def two_process_round_trip(domain=232, rounds=5000):
         pong.wait(timeout=10)
 
 
-def separate_processes(duration_s, domain=231):
-    """Planner, ECMS, plant and recorder as four processes (their executables)."""
+def separate_processes(duration_s, domain=231, mode='lockstep', busy=False):
+    """Planner, ECMS, plant and recorder as four processes (their executables); ``mode``
+    the plant's; ``busy``: a fifth process spins on a core meanwhile. Returns (speed-up,
+    simulated s, wall s, the plant's realtime summary line or '')."""
     import os
     import re
     import subprocess
+    import sys
     import tempfile
 
     from ament_index_python.packages import get_package_prefix
@@ -234,21 +240,28 @@ def separate_processes(duration_s, domain=231):
                                  *arguments], env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
     out = Path(tempfile.mkdtemp()) / 'bench_run'
-    processes = [start('phev_bringup', 'recorder', f'out:={out}', 'use_sim_time:=true'),
+    sim_time = f"use_sim_time:={'true' if mode == 'lockstep' else 'false'}"
+    processes = [start('phev_bringup', 'recorder', f'out:={out}', sim_time),
                  start('phev_planner', 'planner_node', f"scenario:={ROOT / 'bags' / 'hilly_cd' / 'scenario.yaml'}",
-                       'use_sim_time:=true'),
-                 start('phev_ecms', 'ecms_node', 'use_sim_time:=true', 'command_subscribers:=2')]
+                       sim_time),
+                 start('phev_ecms', 'ecms_node', sim_time, 'command_subscribers:=2')]
+    if busy:
+        processes.append(subprocess.Popen([sys.executable, '-c', 'while True: pass']))
     plant = start('phev_plant_sim', 'plant_node', f"trip_bag:={ROOT / 'bags' / 'hilly_cd' / 'trip_024'}",
-                  'initial_soc:=0.4', f'max_duration_s:={float(duration_s)}', 'state_subscribers:=2')
+                  'initial_soc:=0.4', f'max_duration_s:={float(duration_s)}', 'state_subscribers:=2', f'mode:={mode}')
     try:
         _, log = plant.communicate(timeout=600)
-        stamps = {}
+        stamps, summary = {}, ''
         for line in log.splitlines():
             found = re.match(r'\[INFO\] \[(\d+\.\d+)\] \[plant\]: (controller ready|trip finished)', line)
             if found:
                 stamps[found.group(2)] = float(found.group(1))
-        wall = stamps['trip finished'] - stamps['controller ready']
-        return duration_s / wall, duration_s, wall
+            if '[plant]: realtime:' in line:
+                summary = line.split('[plant]: realtime: ', 1)[1]
+        if len(stamps) < 2:
+            raise RuntimeError(f"the plant did not finish the trip: {log[-2000:]}")
+        wall = stamps["trip finished"] - stamps["controller ready"]
+        return duration_s / wall, duration_s, wall, summary
     finally:
         for process in processes + [plant]:
             if process.poll() is None:
@@ -275,7 +288,10 @@ def collect(quick=False):
     duration = 60 if quick else 300
     recorded, sim, wall = full_stack(duration, record=True)
     bare, *_ = full_stack(duration, record=False)
-    apart, apart_sim, apart_wall = separate_processes(duration)
+    apart, apart_sim, apart_wall, _ = separate_processes(duration)
+    realtime_s = 20 if quick else 60
+    *_, realtime_busy = separate_processes(realtime_s, domain=228, mode='realtime', busy=True)
+    *_, realtime_idle = separate_processes(realtime_s, domain=229, mode='realtime')
     floor = two_process_round_trip()
     rows = [
         (f'ECMS library step ({len(step)} real states), from Python',
@@ -289,6 +305,8 @@ def collect(quick=False):
          f'{wall:.1f} s)', '>= 150x', f'without the recorder: {bare:.0f}x'),
         ('full stack lockstep, separate processes', f'{apart:.0f}x real time ({apart_sim:.0f} s in {apart_wall:.1f} s)',
          '>= 80x', f'bare two-process round trip {floor:.0f} us = {10000 / floor:.0f}x'),
+        (f'realtime, 4 executables, {realtime_s} s of trip, a busy process beside', realtime_busy,
+         'mean period within 0.1 % of 10 ms, p99 lateness < 2 ms, 0 skipped', f'no busy process: {realtime_idle}'),
     ]
     return rows
 
