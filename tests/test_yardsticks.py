@@ -119,3 +119,34 @@ def test_the_oracle_takes_free_charge_when_the_trip_stays_electric(model):
         lambda law: simulate(model.vehicle, segment, EcmsController(ECMS(model), law), config), 0.30, 'seg')
     assert oracle.lambda_star == 0.0 and oracle.fuel_kg < 0.01 and oracle.final_soc > 0.7
     assert not oracle.within_tolerance and oracle.runs == 1
+
+
+@pytest.mark.parametrize('route', ['hilly_cd', 'expressway_ab'])
+def test_the_bound_is_below_every_precomputed_strategy(model, route):
+    """Plans from the training trips (all three methods), every strategy of the comparison
+    driven in the plant on both validation trips (the library loop, the nodes' code): the
+    bound burns no more fuel at x_f than any run that ends within the tolerance of x_f."""
+    from phev_bringup.runner import RUN_STRATEGIES, TABLE3_STRATEGIES
+    from phev_core.charge_balance import misses_target
+    from phev_ecms.equivalence import LAWS
+    from phev_planner.methods import PLANNER_METHODS, compute_plan
+    from phev_planner.scenario_route import fit_scenario_route
+
+    scenario, fit = fit_scenario_route(BAGS / route / 'scenario.yaml')
+    plans = {method: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method)
+             for method in PLANNER_METHODS}
+    at_target = lambda fuel, soc: fuel_at_target(fuel, soc, scenario.final_soc, kg_per_unit_soc(plans['detailed'].lambda0))
+    settings = LawSettings(final_soc=scenario.final_soc)
+    compared = 0
+    for bag in scenario.validation:
+        trip = read_trip_bag(bag)
+        bound = hindsight_bound(model, trip, scenario.initial_soc, scenario.final_soc)
+        limit = at_target(bound.fuel_kg, bound.final_soc)
+        for name in TABLE3_STRATEGIES:
+            strategy = RUN_STRATEGIES[name]
+            run = drive(model, trip, scenario, LAWS[strategy.law].from_plan(plans[strategy.plan_method], settings))
+            if misses_target(run.final_soc, scenario.final_soc):
+                continue
+            compared += 1
+            assert limit <= 1.005 * at_target(run.fuel_kg, run.final_soc), (bag.name, name)
+    assert compared >= 6
