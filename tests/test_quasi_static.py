@@ -102,3 +102,26 @@ def test_model_fit_command_prints_errors_and_draws_the_figure(tmp_path):
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20000
     bad = subprocess.run([exe, '--vehicle', str(tmp_path / 'none.yaml')], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and 'none.yaml: file' in bad.stderr and 'Traceback' not in bad.stderr
+
+
+def test_the_conduction_term_removes_the_light_load_offset(vehicle, model):
+    """At 0 rad/s the completed loss map is the loss model's k3 |T| + k4 T^2 (the 0 rpm row
+    has no measured cell): the fit's d3 and d0 there are k3 and k4 (phev_core.components,
+    fitted to the map's measured cells), and the power at zero torque is ~0, where a single
+    parabola through |T| over -T_max..T_max sits 3/16 k3 T_max above it (Eq. 3 as printed)."""
+    _, motor, _ = component_models(vehicle)
+    k = dict(zip(('k0', 'k1', 'k2', 'k3', 'k4', 'k5'), motor.loss_model.coefficients))
+    assert model.d3[0] == pytest.approx(k['k3'], rel=0.05) and model.d0[0] == pytest.approx(k['k4'], rel=0.1)
+    assert abs(float(model.motor_power(0.0, 0.0))) < 50.0
+    paper = fit_quasi_static_model(vehicle, conduction_term=False)
+    t_max = float(vehicle.motor_max_torque.y.max())
+    assert np.all(paper.d3 == 0.0) and np.all(paper.b3 == 0.0)
+    assert float(paper.motor_power(0.0, 0.0)) == pytest.approx(3 / 16 * k['k3'] * t_max, rel=0.25)
+    # convex in T at every speed (the programs take it as an epigraph): d0 >= 0, d3 >= 0
+    assert np.all(model.d0 >= 0.0) and np.all(model.d3 >= 0.0) and np.all(model.b0 <= 0.0) and np.all(model.b3 <= 0.0)
+    # the torque at a power inverts the power on both branches (where P rises with T: at a
+    # standstill motoring and generating cost the same loss, so only the motoring root counts)
+    for w, torque in ((0.0, 40.0), (60.0, -40.0), (120.0, 35.0), (300.0, -120.0)):
+        coefficients = model.motor_coefficients(w)
+        assert float(model.motor_torque_at_power(*coefficients, model.motor_power(w, torque))) == pytest.approx(
+            torque, abs=1e-6)

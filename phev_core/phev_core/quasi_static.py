@@ -312,17 +312,36 @@ def _least_squares(columns, target):
     return coefficients, matrix @ coefficients - target
 
 
+# Least curvature of the motor power in torque [W/(N m)^2]: convex, and a true parabola for
+# the ECMS's closed-form root (with the conduction term the free fit turns concave above
+# ~600 rad/s, where field weakening leaves a narrow torque range).
+MOTOR_CURVATURE_MIN = 1e-3
+
+
 def _fit_with_abs(torque, target, conduction_term):
-    """Least squares of ``target`` on (T^2, T, 1) and, with ``conduction_term``, |T| with a
-    coefficient >= 0 (a conduction loss cannot be a gain; where the free fit gives it the
-    wrong sign, the constrained optimum is the fit without it). Returns (c0, c1, c2, c_abs), error."""
-    columns = (torque ** 2, torque, np.ones_like(torque))
-    if conduction_term:
-        coefficients, error = _least_squares(columns + (np.abs(torque),), target)
-        if coefficients[3] >= 0.0:
-            return coefficients, error
-    coefficients, error = _least_squares(columns, target)
-    return np.append(coefficients, 0.0), error
+    """Least squares of ``target`` on (T^2, T, 1) and, with ``conduction_term``, |T|, with
+    the T^2 coefficient >= MOTOR_CURVATURE_MIN and the |T| one >= 0 (a conduction loss
+    cannot be a gain): where the free fit breaks a bound, that coefficient is held at it
+    and the rest refitted (the constrained optimum of a least squares with one active
+    bound). Returns (c0, c1, c2, c_abs), error."""
+    use_abs, curvature = conduction_term, None
+    for _ in range(3):
+        columns = [torque, np.ones_like(torque)] + ([np.abs(torque)] if use_abs else [])
+        fixed = 0.0 if curvature is None else curvature * torque ** 2
+        if curvature is None:
+            columns = [torque ** 2] + columns
+        coefficients, error = _least_squares(tuple(columns), target - fixed)
+        if curvature is not None:
+            coefficients = np.concatenate(([curvature], coefficients))
+        if not use_abs:
+            coefficients = np.append(coefficients, 0.0)
+        if use_abs and coefficients[3] < 0.0:
+            use_abs = False
+        elif coefficients[0] < MOTOR_CURVATURE_MIN and curvature is None:
+            curvature = MOTOR_CURVATURE_MIN
+        else:
+            break
+    return coefficients, error
 
 
 def fit_quasi_static_model(vehicle, torque_points=41, conduction_term=True):

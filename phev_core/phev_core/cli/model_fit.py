@@ -50,10 +50,12 @@ def main(argv=None):
           f"{motor.loss_model.spin_loss(200.0):.0f} W at 200 rad/s")
     peak, light = motor_efficiency_figures(vehicle, motor)
     print(f"    peak motoring efficiency {peak:.3f}; at 10-25 % of rated torque, 2000-6000 rpm: min {light:.3f}")
-    print(f"  motor power, quadratic per speed (Eq. 3):     rms {r.motor_rms_w:.0f} W, max {r.motor_max_w:.0f} W")
+    print(f"  motor power per speed, d0 T^2 + d1 T + d3 |T| + d2 (Eq. 3 with the inverter's conduction term): "
+          f"rms {r.motor_rms_w:.0f} W, max {r.motor_max_w:.0f} W; d3 {model.d3.min():.1f}-{model.d3.max():.1f} W/N m, "
+          f"power at 0 N m and 0 rad/s {float(model.motor_power(0.0, 0.0)):.0f} W")
     print(f"  cell OCV, affine in SoC {vehicle.soc_min:.2f}-{vehicle.soc_max:.2f} (Eq. 8): a0 = {model.a0:.4f} V, "
           f"a1 = {model.a1:.4f} V; rms {r.ocv_rms_v * 1e3:.1f} mV, max {r.ocv_max_v * 1e3:.1f} mV")
-    print(f"  SoC rate, quadratic per speed (Eq. 16):       rms {r.soc_rate_rms * 3600:.4f} /h, "
+    print(f"  SoC rate per speed, b0 T^2 + b1 T + b3 |T| + b2 (Eq. 16): rms {r.soc_rate_rms * 3600:.4f} /h, "
           f"max {r.soc_rate_max * 3600:.4f} /h")
     if args.plot:
         plot_fits(vehicle, model, args.plot)
