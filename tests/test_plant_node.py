@@ -185,3 +185,21 @@ def test_bad_trip_bag_parameter_is_a_clear_error(tmp_path):
     assert result.returncode == 2
     assert f"{tmp_path}/missing: bag" in result.stderr and 'does not exist' in result.stderr
     assert 'Traceback' not in result.stderr
+
+
+def test_an_integer_is_taken_for_a_double_parameter(short_bag):
+    """`-p max_duration_s:=1` as a user types it (an integer on the command line) is the
+    double 1.0, and the parameter stays a double."""
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['plant_node', '--ros-args', '-p', 'max_duration_s:=1',
+                                      '-p', f'trip_bag:={short_bag}'])
+    try:
+        plant = PlantNode(context=context)
+        value = plant.get_parameter('max_duration_s')
+        assert value.type_ == Parameter.Type.DOUBLE and value.value == 1.0
+        assert plant.plant.steps == 101                      # 1 s of trip at 100 Hz: states 0..100
+        result = plant.set_parameters([Parameter('command_timeout_s', value=2)])[0]
+        assert not result.successful                         # a later set keeps the type: double only
+        plant.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

@@ -7,8 +7,13 @@ itself stays free of ROS graph dependencies.
 
 
 def declare_parameters(node, table):
+    """Declare a node's parameters from its table (name, default, description, limits,
+    read-only). A double parameter given an integer (``-p max_duration_s:=30``, as users
+    type it) takes it as that double; the type stays double for every later set."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    from rclpy.parameter import Parameter
 
+    overrides = getattr(node, '_parameter_overrides', {})     # rclpy keeps them there (no public getter)
     for name, default, description, limits, read_only in table:
         descriptor = ParameterDescriptor(description=description, read_only=read_only)
         if limits is not None:
@@ -17,7 +22,11 @@ def declare_parameters(node, table):
             else:
                 descriptor.floating_point_range = [FloatingPointRange(
                     from_value=float(limits[0]), to_value=float(limits[1]), step=0.0)]
-        node.declare_parameter(name, default, descriptor)
+        override = overrides.get(name)
+        if isinstance(default, float) and override is not None and override.type_ == Parameter.Type.INTEGER:
+            node.declare_parameter(name, float(override.value), descriptor, ignore_override=True)
+        else:
+            node.declare_parameter(name, default, descriptor)
 
 
 def help_requested(argv):
