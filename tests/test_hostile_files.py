@@ -221,3 +221,21 @@ def test_an_edited_run_metadata_is_a_one_line_error(tmp_path, metadata):
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and 'Traceback' not in result.stderr
     assert 'metadata.yaml: rosbag2_bagfile_information' in result.stderr and 'not a rosbag2 metadata file' in result.stderr
+
+
+@pytest.mark.parametrize('key, value, words', [
+    ('route_id', "['a', 'b']", "route_id = ['a', 'b']: expected the route's name, a non-empty string"),
+    ('route_id', "''", "route_id = '': expected the route's name"),
+    ('synthetic', "'false'", "synthetic = 'false': expected true or false (unquoted)"),
+    ('description', '{a: 1}', "description = {'a': 1}: expected a text"),
+])
+def test_scenario_fields_of_the_wrong_kind_are_named(tmp_path, key, value, words):
+    good = load_scenario(BAGS / 'hilly_cd' / 'scenario.yaml')
+    fields = {'route_id': 'hilly_cd', 'training': f"[{', '.join(map(str, good.training))}]",
+              'validation': f"[{', '.join(map(str, good.validation))}]", 'initial_soc': '0.40', 'final_soc': '0.30',
+              key: value}
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(''.join(f'{name}: {text}\n' for name, text in fields.items()))
+    with pytest.raises(InputError) as caught:
+        load_scenario(path)
+    assert words in str(caught.value) and str(path) in str(caught.value)

@@ -76,9 +76,20 @@ def load_scenario(path):
     if socs['final_soc'] >= socs['initial_soc']:
         raise InputError(path, 'final_soc', socs['final_soc'],
                          f"must be below initial_soc ({socs['initial_soc']}) for a discharge strategy")
-    return Scenario(path=path, route_id=str(data['route_id']), training=training, validation=validation,
+    route_id = data['route_id']
+    if isinstance(route_id, int) and not isinstance(route_id, bool):
+        route_id = str(route_id)                 # route_id: 42, unquoted, names route '42'
+    if not isinstance(route_id, str) or not route_id.strip():
+        raise InputError(path, 'route_id', route_id, "expected the route's name, a non-empty string")
+    synthetic = data.get('synthetic', False)
+    if not isinstance(synthetic, bool):      # a quoted 'false' would read as True
+        raise InputError(path, 'synthetic', synthetic, "expected true or false (unquoted)")
+    description = data.get('description', '')
+    if not isinstance(description, str):
+        raise InputError(path, 'description', description, "expected a text")
+    return Scenario(path=path, route_id=route_id, training=training, validation=validation,
                     initial_soc=socs['initial_soc'], final_soc=socs['final_soc'],
-                    description=str(data.get('description', '')), synthetic=bool(data.get('synthetic', False)))
+                    description=description, synthetic=synthetic)
 
 
 def find_scenarios(root):
