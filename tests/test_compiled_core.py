@@ -119,7 +119,7 @@ def test_the_compiled_dp_recursion_equals_its_array_form(vehicle_and_model, phys
     layers = problem.solve().cost_to_go_by_engine_state
     column = problem.grid[:, None]
     on = problem.engine_on_columns
-    first, _ = problem._band()
+    first = problem._first_states()
     for k in range(0, problem.inputs.count, 7):
         for entering in (0, 1):
             costs, _ = problem.stage_costs(k, column, layers[k + 1], entering)

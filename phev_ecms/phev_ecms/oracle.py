@@ -73,7 +73,8 @@ def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE
     def finish(lam, result):
         return OracleResult(trip, float(lam), result.fuel_kg, result.final_soc, final_soc, result.ah_throughput,
                             result.mean_c_rate, int(result.engine_starts), result.cost_eur,
-                            result.speed_rms_error_mps * 3.6, abs(result.final_soc - final_soc) <= tolerance, len(runs), time.perf_counter() - start)
+                            result.speed_rms_error_mps * 3.6, abs(result.final_soc - final_soc) <= tolerance,
+                            len(runs), time.perf_counter() - start)
 
     low, high = lambda_range                    # charge dearest at low, free at high
     at_high = run(high)

@@ -167,9 +167,8 @@ class DPProblem:
 
     def next_soc(self, k, soc):
         """x_k+1 for states ``soc`` (shape (..., 1)) and every control of stage k; NaN if infeasible."""
-        v, model = self.vehicle, self.model
-        power = self.controls['battery_power'][k]
-        current = cell_current_many(self.physics.ocv(soc), power, v.cells_in_series, v.cell_resistance)
+        v = self.vehicle
+        current = self.physics.cell_current(self.controls['battery_power'][k], soc)
         # NaN (beyond the cells' power) fails both comparisons
         ok = (current <= v.cell_current_max) & (current >= v.cell_current_min) & self.controls['feasible'][k]
         return np.where(ok, soc - self.inputs.time[k] * current / v.cell_capacity_c, np.nan)
@@ -219,7 +218,7 @@ class DPProblem:
         dp_core.backward(cost_to_go, grid, self.grid_penalty, np.ascontiguousarray(controls['battery_power']),
                          np.ascontiguousarray(controls['feasible']), np.ascontiguousarray(controls['fuel_cost']),
                          np.ascontiguousarray(self.inputs.time, dtype=float), self.engine_on_columns,
-                         np.ascontiguousarray(self.physics.ocv(grid), dtype=float), *self._band(),
+                         np.ascontiguousarray(self.physics.ocv(grid), dtype=float), self._first_states(),
                          float(v.cells_in_series), v.cell_resistance, v.cell_current_min,
                          v.cell_current_max, v.cell_capacity_c, self.start_cost, UNREACHABLE)
         elapsed = time.perf_counter() - start
@@ -246,9 +245,9 @@ class DPProblem:
                 feasible[k, order[ordered_power >= best_before]] = False
         return feasible
 
-    def _band(self):
-        """Per stage, the first and last grid index the recursion evaluates: every state, or
-        with ``reachable_band`` only those from which x_f can still be reached (x_k >= x_f
+    def _first_states(self):
+        """Per stage, the first grid index the recursion evaluates: every state, or with
+        ``reachable_band`` only those from which x_f can still be reached (x_k >= x_f
         minus the most charge the remaining stages can add, each stage's at the lowest OCV
         of the grid, where a charging power moves the SoC most, less two grid points). Below
         that the cost-to-go is UNREACHABLE, which it would be anyway: the band changes no
@@ -256,9 +255,8 @@ class DPProblem:
         interpolation next to its edge reads the states outside it, one grid point further
         each stage.)"""
         n, m = self.inputs.count, len(self.grid)
-        first, last = np.zeros(n, np.int64), np.full(n, m - 1, np.int64)
         if not self.reachable_band:
-            return first, last
+            return np.zeros(n, np.int64)
         v = self.vehicle
         power = np.where(self.controls['feasible'], self.controls['battery_power'], np.inf)
         ocv = float(np.min(self.physics.ocv(self.grid)))
@@ -268,8 +266,7 @@ class DPProblem:
             / v.cell_capacity_c
         low = self.final_soc - np.cumsum(rise[::-1])[::-1]          # stage k's charge to the end
         step = self.grid[1] - self.grid[0]
-        first = np.clip(np.floor((low - self.grid[0]) / step).astype(np.int64) - 2, 0, m - 1)
-        return first, last
+        return np.clip(np.floor((low - self.grid[0]) / step).astype(np.int64) - 2, 0, m - 1)
 
     def forward(self, cost_to_go):
         """Follow the optimal policy from the initial SoC with the engine off (exact states,

@@ -15,10 +15,10 @@ from numba import njit, prange
 
 @njit(cache=True, parallel=True, nogil=True)
 def backward(cost_to_go, grid, grid_penalty, battery_power, feasible, fuel_cost, stage_time, engine_on_columns,
-             ocv_grid, first, last, cells, resistance, current_min, current_max, capacity_c, start_cost, unreachable):
+             ocv_grid, first, cells, resistance, current_min, current_max, capacity_c, start_cost, unreachable):
     """Fill cost_to_go[k] (k = N-1 .. 0; (N+1) x 2 x M, engine off/on layers) from
-    cost_to_go[N] (the final cost, set by the caller): the grid points first[k]..last[k]
-    (the rest UNREACHABLE); ``ocv_grid`` the cell OCV at each grid point."""
+    cost_to_go[N] (the final cost, set by the caller): the grid points from first[k] up
+    (those below UNREACHABLE); ``ocv_grid`` the cell OCV at each grid point."""
     n = stage_time.size
     m = grid.size
     controls = battery_power.shape[1]
@@ -47,10 +47,7 @@ def backward(cost_to_go, grid, grid_penalty, battery_power, feasible, fuel_cost,
         for i in range(first[k]):
             cost_to_go[k, 0, i] = unreachable
             cost_to_go[k, 1, i] = unreachable
-        for i in range(last[k] + 1, m):
-            cost_to_go[k, 0, i] = unreachable
-            cost_to_go[k, 1, i] = unreachable
-        for i in prange(first[k], last[k] + 1):
+        for i in prange(first[k], m):
             soc = grid[i]
             ocv = ocv_grid[i]
             best_off, best_on = infeasible_off, infeasible_on

@@ -98,7 +98,9 @@ def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP
     v = model.vehicle
     route = driven_route(trip, step_s)
     start = time.perf_counter()
-    stage_physics = {'plant': PlantPhysics, 'model': lambda vehicle: ModelPhysics(model)}[physics](v)
+    if physics not in ('plant', 'model'):
+        raise ValueError(f"physics = {physics!r}: expected 'plant' or 'model'")
+    stage_physics = PlantPhysics(v) if physics == 'plant' else ModelPhysics(model)
     low, high = max(v.soc_min, min(final_soc, initial_soc) - 0.02), min(v.soc_max, max(final_soc, initial_soc) + 0.05)
     problem = DPProblem(model, route, initial_soc, final_soc, soc_points=int((high - low) / soc_step) + 1,
                         margin=0.0, soc_range=(low, high), inputs=segment_inputs(route, model, tolerance=np.inf),

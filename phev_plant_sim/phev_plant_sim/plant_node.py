@@ -131,8 +131,7 @@ class PlantNode(Node):
         self.latest_time = None
         self.timer = None
         self.ticks = 0
-        self.lateness_ns = []           # realtime: per state, publish time - deadline
-        self.published_ns = []
+        self.published_ns = []          # realtime: per state, its monotonic publish time
         if self.mode == 'lockstep':
             # The plant is the sim-time source: it stamps from its step count and does not
             # subscribe to its own /clock (use_sim_time stays off for this node).
@@ -172,7 +171,7 @@ class PlantNode(Node):
 
     def finish(self):
         if not self.done and self.mode == 'realtime':
-            self.get_logger().info(realtime_summary(self.published_ns, self.lateness_ns, self.dt_ns))
+            self.get_logger().info(realtime_summary(self.published_ns, self.deadline0_ns, self.dt_ns))
         if not self.done:
             result = self.plant.result()
             self.get_logger().info(
@@ -263,21 +262,21 @@ class PlantNode(Node):
                     self.integrate(None, FAULT_COMMAND_TIMEOUT)
                 else:
                     self.integrate(command_from_msg(self.latest))
-            published = time.monotonic_ns()
-            self.lateness_ns.append(published - (self.deadline0_ns + self.ticks * self.dt_ns))
-            self.published_ns.append(published)
+            self.published_ns.append(time.monotonic_ns())
             self.ticks += 1
             self.publish_state()
 
 
-def realtime_summary(published_ns, lateness_ns, dt_ns):
-    """One line on a real-time trip: steps, mean period of the publish times, lateness behind
-    the deadlines (median, p99, max) and overruns (a whole period or more late)."""
+def realtime_summary(published_ns, deadline0_ns, dt_ns):
+    """One line on a real-time trip: steps, mean period of the publish times, lateness of
+    state k behind its deadline deadline0 + k dt (median, p99, max) and overruns (a whole
+    period or more late)."""
     import numpy as np
 
     if len(published_ns) < 2:
         return f"realtime: {len(published_ns)} steps"
-    late = np.asarray(lateness_ns, float) / 1e6
+    published = np.asarray(published_ns, np.int64)
+    late = (published - (deadline0_ns + np.arange(published.size, dtype=np.int64) * dt_ns)) / 1e6
     period = (published_ns[-1] - published_ns[0]) / (len(published_ns) - 1) / 1e6
     return (f"realtime: {len(published_ns)} steps, mean period {period:.4f} ms (deadlines every {dt_ns / 1e6:g} ms), "
             f"lateness median {np.median(late):.3f} ms, p99 {np.percentile(late, 99):.3f} ms, max {late.max():.3f} ms, "
