@@ -38,7 +38,7 @@ PARAMETERS = (
     ('out', '', 'bag directory to create (must not exist yet)', None, True),
     ('stop_on_trip_finished', True, 'close the bag and exit after the state with trip_finished', None, True),
 )
-QUEUE_DEPTH = 1000
+QUEUE_DEPTH = 20000             # a recorder behind by seconds of a lockstep run still drops nothing
 FINAL_COMMAND_WAIT_S = 1.0
 
 

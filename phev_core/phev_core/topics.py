@@ -57,5 +57,11 @@ COMMAND = Topic('phev/ecms/command', 'phev_msgs/msg/PowertrainCommand', depth=10
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', depth=10)
 COMPUTE_PLAN_SERVICE = 'phev/planner/compute_plan'
 
+# History kept by the publishers of the 100 Hz topics (state, command). A reliable writer
+# can resend a sample only while it is in its history: with depth 10, a reader (the
+# recorder in its own process) that missed packets for a few ms of a fast lockstep run
+# lost hundreds of states for good. 5000 samples (~1.5 MB) cover seconds of lockstep.
+WRITER_HISTORY = 5000
+
 # What a run bag holds (recorder) and what the report reads.
 RUN_TOPICS = (PLAN, STATE, COMMAND)

@@ -106,7 +106,7 @@ class EcmsNode(Node):
     def become_ready(self):
         if self.command_pub is None:
             self.command_pub = self.create_publisher(PowertrainCommand, topics.COMMAND.name,
-                                                     topics.COMMAND.qos_profile())
+                                                     topics.COMMAND.qos_profile(depth=topics.WRITER_HISTORY))
             self.match_timer = self.create_timer(0.01, self.subscribe_states_when_matched, clock=self.steady)
 
     def subscribe_states_when_matched(self):
