@@ -41,7 +41,7 @@ def commute_run(tmp_path_factory):
     return out, result.stdout
 
 
-def test_all_five_strategies_run_through_the_real_nodes(commute_run):
+def test_all_five_strategies_run_and_are_recorded(commute_run):
     out, stdout = commute_run
     runs = sorted(p.name for p in (out / 'runs').iterdir())
     assert runs == sorted(f'trip_024_{s}' for s in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go',
@@ -114,7 +114,7 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
 def test_a_run_killed_mid_trip_leaves_a_readable_bag(tmp_path):
     out = tmp_path / 'out'
     process = subprocess.Popen([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out), '--trips', '1',
-                                '--strategies', 'cdcs', '--jobs', '1'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                '--strategies', 'cdcs', '--jobs', '1', '--engine', 'ros'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True, start_new_session=True)
     bag = out / 'runs' / 'trip_024_cdcs'
     deadline = time.monotonic() + 120

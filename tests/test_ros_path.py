@@ -178,7 +178,7 @@ REPORT = executable('phev_bringup', 'report')
 
 def start_commute(out):
     return subprocess.Popen([COMMUTE, '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'), '--out', str(out),
-                             '--trips', '1', '--strategies', 'cdcs', '--jobs', '1'], text=True,
+                             '--trips', '1', '--strategies', 'cdcs', '--jobs', '1', '--engine', 'ros'], text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 

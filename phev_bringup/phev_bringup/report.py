@@ -145,23 +145,24 @@ def read_run(bag_dir, capacity_ah=None):
                        float(custom['phev.jam_position_m']))
     fields = ('soc', 'battery_current_a', 'battery_power_w', 'speed_mps', 'speed_reference_mps', 'position_m',
               'fuel_used_kg', 'engine_on', 'motor_speed_radps', 'gear', 'engine_torque_nm', 'motor_torque_nm')
-    columns = {k: [] for k in fields + ('time',)}
-    last, plan = None, None
-    messages = BagMessages(bag_dir)
-    try:
-        for topic, msgtype, _, raw in messages:
-            if topics.STATE.matches(topic):
-                msg = store.deserialize_cdr(raw, msgtype)
-                columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-                for k in fields:
-                    columns[k].append(getattr(msg, k))
-                last = msg
-            elif topics.PLAN.matches(topic):
-                plan = (store.deserialize_cdr(raw, msgtype), len(raw))
-    except Exception as error:     # a bag cut short: report what was read
-        figures.problem = f'bag ends early ({type(error).__name__}: {error})'
-    if messages.recovered:
-        figures.problem = messages.recovered
+    columns, last, plan = _read_states_fast(bag_dir, fields, store)
+    if columns is None:
+        columns, last, plan = {k: [] for k in fields + ('time',)}, None, None
+        messages = BagMessages(bag_dir)
+        try:
+            for topic, msgtype, _, raw in messages:
+                if topics.STATE.matches(topic):
+                    msg = store.deserialize_cdr(raw, msgtype)
+                    columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                    for k in fields:
+                        columns[k].append(getattr(msg, k))
+                    last = msg
+                elif topics.PLAN.matches(topic):
+                    plan = (store.deserialize_cdr(raw, msgtype), len(raw))
+        except Exception as error:     # a bag cut short: report what was read
+            figures.problem = f'bag ends early ({type(error).__name__}: {error})'
+        if messages.recovered:
+            figures.problem = messages.recovered
     if last is None:
         figures.problem = figures.problem or 'no plant state recorded'
         return figures
@@ -210,6 +211,34 @@ def read_run(bag_dir, capacity_ah=None):
     return figures
 
 
+
+
+def _read_states_fast(bag_dir, fields, store):
+    """(columns, last state, (plan, bytes)) of a closed run bag whose states all have one
+    layout, read as whole arrays (phev_core.bag_reader.topic_rows, cdr_layout); (None,
+    None, None) when the bag needs the message-by-message path."""
+    from rosbags.rosbag2 import Reader
+
+    from phev_core.bag_reader import topic_rows
+    from phev_core.cdr_layout import MessageLayout
+
+    rows = topic_rows(bag_dir, topics.STATE)
+    if rows is None:
+        return None, None, None
+    payloads, _ = rows
+    try:
+        layout = MessageLayout.of_message(topics.STATE.type, payloads[0].tobytes(), store)
+        states = layout.decode(payloads)
+        last = store.deserialize_cdr(payloads[-1].tobytes(), topics.STATE.type)
+        with Reader(bag_dir) as reader:
+            connections = [c for c in reader.connections if topics.PLAN.matches(c.topic)]
+            raws = [raw for _, _, raw in reader.messages(connections=connections)] if connections else []
+    except Exception:                   # anything unexpected: the careful path decides
+        return None, None, None
+    plan = (store.deserialize_cdr(raws[-1], topics.PLAN.type), len(raws[-1])) if raws else None
+    columns = {k: states[k] for k in fields}
+    columns['time'] = states['header.stamp.sec'] + states['header.stamp.nanosec'] * 1e-9
+    return columns, last, plan
 
 
 def charge_balance(runs):

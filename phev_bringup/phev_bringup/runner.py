@@ -151,13 +151,9 @@ def _run_one(spec, progress, stop):
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
     recorder = None
-    relative = lambda path: os.path.relpath(path, spec.out_dir) if path else ''
     try:
         executor = make_executor(context)
-        recorder = RecorderNode(context=context, custom_data={
-            'phev.run': spec.name, 'phev.strategy': spec.strategy, 'phev.trip_bag': relative(spec.trip_bag),
-            'phev.plan_bag': relative(spec.plan_bag), 'phev.initial_soc': str(spec.initial_soc),
-            'phev.vehicle': relative(spec.vehicle)},
+        recorder = RecorderNode(context=context, custom_data={**run_custom_data(spec), 'phev.engine': 'ros'},
             parameter_overrides=[Parameter('out', value=spec.out_dir), Parameter('stop_on_trip_finished', value=False),
                                  sim_time])
         nodes.append(recorder)
@@ -208,6 +204,14 @@ def _run_one(spec, progress, stop):
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def run_custom_data(spec):
+    """The custom data of a run bag (what the report reads back: run, strategy, inputs)."""
+    relative = lambda path: os.path.relpath(path, spec.out_dir) if path else ''
+    return {'phev.run': spec.name, 'phev.strategy': spec.strategy, 'phev.trip_bag': relative(spec.trip_bag),
+            'phev.plan_bag': relative(spec.plan_bag), 'phev.initial_soc': str(spec.initial_soc),
+            'phev.vehicle': relative(spec.vehicle)}
 
 
 def make_replanner(context, after_s, final_soc, log=None):
@@ -372,18 +376,16 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     from phev_core.trip import trip_segment
     from phev_core.trip_bag import read_trip_bag
     from phev_core.vehicle import default_vehicle_path, load_vehicle
-    from phev_ecms.controller import EcmsController
-    from phev_ecms.ecms import ECMS
+    from phev_bringup.library_engine import drive
     from phev_ecms.oracle import constant_lambda_oracle
-    from phev_plant_sim.plant import PlantConfig, simulate
+    from phev_plant_sim.plant import PlantConfig
     from phev_planner.hindsight import hindsight_bound
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
     trip = trip_segment(read_trip_bag(trip_path), max_duration_s)
     name = Path(out_path).stem
     config = PlantConfig(initial_soc=initial_soc)
-    oracle = constant_lambda_oracle(lambda law: simulate(model.vehicle, trip, EcmsController(ECMS(model), law), config),
-                                    final_soc, name)
+    oracle = constant_lambda_oracle(lambda law: drive(model, trip, law, config).result, final_soc, name)
     oracle_path = Path(out_path).parent.parent / ORACLE_DIR / f"{name}.json"
     oracle_path.parent.mkdir(parents=True, exist_ok=True)
     oracle_path.write_text(json.dumps(oracle.as_dict()))

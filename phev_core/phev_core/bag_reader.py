@@ -69,3 +69,57 @@ class BagMessages:
                     pass
         self.recovered = (f"the bag was not closed ({first_error}); recovered {count} messages "
                           f"up to the last complete chunk")
+
+
+def topic_rows(path, topic):
+    """The messages of ``topic`` (a phev_core.topics.Topic) in a closed rosbag2 MCAP bag as
+    one uint8 array (n, size) and their log times, read chunk by chunk through the MCAP
+    summary and message indexes (no Python per message): the fast path for the 100 Hz
+    topics of a run bag. None when it does not apply (no summary, a compressed chunk, or
+    messages of different sizes): read the bag with ``BagMessages`` then."""
+    import struct
+
+    import numpy as np
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    files = BagMessages(path).mcap_files()
+    if len(files) != 1:
+        return None
+    try:
+        with open(files[0], 'rb') as stream:
+            summary = make_reader(stream).get_summary()
+            if summary is None:
+                return None
+            channels = [c.id for c in summary.channels.values() if topic.matches(c.topic)]
+            if len(channels) != 1:
+                return None
+            channel = channels[0]
+            pieces, times = [], []
+            for index in sorted(summary.chunk_indexes, key=lambda i: i.chunk_start_offset):
+                if channel not in index.message_index_offsets:
+                    continue
+                if index.compression:
+                    return None
+                stream.seek(index.message_index_offsets[channel])
+                opcode, _, _, length = struct.unpack('<BQHI', stream.read(15))
+                entries = np.frombuffer(stream.read(length), '<u8').reshape(-1, 2)
+                stream.seek(index.chunk_start_offset)
+                head = stream.read(9 + 8 + 8 + 8 + 4)
+                compression_length = struct.unpack_from('<I', stream.read(4))[0]
+                stream.read(compression_length + 8)
+                data = np.frombuffer(stream.read(index.uncompressed_size), np.uint8)
+                offsets = entries[:, 1].astype(np.int64)
+                lengths = data[offsets[:, None] + 1 + np.arange(8)].copy().view('<u8').ravel()
+                if opcode != 0x07 or len(head) != 37 or np.any(lengths != lengths[0]) or \
+                        (pieces and lengths[0] - 22 != pieces[0].shape[1]):
+                    return None
+                size = int(lengths[0]) - 22
+                starts = offsets + 9 + 22
+                pieces.append(data[starts[:, None] + np.arange(size)])
+                times.append(entries[:, 0].astype(np.int64))
+    except (McapError, OSError, ValueError, IndexError, struct.error):
+        return None
+    if not pieces:
+        return None
+    return np.concatenate(pieces), np.concatenate(times)

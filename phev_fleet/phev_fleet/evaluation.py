@@ -1,5 +1,6 @@
 """One commuter's evaluation (fleet_eval's Ray task): every validation trip driven by every
-strategy with the library plant (compiled loop, no ROS), plus the two yardsticks (the
+strategy with the commute's library engine (phev_bringup.library_engine.drive, the
+compiled loop of the nodes' code, no ROS), plus the two yardsticks (the
 constant-lambda oracle, phev_ecms.oracle, and the hindsight bound), and the
 charge-balanced comparison against CDCS as the commute report does it: fuel corrected to
 x_f with the detailed plan's marginal cost of charge, only trips every strategy completed
@@ -22,11 +23,10 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     from phev_core.charge_balance import kg_per_unit_soc
     from phev_core.scenario import load_scenario
     from phev_core.trip_bag import read_trip_bag
-    from phev_ecms.controller import EcmsController
-    from phev_ecms.ecms import ECMS
+    from phev_bringup.library_engine import drive as drive_trip
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_ecms.oracle import constant_lambda_oracle
-    from phev_plant_sim.plant import PlantConfig, simulate
+    from phev_plant_sim.plant import PlantConfig
     from phev_fleet.ray_support import vehicle_model
     from phev_planner.hindsight import hindsight_bound
 
@@ -40,7 +40,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     settings = LawSettings(final_soc=scenario.final_soc)
     runs = []
     config = PlantConfig(initial_soc=scenario.initial_soc)
-    drive = lambda trip, law: simulate(model.vehicle, trip, EcmsController(ECMS(model), law), config)
+    drive = lambda trip, law: drive_trip(model, trip, law, config).result      # the commute's library engine
     for bag in scenario.validation[:trips]:
         trip = read_trip_bag(bag)
         for strategy, method in STRATEGIES:

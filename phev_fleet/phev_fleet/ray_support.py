@@ -6,7 +6,6 @@ reason (never fatal to the others); a task whose worker dies is retried by Ray
 one line per completion on stderr with the rate and the ETA.
 """
 
-import functools
 import os
 import sys
 import time
@@ -31,13 +30,12 @@ def start_ray(args):
     return ray
 
 
-@functools.lru_cache(maxsize=1)
 def vehicle_model():
     """The Table 1 vehicle's quasi-static model, fitted once per worker process and shared
-    by every task the worker runs (plans and evaluations)."""
-    from phev_core.quasi_static import fit_quasi_static_model
-    from phev_core.vehicle import default_vehicle_path, load_vehicle
-    return fit_quasi_static_model(load_vehicle(default_vehicle_path()))
+    by every task the worker runs (plans and evaluations): the library engine's."""
+    from phev_bringup.library_engine import vehicle_model as fitted
+
+    return fitted()
 
 
 def guarded(function):

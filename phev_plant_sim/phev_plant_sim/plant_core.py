@@ -508,3 +508,45 @@ def run_loop(controller, controller_state, controller_data, law_state, law_data,
             controller_state, controller_data, law_state, law_data, k * dt, state[S_POSITION], state[S_DEMAND],
             state[S_MOTOR_SPEED], int(state[S_GEAR]), state[S_SOC])
         plant_step(state, data, road, True, engine_on, engine_torque, motor_torque, 0)
+
+
+# The columns of ``run_recorded``'s record: every PlantState field's slot, then the command
+# answering that state and the equivalence factor the controller used for it.
+RECORD_SLOTS = np.array(list(SNAPSHOT_SLOTS.values()), dtype=np.int64)
+RECORD_COMMAND = RECORD_SLOTS.size          # engine_on, engine torque, motor torque, lambda
+RECORD_COLUMNS = RECORD_COMMAND + 4
+
+
+@compiled_with(types.int64(types.FunctionType(CONTROLLER_SIGNATURE), _ARRAY, _ARRAY, _ARRAY, _ARRAY, _ARRAY, _ARRAY,
+                           _ARRAY, types.float64[:, ::1], types.int64[::1], types.int64, types.int64, types.int64))
+def run_recorded(controller, controller_state, controller_data, law_state, law_data, state, data, road, record,
+                 record_slots, lambda_slot, dt_ns, stop_ns):
+    """The closed loop of the nodes in lockstep, recording what they publish: state k
+    (row k of ``record``: the slots ``record_slots``), then the controller's answer to it
+    (with ``controller_state[lambda_slot]`` after the call), then the plant steps to k+1.
+    Time is the state's stamp as the ECMS node reads it from the message, sec + nanosec
+    1e-9 of k dt_ns, so both engines give the controller the same double. The last state
+    is answered too (the node answers it; the plant then stops). Stops before answering
+    the first state stamped at or after ``stop_ns`` (>= 0; -1: none), e.g. to re-plan.
+    Returns the step it stopped at (the trip's last step when it ran to the end)."""
+    steps = int(road[R_STEPS])
+    columns = record_slots.size
+    while True:
+        k = int(state[S_K])
+        stamp = k * dt_ns
+        if stop_ns >= 0 and stamp >= stop_ns:
+            return k
+        for column in range(columns):
+            record[k, column] = state[record_slots[column]]
+        sec = stamp // 1_000_000_000
+        time_s = float(sec) + float(stamp - sec * 1_000_000_000) * 1e-9
+        engine_on, engine_torque, motor_torque = controller(
+            controller_state, controller_data, law_state, law_data, time_s, state[S_POSITION], state[S_DEMAND],
+            state[S_MOTOR_SPEED], int(state[S_GEAR]), state[S_SOC])
+        record[k, columns] = 1.0 if engine_on else 0.0
+        record[k, columns + 1] = engine_torque
+        record[k, columns + 2] = motor_torque
+        record[k, columns + 3] = controller_state[lambda_slot]
+        if k >= steps - 1:
+            return k
+        plant_step(state, data, road, True, engine_on, engine_torque, motor_torque, 0)

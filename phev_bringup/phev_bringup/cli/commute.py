@@ -2,8 +2,13 @@
 
 Plans from the scenario's training trips (detailed, simplified, DP), then every
 validation trip driven with every strategy (SoC reference from the detailed and from the
-simplified plan, DP cost-to-go, CDCS) by the planner, ECMS and plant nodes in lockstep
-over real topics, recorded to one MCAP bag per run; then the report, read from the bags."""
+simplified plan, DP cost-to-go, CDCS), one MCAP run bag per run; then the report, read
+from the bags.
+
+Two engines give the same bags (tests/test_engines.py): ``--engine library`` (default)
+runs the plant and the ECMS in the compiled closed loop and writes the bag directly;
+``--engine ros`` runs the planner, ECMS and plant nodes in lockstep over real topics with
+the recorder (the deployment path, 400-800x slower)."""
 
 import argparse
 import sys
@@ -33,6 +38,9 @@ def build_parser():
     parser.add_argument('--trips', type=int, default=0, help='only the first N validation trips (0 = all)')
     parser.add_argument('--max-duration', type=float, default=0.0,
                         help='drive only the first seconds of each trip (0 = whole trips)')
+    parser.add_argument('--engine', choices=('library', 'ros'), default='library',
+                        help="library: the compiled closed loop writing the run bags (default); ros: the nodes in "
+                             "lockstep with the recorder (same bags, minutes instead of seconds)")
     parser.add_argument('--jobs', type=positive_int, default=2, help='runs at a time (default %(default)s: both cores)')
     parser.add_argument('--no-bound', dest='bound', action='store_false',
                         help='skip the hindsight bound (the DP on each validation trip as driven, 1 s stages)')
@@ -82,9 +90,15 @@ def _compare(args, out, strategies, disturbance, log, replaced):
     if args.bound and not disturbance:
         bound_scenario(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
                        jobs=args.jobs)
-    log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time")
+    log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time, "
+        f"{args.engine} engine")
     try:
-        outcome = run_all(specs, jobs=args.jobs, log=log)
+        if args.engine == 'library':
+            from phev_bringup import library_engine
+
+            outcome = library_engine.run_all(specs, jobs=args.jobs, log=log)
+        else:
+            outcome = run_all(specs, jobs=args.jobs, log=log)
     except KeyboardInterrupt:
         old = replaced.keep_old()        # the user decides which to keep
         kept = f"; the output it replaces is kept in {old}" if old else ''

@@ -1,0 +1,85 @@
+"""Engine benchmarks (the engines issue).
+
+1. Library engine: one run of the comparison (SoC-ref detailed on a whole synthetic
+   commute trip) including the run bag, as a multiple of real time (budget >= 5000x per
+   run), 3 runs, median and spread. Baseline in the same run: the ROS engine (planner,
+   ECMS, plant nodes in lockstep with the recorder, one process) on the first 300 s of
+   the same trip.
+2. The main job: `commute` of the default scenario (bags/gothenburg_commute, bounds and
+   oracles included, the report) on this built tree, wall time (budget < 60 s), once
+   with --quick, else 3 times.
+
+Usage: python bench/bench_engines.py [--quick]   (workspace sourced)
+"""
+
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table import bench_main  # noqa: E402
+
+SCENARIO = ROOT / 'bags' / 'gothenburg_commute' / 'scenario.yaml'
+TRIP = ROOT / 'bags' / 'gothenburg_commute' / 'synthetic_00'
+
+
+def engine_speeds(root, repeats, ros_seconds):
+    from phev_bringup.library_engine import run_library, vehicle_model
+    from phev_bringup.runner import RunSpec, plan_scenario, run_one, shared_parameters
+
+    scenario, plans = plan_scenario(SCENARIO, root, log=lambda text: None)
+    spec = lambda name, seconds=0.0: RunSpec(name=name, strategy='soc_ref_detailed', trip_bag=str(TRIP),
+                                             plan_bag=str(plans['detailed']), out_dir=str(root / name),
+                                             initial_soc=scenario.initial_soc, max_duration_s=seconds,
+                                             final_soc=scenario.final_soc)
+    vehicle_model()
+    shared = shared_parameters()
+    run_library(spec('warm-up', 60.0), shared)              # the compiled kernels loaded
+    speeds = []
+    for i in range(repeats):
+        result, wall = run_library(spec(f'library_{i}'), shared)
+        speeds.append(result.duration_s / wall)
+    ros, ros_wall = run_one(spec('ros', ros_seconds))
+    size = sum(f.stat().st_size for f in (root / 'library_0').iterdir()) / 1e6
+    return speeds, result.duration_s, size, ros.duration_s / ros_wall
+
+
+def commute_times(repeats):
+    walls = []
+    for _ in range(repeats):
+        out = Path(tempfile.mkdtemp(prefix='bench_commute_'))
+        started = time.monotonic()
+        result = subprocess.run([sys.executable, str(ROOT / 'tools' / 'ros2run.py'), 'phev_bringup', 'commute',
+                                 '--scenario', str(SCENARIO), '--out', str(out / 'out')],
+                                capture_output=True, text=True)
+        walls.append(time.monotonic() - started)
+        shutil.rmtree(out, ignore_errors=True)
+        if result.returncode != 0:
+            raise RuntimeError(f"commute failed: {result.stderr[-2000:]}")
+    return walls
+
+
+def collect(quick=False):
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        speeds, duration, size, ros = engine_speeds(Path(folder), 3, 60.0 if quick else 300.0)
+    rows.append((f'library engine, one run with its bag ({duration:.0f} s trip, {size:.0f} MB bag), 3 runs',
+                 f'{statistics.median(speeds):.0f}x real time ({min(speeds):.0f}..{max(speeds):.0f}x)', '>= 5000x',
+                 f'ROS engine (nodes + recorder, lockstep): {ros:.0f}x'))
+    walls = commute_times(1 if quick else 3)
+    rows.append((f'make run: commute of the default scenario ({len(walls)} run{"s" if len(walls) > 1 else ""})',
+                 f'{statistics.median(walls):.0f} s ({min(walls):.0f}..{max(walls):.0f} s)', '< 60 s', '-'))
+    return rows
+
+
+def main():
+    return bench_main(__doc__, collect)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

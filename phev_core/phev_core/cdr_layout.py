@@ -1,0 +1,142 @@
+"""CDR of whole arrays of flat messages at once: the library engine's run bags.
+
+A message whose fields are primitives, nested messages of primitives, and strings whose
+text is the same in every message (the header's frame_id, an empty fallback_reason) has
+one fixed byte layout. ``MessageLayout`` computes it from the type's definition (the
+rosbags typestore of phev_core.bag_types, i.e. the installed .msg files) by the rules of
+little-endian XCDR1, as ROS 2's rmw_fastrtps writes it: a 4-byte encapsulation header,
+then each primitive aligned to its size counted from the end of that header, strings as
+a uint32 length (with the NUL) and the bytes. ``encode`` fills a numpy structured array
+with that layout from one array per field, so n messages cost a few numpy copies instead
+of n Python serializations.
+
+The padding bytes are zero. rmw_fastrtps leaves them as whatever was in its buffer, so a
+recorded message and an encoded one with the same field values can differ in padding
+bytes only; every CDR reader skips them (the equivalence test compares fields, decoded
+by rclpy and by rosbags).
+"""
+
+import numpy as np
+
+from phev_core.errors import InputError
+
+ENCAPSULATION_CDR_LE = b'\x00\x01\x00\x00'
+_PRIMITIVES = {
+    'bool': '<u1', 'byte': '<u1', 'char': '<u1', 'uint8': '<u1', 'int8': '<i1', 'uint16': '<u2', 'int16': '<i2',
+    'uint32': '<u4', 'int32': '<i4', 'uint64': '<u8', 'int64': '<i8', 'float32': '<f4', 'float64': '<f8',
+}
+
+
+class MessageLayout:
+    """The fixed CDR layout of ``msgtype`` (e.g. 'phev_msgs/msg/PlantState') with the given
+    text of every string field (dotted path -> str, e.g. {'header.frame_id': 'base_link'})."""
+
+    def __init__(self, msgtype, strings, store=None):
+        from phev_core.bag_types import typestore
+
+        self.msgtype = msgtype
+        self.store = store or typestore()
+        self.strings = dict(strings)
+        self.fields = []            # (dotted name, numpy dtype, offset from the start of the message)
+        self.constants = []         # (offset, bytes) of the string fields: the same in every message
+        self._end = 0               # offset after the encapsulation header
+        self._place(msgtype, '')
+        unused = set(self.strings) - {name for name, _ in self._string_names}
+        if unused:
+            raise ValueError(f"{msgtype} has no string field {sorted(unused)}")
+        self.size = 4 + self._end
+        names = [name for name, _, _ in self.fields]
+        self.dtype = np.dtype({'names': names, 'formats': [dtype for _, dtype, _ in self.fields],
+                               'offsets': [offset for _, _, offset in self.fields], 'itemsize': self.size})
+        self.template = np.zeros(self.size, np.uint8)
+        self.template[:4] = np.frombuffer(ENCAPSULATION_CDR_LE, np.uint8)
+        for offset, data in self.constants:
+            self.template[offset:offset + len(data)] = np.frombuffer(data, np.uint8)
+
+    _string_names = ()
+
+    @classmethod
+    def of_message(cls, msgtype, raw, store=None):
+        """The layout of one serialized message of ``msgtype``, its strings' texts read from
+        it (to decode a whole array of messages that have this layout)."""
+        layout = cls.__new__(cls)
+        layout.msgtype, layout.store, layout.strings = msgtype, store, {}
+        from phev_core.bag_types import typestore
+
+        layout.store = store or typestore()
+        layout._raw = bytes(raw)
+        return cls(msgtype, layout._strings_of(msgtype, ''), layout.store)
+
+    def _strings_of(self, msgtype, prefix, found=None):
+        found = {} if found is None else found
+        if prefix == '':
+            self._end = 0
+        _, fields = self.store.fielddefs[msgtype]
+        for name, (kind, detail) in fields:
+            dotted = prefix + name
+            if kind.name == 'NAME':
+                self._strings_of(detail, dotted + '.', found)
+                continue
+            if kind.name != 'BASE':
+                raise ValueError(f"{msgtype}.{name}: arrays and sequences have no fixed layout")
+            if detail[0] == 'string':
+                self._align(4)
+                length = int.from_bytes(self._raw[4 + self._end:8 + self._end], 'little')
+                found[dotted] = self._raw[8 + self._end:7 + self._end + length].decode()
+                self._end += 4 + length
+                continue
+            size = np.dtype(_PRIMITIVES[detail[0]]).itemsize
+            self._align(size)
+            self._end += size
+        return found
+
+    def decode(self, rows):
+        """Messages of this layout (uint8 array (n, size)) as a numpy structured array."""
+        rows = np.ascontiguousarray(rows)
+        if rows.ndim != 2 or rows.shape[1] != self.size:
+            raise ValueError(f"{self.msgtype}: rows of {rows.shape[-1]} bytes, the layout has {self.size}")
+        return rows.view(self.dtype).reshape(len(rows))
+
+    def _align(self, size):
+        self._end = (self._end + size - 1) // size * size
+
+    def _place(self, msgtype, prefix):
+        _, fields = self.store.fielddefs[msgtype]
+        for name, (kind, detail) in fields:
+            dotted = prefix + name
+            if kind.name == 'NAME':
+                self._place(detail, dotted + '.')
+                continue
+            if kind.name != 'BASE':
+                raise ValueError(f"{msgtype}.{name}: arrays and sequences have no fixed layout")
+            base = detail[0]
+            if base == 'string':
+                if dotted not in self.strings:
+                    raise ValueError(f"{self.msgtype}: give the fixed text of its string field {dotted}")
+                text = self.strings[dotted].encode() + b'\x00'
+                self._align(4)
+                self.constants.append((4 + self._end, len(text).to_bytes(4, 'little') + text))
+                self._string_names = (*self._string_names, (dotted, len(text)))
+                self._end += 4 + len(text)
+                continue
+            dtype = np.dtype(_PRIMITIVES[base])
+            self._align(dtype.itemsize)
+            self.fields.append((dotted, dtype, 4 + self._end))
+            self._end += dtype.itemsize
+
+    def encode(self, n, **values):
+        """``n`` messages as a uint8 array (n, size): every field of ``fields`` given as an
+        array of n values or one scalar (dots in nested names as double underscores:
+        header__stamp__sec)."""
+        out = np.empty((n, self.size), np.uint8)
+        out[:] = self.template
+        records = out.view(self.dtype).reshape(n)
+        given = {name.replace('__', '.'): value for name, value in values.items()}
+        missing = [name for name, _, _ in self.fields if name not in given]
+        extra = set(given) - {name for name, _, _ in self.fields}
+        if missing or extra:
+            raise InputError(self.msgtype, 'fields', sorted(missing or extra),
+                             'missing' if missing else 'not fields of the message')
+        for name, value in given.items():
+            records[name] = value
+        return out

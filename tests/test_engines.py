@@ -1,0 +1,110 @@
+"""The two engines of the comparison give the same run bags: the same 30 s of a real
+hilly_cd validation trip, each law, through the nodes in lockstep with the recorder
+(``runner.run_one``, the ROS engine) and through the compiled loop writing the bag
+(``library_engine.run_library``). Every state and command message is equal field by
+field (decoded by rclpy, compared as floats to the last bit), the plans and the bag
+metadata are equal; what differs is said and bounded here: the log times (the recorder
+logs on receipt) and the custom data's phev.engine."""
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import BAGS
+from phev_bringup.library_engine import run_library
+from phev_bringup.runner import RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, plan_scenario, run_one, shared_parameters
+from phev_core.bag_reader import BagMessages, topic_rows
+from phev_core.topics import STATE
+
+SECONDS = 30.0
+
+
+@pytest.fixture(scope='module')
+def plans(tmp_path_factory):
+    root = tmp_path_factory.mktemp('engines')
+    scenario, paths = plan_scenario(BAGS / 'hilly_cd' / 'scenario.yaml', root, log=lambda text: None)
+    return root, scenario, paths
+
+
+def messages(bag):
+    from rclpy.serialization import deserialize_message
+
+    from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand
+
+    classes = {'/phev/plant/state': PlantState, '/phev/ecms/command': PowertrainCommand, '/phev/plan': DischargePlan}
+    topics, log_times = {}, {}
+    for topic, _, log_time, raw in BagMessages(bag):
+        topics.setdefault(topic, []).append(deserialize_message(raw, classes[topic]))
+        log_times.setdefault(topic, []).append(log_time)
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return info, topics, log_times
+
+
+def both_engines(plans, strategy, tmp_path):
+    root, scenario, paths = plans
+    spec = lambda engine: RunSpec(
+        name=f'trip_024_{strategy}', strategy=strategy, trip_bag=str(BAGS / 'hilly_cd' / 'trip_024'),
+        plan_bag=str(paths[RUN_STRATEGIES[strategy].plan_method]), out_dir=str(tmp_path / engine / 'run'),
+        initial_soc=scenario.initial_soc, max_duration_s=SECONDS, final_soc=scenario.final_soc)
+    ros_result, _ = run_one(spec('ros'))
+    library_result, _ = run_library(spec('library'), shared_parameters())
+    return (ros_result, messages(tmp_path / 'ros' / 'run')), (library_result, messages(tmp_path / 'library' / 'run'))
+
+
+def fields(msg):
+    """Every field of an rclpy message, nested ones flattened, floats as their bits."""
+    out = {}
+    for name in msg.get_fields_and_field_types():
+        value = getattr(msg, name)
+        if hasattr(value, 'get_fields_and_field_types'):
+            out.update({f'{name}.{k}': v for k, v in fields(value).items()})
+        elif isinstance(value, float):
+            out[name] = np.float64(value).tobytes()
+        else:
+            out[name] = value
+    return out
+
+
+@pytest.mark.parametrize('strategy', TABLE3_STRATEGIES)
+def test_both_engines_record_the_same_messages(plans, strategy, tmp_path):
+    (ros_result, (ros_info, ros, ros_log)), (lib_result, (lib_info, lib, lib_log)) = both_engines(
+        plans, strategy, tmp_path)
+    steps = int(round(lib_result.duration_s / 0.01)) + 1           # the segment ends on the trip's last sample
+    assert steps > 0.95 * SECONDS / 0.01
+    assert len(lib['/phev/plant/state']) == len(lib['/phev/ecms/command']) == steps
+    assert len(ros['/phev/plant/state']) == steps and len(ros['/phev/ecms/command']) >= steps - 1
+    for topic in ('/phev/plant/state', '/phev/ecms/command'):
+        for a, b in zip(ros[topic], lib[topic]):
+            fa, fb = fields(a), fields(b)
+            differing = {k: (fa[k], fb[k]) for k in fa if fa[k] != fb[k]}
+            assert not differing, f'{topic} step {a.step}: {differing}'
+    assert ros_result.fuel_kg == lib_result.fuel_kg and ros_result.final_soc == lib_result.final_soc
+    # the plan as the planner serves it, at sim time 0
+    assert len(ros['/phev/plan']) == len(lib['/phev/plan']) == 1
+    assert fields(ros['/phev/plan'][0]) == fields(lib['/phev/plan'][0])
+    # the same topics, types, QoS, type hashes and counts; custom data apart from the engine
+    topics = lambda info: sorted((t['topic_metadata']['name'], t['topic_metadata']['type'],
+                                  str(t['topic_metadata']['offered_qos_profiles']),
+                                  t['topic_metadata']['type_description_hash']) for t in info['topics_with_message_count'])
+    assert topics(ros_info) == topics(lib_info)
+    assert ros_info['custom_data'].pop('phev.engine') == 'ros' and lib_info['custom_data'].pop('phev.engine') == 'library'
+    assert ros_info['custom_data'] == lib_info['custom_data']
+    assert ros_info['starting_time'] == lib_info['starting_time'] == {'nanoseconds_since_epoch': 0}
+    # log times: the library logs each message at its stamp; the recorder on receipt, at the
+    # sim time of the last /clock it had taken, at most one step behind
+    stamps = np.arange(steps) * 10_000_000
+    assert np.array_equal(lib_log['/phev/plant/state'], stamps) and np.array_equal(lib_log['/phev/ecms/command'], stamps)
+    behind = stamps - np.asarray(ros_log['/phev/plant/state'])
+    assert behind.min() >= 0 and behind.max() <= 10_000_000
+
+
+def test_the_fast_reader_gives_the_messages_of_the_careful_one(plans, tmp_path):
+    root, scenario, paths = plans
+    spec = RunSpec(name='r', strategy='cdcs', trip_bag=str(BAGS / 'hilly_cd' / 'trip_024'),
+                   plan_bag=str(paths['detailed']), out_dir=str(tmp_path / 'run'), initial_soc=scenario.initial_soc,
+                   max_duration_s=SECONDS, final_soc=scenario.final_soc)
+    run_library(spec, shared_parameters())
+    careful = [(t, raw) for topic, _, t, raw in BagMessages(tmp_path / 'run') if topic == '/phev/plant/state']
+    rows, times = topic_rows(tmp_path / 'run', STATE)
+    assert [t for t, _ in careful] == times.tolist()
+    assert [raw for _, raw in careful] == [row.tobytes() for row in rows]
