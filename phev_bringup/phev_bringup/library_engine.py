@@ -70,10 +70,11 @@ class Drive:
     wall_s: float
 
 
-def drive(model, trip, law, config, decision_period_s=2.0, replan=None):
+def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=True):
     """Drive ``trip`` with the ECMS following ``law`` (phev_ecms.equivalence), like the
     ECMS and plant nodes in lockstep. ``replan``: (time s, f(state row) -> (law, plan))
-    to switch the law at the first state stamped at or after that time."""
+    to switch the law at the first state stamped at or after that time. ``record``
+    False: the figures only (Drive.record has no rows)."""
     from phev_ecms import ecms_core
     from phev_ecms.controller import EcmsController
     from phev_ecms.ecms import ECMS
@@ -83,20 +84,20 @@ def drive(model, trip, law, config, decision_period_s=2.0, replan=None):
     began = time.perf_counter()
     plant = Plant(model.vehicle, trip, config)
     ecms = ECMS(model, decision_period_s=decision_period_s)
-    record = np.zeros((plant.steps, core.RECORD_COLUMNS))
+    rows = np.zeros((plant.steps if record else 0, core.RECORD_COLUMNS))
     dt_ns = int(round(config.dt * 1e9))
     laws = [(0, law.strategy_id, None)]
     stop_ns = -1 if replan is None else int(round(replan[0] * 1e9))
     while True:
         kernel, ecms_state, ecms_data, law_state, law_data = EcmsController(ecms, law).compiled()
         k = core.run_recorded(kernel, ecms_state, ecms_data, law_state, law_data, plant.state, plant.data,
-                              plant.road_data, record, core.RECORD_SLOTS, ecms_core.E_LAST_LAMBDA, dt_ns, stop_ns)
+                              plant.road_data, rows, core.RECORD_SLOTS, ecms_core.E_LAST_LAMBDA, dt_ns, stop_ns)
         if not (stop_ns >= 0 and k * dt_ns >= stop_ns):
             break                                   # the trip's end
         law, plan = replan[1](plant.observe())
         laws.append((k, law.strategy_id, plan))
         stop_ns = -1
-    return Drive(plant.result(), record, plant.steps, laws, time.perf_counter() - began)
+    return Drive(plant.result(), rows, plant.steps, laws, time.perf_counter() - began)
 
 
 def run_library(spec, shared, progress=None):

@@ -385,7 +385,7 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     trip = trip_segment(read_trip_bag(trip_path), max_duration_s)
     name = Path(out_path).stem
     config = PlantConfig(initial_soc=initial_soc)
-    oracle = constant_lambda_oracle(lambda law: drive(model, trip, law, config).result, final_soc, name)
+    oracle = constant_lambda_oracle(lambda law: drive(model, trip, law, config, record=False).result, final_soc, name)
     oracle_path = Path(out_path).parent.parent / ORACLE_DIR / f"{name}.json"
     oracle_path.parent.mkdir(parents=True, exist_ok=True)
     oracle_path.write_text(json.dumps(oracle.as_dict()))

@@ -40,7 +40,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     settings = LawSettings(final_soc=scenario.final_soc)
     runs = []
     config = PlantConfig(initial_soc=scenario.initial_soc)
-    drive = lambda trip, law: drive_trip(model, trip, law, config).result      # the commute's library engine
+    drive = lambda trip, law: drive_trip(model, trip, law, config, record=False).result      # the commute's library engine
     for bag in scenario.validation[:trips]:
         trip = read_trip_bag(bag)
         for strategy, method in STRATEGIES:

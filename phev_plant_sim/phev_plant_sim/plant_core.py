@@ -526,27 +526,31 @@ def run_recorded(controller, controller_state, controller_data, law_state, law_d
     (with ``controller_state[lambda_slot]`` after the call), then the plant steps to k+1.
     Time is the state's stamp as the ECMS node reads it from the message, sec + nanosec
     1e-9 of k dt_ns, so both engines give the controller the same double. The last state
-    is answered too (the node answers it; the plant then stops). Stops before answering
+    is answered too (the node answers it; the plant then stops). A record of 0 rows: the
+    same loop recording nothing (the figures only, e.g. the oracle's search). Stops before answering
     the first state stamped at or after ``stop_ns`` (>= 0; -1: none), e.g. to re-plan.
     Returns the step it stopped at (the trip's last step when it ran to the end)."""
     steps = int(road[R_STEPS])
     columns = record_slots.size
+    recording = record.shape[0] > 0
     while True:
         k = int(state[S_K])
         stamp = k * dt_ns
         if stop_ns >= 0 and stamp >= stop_ns:
             return k
-        for column in range(columns):
-            record[k, column] = state[record_slots[column]]
+        if recording:
+            for column in range(columns):
+                record[k, column] = state[record_slots[column]]
         sec = stamp // 1_000_000_000
         time_s = float(sec) + float(stamp - sec * 1_000_000_000) * 1e-9
         engine_on, engine_torque, motor_torque = controller(
             controller_state, controller_data, law_state, law_data, time_s, state[S_POSITION], state[S_DEMAND],
             state[S_MOTOR_SPEED], int(state[S_GEAR]), state[S_SOC])
-        record[k, columns] = 1.0 if engine_on else 0.0
-        record[k, columns + 1] = engine_torque
-        record[k, columns + 2] = motor_torque
-        record[k, columns + 3] = controller_state[lambda_slot]
+        if recording:
+            record[k, columns] = 1.0 if engine_on else 0.0
+            record[k, columns + 1] = engine_torque
+            record[k, columns + 2] = motor_torque
+            record[k, columns + 3] = controller_state[lambda_slot]
         if k >= steps - 1:
             return k
         plant_step(state, data, road, True, engine_on, engine_torque, motor_torque, 0)
