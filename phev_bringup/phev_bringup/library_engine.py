@@ -104,18 +104,16 @@ def run_library(spec, shared, progress=None):
     """One RunSpec (phev_bringup.runner) in the library engine: its run bag in
     spec.out_dir; returns (TripResult, wall s)."""
     from phev_core.plan import load_plan
-    from phev_core.trip import trip_segment, with_standstill
+    from phev_core.trip import trip_segment, with_jam
     from phev_core.trip_bag import read_trip_bag
     from phev_ecms.ecms_node import PARAMETERS as ECMS_PARAMETERS
     from phev_ecms.equivalence import LAWS, LawSettings, plan_refusal
     from phev_plant_sim.plant import PlantConfig
-    from phev_plant_sim.plant_node import PARAMETERS as PLANT_PARAMETERS
     from phev_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
-    from phev_bringup.runner import RUN_STRATEGIES, run_custom_data
+    from phev_bringup.runner import RUN_STRATEGIES, jam_custom_data, run_custom_data
 
     began = time.perf_counter()
     ecms_values = {**node_defaults(ECMS_PARAMETERS), **shared.get('ecms', {})}
-    plant_values = {**node_defaults(PLANT_PARAMETERS), **shared.get('plant', {})}
     planner_values = {**node_defaults(PLANNER_PARAMETERS), **shared.get('planner', {})}
     if spec.kp is not None:
         ecms_values['kp'] = spec.kp
@@ -134,10 +132,7 @@ def run_library(spec, shared, progress=None):
     trip = trip_segment(read_trip_bag(spec.trip_bag), float(spec.max_duration_s))
     extra_aux, jam = None, None
     if spec.disturbance is not None:
-        position, duration, aux = spec.disturbance
-        trip, start, where = with_standstill(trip, position, duration)
-        jam = (start, start + duration, where)
-        extra_aux = (start, start + duration, aux)
+        trip, jam, extra_aux = with_jam(trip, *spec.disturbance)
     config = PlantConfig(initial_soc=spec.initial_soc, extra_aux=extra_aux)
     replan = None
     if spec.strategy == 'soc_ref_replan' and jam is not None:
@@ -146,8 +141,7 @@ def run_library(spec, shared, progress=None):
     run = drive(model, trip, law_class.from_plan(plan, settings), config, ecms_values['decision_period_s'], replan)
     custom = run_custom_data(spec)
     if jam is not None:
-        custom.update({'phev.jam_start_s': f'{jam[0]:.3f}', 'phev.jam_end_s': f'{jam[1]:.3f}',
-                       'phev.jam_position_m': f'{jam[2]:.1f}'})
+        custom.update(jam_custom_data(jam))
     write_run_bag(spec.out_dir, run, plan, custom, dt=config.dt)
     if progress:
         progress(f"{spec.name}: {trip.duration_s:.0f} s simulated in {run.wall_s:.2f} s, bag written "
@@ -176,7 +170,7 @@ def run_messages(run, dt=0.01, frame_id='base_link'):
     from phev_plant_sim import plant_core as core
 
     steps = run.steps
-    record = run.record[:steps]
+    record = run.record
     k = np.arange(steps, dtype=np.int64)
     stamps = k * int(round(dt * 1e9))
     sec, nanosec = np.divmod(stamps, 1_000_000_000)

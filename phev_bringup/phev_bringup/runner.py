@@ -172,9 +172,7 @@ def _run_one(spec, progress, stop):
         executor.add_node(ecms)
         executor.add_node(plant)
         if plant.jam is not None:
-            recorder.bag.custom_data.update({'phev.jam_start_s': f'{plant.jam[0]:.3f}',
-                                             'phev.jam_end_s': f'{plant.jam[1]:.3f}',
-                                             'phev.jam_position_m': f'{plant.jam[2]:.1f}'})
+            recorder.bag.custom_data.update(jam_custom_data(plant.jam))
             if spec.strategy == 'soc_ref_replan':
                 replanner = make_replanner(context, plant.jam[1], spec.final_soc, progress)
                 nodes.append(replanner)
@@ -212,6 +210,12 @@ def run_custom_data(spec):
     return {'phev.run': spec.name, 'phev.strategy': spec.strategy, 'phev.trip_bag': relative(spec.trip_bag),
             'phev.plan_bag': relative(spec.plan_bag), 'phev.initial_soc': str(spec.initial_soc),
             'phev.vehicle': relative(spec.vehicle)}
+
+
+def jam_custom_data(jam):
+    """The custom data of a run bag with a traffic jam (start s, end s, position m)."""
+    return {'phev.jam_start_s': f'{jam[0]:.3f}', 'phev.jam_end_s': f'{jam[1]:.3f}',
+            'phev.jam_position_m': f'{jam[2]:.1f}'}
 
 
 def make_replanner(context, after_s, final_soc, log=None):

@@ -29,9 +29,10 @@ _PRIMITIVES = {
 
 class MessageLayout:
     """The fixed CDR layout of ``msgtype`` (e.g. 'phev_msgs/msg/PlantState') with the given
-    text of every string field (dotted path -> str, e.g. {'header.frame_id': 'base_link'})."""
+    text of every string field (dotted path -> str, e.g. {'header.frame_id': 'base_link'}),
+    or with the texts of the serialized message ``example`` (``of_message``)."""
 
-    def __init__(self, msgtype, strings, store=None):
+    def __init__(self, msgtype, strings, store=None, example=None):
         from phev_core.bag_types import typestore
 
         self.msgtype = msgtype
@@ -40,8 +41,8 @@ class MessageLayout:
         self.fields = []            # (dotted name, numpy dtype, offset from the start of the message)
         self.constants = []         # (offset, bytes) of the string fields: the same in every message
         self._end = 0               # offset after the encapsulation header
-        self._place(msgtype, '')
-        unused = set(self.strings) - {name for name, _ in self._string_names}
+        placed = self._place(msgtype, '', example)
+        unused = set(self.strings) - placed
         if unused:
             raise ValueError(f"{msgtype} has no string field {sorted(unused)}")
         self.size = 4 + self._end
@@ -53,42 +54,11 @@ class MessageLayout:
         for offset, data in self.constants:
             self.template[offset:offset + len(data)] = np.frombuffer(data, np.uint8)
 
-    _string_names = ()
-
     @classmethod
     def of_message(cls, msgtype, raw, store=None):
         """The layout of one serialized message of ``msgtype``, its strings' texts read from
         it (to decode a whole array of messages that have this layout)."""
-        layout = cls.__new__(cls)
-        layout.msgtype, layout.store, layout.strings = msgtype, store, {}
-        from phev_core.bag_types import typestore
-
-        layout.store = store or typestore()
-        layout._raw = bytes(raw)
-        return cls(msgtype, layout._strings_of(msgtype, ''), layout.store)
-
-    def _strings_of(self, msgtype, prefix, found=None):
-        found = {} if found is None else found
-        if prefix == '':
-            self._end = 0
-        _, fields = self.store.fielddefs[msgtype]
-        for name, (kind, detail) in fields:
-            dotted = prefix + name
-            if kind.name == 'NAME':
-                self._strings_of(detail, dotted + '.', found)
-                continue
-            if kind.name != 'BASE':
-                raise ValueError(f"{msgtype}.{name}: arrays and sequences have no fixed layout")
-            if detail[0] == 'string':
-                self._align(4)
-                length = int.from_bytes(self._raw[4 + self._end:8 + self._end], 'little')
-                found[dotted] = self._raw[8 + self._end:7 + self._end + length].decode()
-                self._end += 4 + length
-                continue
-            size = np.dtype(_PRIMITIVES[detail[0]]).itemsize
-            self._align(size)
-            self._end += size
-        return found
+        return cls(msgtype, {}, store, example=bytes(raw))
 
     def decode(self, rows):
         """Messages of this layout (uint8 array (n, size)) as a numpy structured array."""
@@ -100,29 +70,36 @@ class MessageLayout:
     def _align(self, size):
         self._end = (self._end + size - 1) // size * size
 
-    def _place(self, msgtype, prefix):
+    def _place(self, msgtype, prefix, example):
+        """Lay out the fields of ``msgtype`` from the current end; returns the dotted names
+        of the string fields placed."""
+        placed = set()
         _, fields = self.store.fielddefs[msgtype]
         for name, (kind, detail) in fields:
             dotted = prefix + name
             if kind.name == 'NAME':
-                self._place(detail, dotted + '.')
+                placed |= self._place(detail, dotted + '.', example)
                 continue
             if kind.name != 'BASE':
                 raise ValueError(f"{msgtype}.{name}: arrays and sequences have no fixed layout")
             base = detail[0]
             if base == 'string':
+                self._align(4)
+                if dotted not in self.strings and example is not None:
+                    length = int.from_bytes(example[4 + self._end:8 + self._end], 'little')
+                    self.strings[dotted] = example[8 + self._end:7 + self._end + length].decode()
                 if dotted not in self.strings:
                     raise ValueError(f"{self.msgtype}: give the fixed text of its string field {dotted}")
                 text = self.strings[dotted].encode() + b'\x00'
-                self._align(4)
                 self.constants.append((4 + self._end, len(text).to_bytes(4, 'little') + text))
-                self._string_names = (*self._string_names, (dotted, len(text)))
+                placed.add(dotted)
                 self._end += 4 + len(text)
                 continue
             dtype = np.dtype(_PRIMITIVES[base])
             self._align(dtype.itemsize)
             self.fields.append((dotted, dtype, 4 + self._end))
             self._end += dtype.itemsize
+        return placed
 
     def encode(self, n, **values):
         """``n`` messages as a uint8 array (n, size): every field of ``fields`` given as an

@@ -161,6 +161,13 @@ def with_standstill(trip, position_m, duration_s, window_m=300.0, deceleration=1
     return jammed, stop_start, float(trip.distance_m[i])
 
 
+def with_jam(trip, position_m, duration_s, aux_power_w):
+    """``with_standstill`` as the plant runs it: (new trip, the jam as (start s, end s,
+    position m), the extra auxiliary load as PlantConfig.extra_aux (start s, end s, W))."""
+    jammed, start, position = with_standstill(trip, position_m, duration_s)
+    return jammed, (start, start + duration_s, position), (start, start + duration_s, aux_power_w)
+
+
 def trip_segment(trip, duration_s):
     """The first ``duration_s`` seconds of a trip (the whole trip for 0)."""
     if duration_s <= 0 or duration_s >= trip.duration_s:

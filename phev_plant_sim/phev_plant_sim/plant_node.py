@@ -39,7 +39,7 @@ from phev_core import topics
 from phev_core.command import command_from_msg
 from phev_core.errors import InputError
 from phev_core.node_support import declare_parameters, run_node, spin_slices
-from phev_core.trip import trip_segment, with_standstill
+from phev_core.trip import trip_segment, with_jam
 from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import PlantState, PowertrainCommand
@@ -100,11 +100,11 @@ class PlantNode(Node):
         trip = trip_segment(read_trip_bag(get('trip_bag')), get('max_duration_s'))
         extra_aux, self.jam = None, None
         if get('standstill_position_m') >= 0 and get('standstill_duration_s') > 0:
-            trip, start, position = with_standstill(trip, get('standstill_position_m'), get('standstill_duration_s'))
-            self.jam = (start, start + get('standstill_duration_s'), position)
-            extra_aux = (start, start + get('standstill_duration_s'), get('standstill_aux_power_w'))
-            self.get_logger().info(f"disturbance: standstill of {get('standstill_duration_s'):.0f} s at {position:.0f} m "
-                                   f"(t = {start:.0f} s) with {get('standstill_aux_power_w'):.0f} W extra aux load")
+            trip, self.jam, extra_aux = with_jam(trip, get('standstill_position_m'), get('standstill_duration_s'),
+                                                 get('standstill_aux_power_w'))
+            self.get_logger().info(f"disturbance: standstill of {get('standstill_duration_s'):.0f} s at "
+                                   f"{self.jam[2]:.0f} m (t = {self.jam[0]:.0f} s) with "
+                                   f"{get('standstill_aux_power_w'):.0f} W extra aux load")
         self.plant = Plant(vehicle, trip, PlantConfig(initial_soc=get('initial_soc'), extra_aux=extra_aux))
         # load (or, on a fresh machine, compile) the compiled step now, not on the first state
         core.plant_step(self.plant.state.copy(), self.plant.data, self.plant.road_data, True, False, 0.0, 0.0, 0)
