@@ -119,7 +119,7 @@ def check_run(run_dir, trip, realtime):
     assert steps == list(range(len(steps))) and states[-1].trip_finished
     assert len(steps) == int(round(trip.duration_s / 0.01)) + 1
     answered = {c.step for c in commands}
-    assert set(steps[:-1]) <= answered                        # every state answered (the last may end the run)
+    assert set(steps[:-1]) <= answered, sorted(set(steps[:-1]) - answered)[:20]   # every state answered (the last may end the run)
     # the plan from the first step: no command ran the CDCS fallback, every one the SoC reference
     assert commands[0].step == 0 and not any(c.fallback for c in commands)
     assert all(c.strategy == PowertrainCommand.STRATEGY_SOC_REFERENCE for c in commands)

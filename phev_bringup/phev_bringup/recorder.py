@@ -38,7 +38,9 @@ PARAMETERS = (
     ('out', '', 'bag directory to create (must not exist yet)', None, True),
     ('stop_on_trip_finished', True, 'close the bag and exit after the state with trip_finished', None, True),
 )
-QUEUE_DEPTH = 20000             # a recorder behind by seconds of a lockstep run still drops nothing
+QUEUE_DEPTH = 1000
+# on sim time (lockstep, as fast as the stack runs): a recorder behind by seconds still drops nothing
+LOCKSTEP_QUEUE_DEPTH = 20000
 FINAL_COMMAND_WAIT_S = 1.0
 
 
@@ -84,9 +86,9 @@ class RecorderNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         waits_for_command = COMMAND in recorded
         self.subscriptions_by_topic = {}
+        queue = LOCKSTEP_QUEUE_DEPTH if self.get_parameter('use_sim_time').value else QUEUE_DEPTH
         subscribe = lambda topic, callback: self.subscriptions_by_topic.setdefault(topic, self.create_subscription(
-            topic.msg_class(), names[topic], callback, topic.qos_profile(depth=max(topic.depth, QUEUE_DEPTH)),
-            raw=True))
+            topic.msg_class(), names[topic], callback, topic.qos_profile(depth=max(topic.depth, queue)), raw=True))
         for topic in recorded:
             if topic is COMMAND:
                 subscribe(topic, self._command_callback(names[topic]))

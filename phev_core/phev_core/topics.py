@@ -57,11 +57,20 @@ COMMAND = Topic('phev/ecms/command', 'phev_msgs/msg/PowertrainCommand', depth=10
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', depth=10)
 COMPUTE_PLAN_SERVICE = 'phev/planner/compute_plan'
 
-# History kept by the publishers of the 100 Hz topics (state, command). A reliable writer
-# can resend a sample only while it is in its history: with depth 10, a reader (the
-# recorder in its own process) that missed packets for a few ms of a fast lockstep run
-# lost hundreds of states for good. 5000 samples (~1.5 MB) cover seconds of lockstep.
-WRITER_HISTORY = 5000
+# History kept by the publishers of the 100 Hz topics (state, command) in lockstep. A
+# reliable writer can resend a sample only while it is in its history: with depth 10, a
+# reader (the recorder in its own process) that missed packets for a few ms of a fast
+# lockstep run lost hundreds of states for good. 5000 samples (~1.5 MB) cover seconds of
+# lockstep. In real time the stream runs at 100 Hz and 10 is what the real-time budgets
+# were met with; the deep history there made the separate-process real-time test miss
+# its 10 ms grid by up to 320 ms in 3 of 8 runs, so it is for lockstep only.
+LOCKSTEP_WRITER_HISTORY = 5000
+
+
+def stream_depth(topic, lockstep):
+    """The history of a publisher of the 100 Hz ``topic``: deep in lockstep, the topic's own otherwise."""
+    return LOCKSTEP_WRITER_HISTORY if lockstep else topic.depth
+
 
 # What a run bag holds (recorder) and what the report reads.
 RUN_TOPICS = (PLAN, STATE, COMMAND)

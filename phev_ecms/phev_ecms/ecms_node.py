@@ -105,8 +105,10 @@ class EcmsNode(Node):
 
     def become_ready(self):
         if self.command_pub is None:
-            self.command_pub = self.create_publisher(PowertrainCommand, topics.COMMAND.name,
-                                                     topics.COMMAND.qos_profile(depth=topics.WRITER_HISTORY))
+            # on sim time the stack runs in lockstep (as fast as it can): a deep history
+            lockstep = self.get_parameter('use_sim_time').value
+            self.command_pub = self.create_publisher(PowertrainCommand, topics.COMMAND.name, topics.COMMAND.qos_profile(
+                depth=topics.stream_depth(topics.COMMAND, lockstep)))
             self.match_timer = self.create_timer(0.01, self.subscribe_states_when_matched, clock=self.steady)
 
     def subscribe_states_when_matched(self):

@@ -118,8 +118,8 @@ class PlantNode(Node):
         self.timeouts = 0
 
         self.command_topic = self.resolve_topic_name(topics.COMMAND.name)
-        self.state_pub = self.create_publisher(PlantState, topics.STATE.name,
-                                                topics.STATE.qos_profile(depth=topics.WRITER_HISTORY))
+        self.state_pub = self.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile(
+            depth=topics.stream_depth(topics.STATE, lockstep=self.mode == 'lockstep')))
         self.create_subscription(PowertrainCommand, topics.COMMAND.name, self.on_command, topics.COMMAND.qos_profile())
         self.get_logger().info(
             f"replaying {trip.name} ({trip.length_m / 1000:.2f} km, {trip.duration_s:.0f} s, "
