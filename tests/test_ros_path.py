@@ -132,11 +132,15 @@ def check_run(run_dir, trip, realtime):
         # stamped with their deadlines: exactly 10 ms apart on the wall clock
         stamps = np.array([s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec for s in states])
         assert np.all(np.diff(stamps) == 10_000_000)
-        # and published on them: the recorder's receipt times keep the 10 ms grid with no drift
-        # (a late step is caught up: the spread of lateness, not its sum, is what remains)
-        received = np.asarray(log_times['/phev/plant/state'], float)
-        assert (received[-1] - received[0]) / (len(received) - 1) == pytest.approx(1e7, rel=0.01)
-        assert np.max(np.abs((received - received[0]) - (stamps - stamps[0]))) < 0.25e9
+        # and published on them: the recorder's receipt times keep the 10 ms grid with no drift.
+        # Drift is a lag behind the deadlines that grows; a receipt held up by the recorder's
+        # own process (a stall of the Python callback on a loaded CI machine) is not, and it
+        # catches up. So the least lag over the last 2 s is compared with the least over the
+        # first 2 s: a plant that stretched its clock by 0.1 % would add 13 ms over 13 s.
+        lag = (np.asarray(log_times['/phev/plant/state'], np.int64) - stamps) / 1e6       # ms
+        first, last = lag[:200], lag[-200:]
+        assert last.min() - first.min() < 10.0, (first.min(), last.min())
+        assert np.median(lag) < 50.0, np.median(lag)        # received about when due, not seconds late
         assert abs(info['starting_time']['nanoseconds_since_epoch'] * 1e-9 - time.time()) < 600   # wall clock
     else:
         assert info['starting_time']['nanoseconds_since_epoch'] == 0             # sim time from 0, plan included
@@ -163,6 +167,9 @@ def test_separate_processes_in_realtime(inputs, tmp_path):
     assert summary and f'realtime: {len(states)} steps, mean period' in summary[0], plant_err[-3000:]
     summary = summary[0]
     assert 'skipped steps 0' in summary and 'p99' in summary
+    # the publish times' own mean period: within 0.2 % of 10 ms (deadlines kept, none stretched)
+    period = float(summary.split('mean period ', 1)[1].split(' ms', 1)[0])
+    assert period == pytest.approx(10.0, rel=0.002), summary
 
 
 def test_recorder_refuses_an_existing_bag_in_one_line(tmp_path):

@@ -35,6 +35,7 @@ from phev_core import topics
 from phev_core.errors import InputError
 
 ENGINE_NAME = 'library'
+ROWS_CHUNK_BYTES = 1 << 20
 _models = {}
 _models_lock = threading.Lock()
 
@@ -194,6 +195,7 @@ def run_messages(run, dt=0.01, frame_id='base_link'):
     return states, commands, stamps
 
 
+
 def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
     """The run bag: the plan at sim time 0, then per step the state and its command; a
     re-plan is recorded at the time of the state it was made from."""
@@ -203,7 +205,9 @@ def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
     recorded = {topic.absolute: (topic.type, topic.bag_qos()) for topic in topics.RUN_TOPICS}
     custom = {**custom_data, 'phev.engine': ENGINE_NAME}
     try:
-        writer = BagWriter(out_dir, recorded, custom, library='phev_bringup library engine')
+        # a finished run goes in whole: 1 MiB chunks (mcap's own default), where a recorder's
+        # small ones are about what a kill can lose; a reader then has 16x fewer chunks to walk
+        writer = BagWriter(out_dir, recorded, custom, chunk_bytes=ROWS_CHUNK_BYTES, library='phev_bringup library engine')
     except FileExistsError:
         raise InputError(out_dir, 'out', str(out_dir), 'exists already: a run never overwrites a bag') from None
     except OSError as error:

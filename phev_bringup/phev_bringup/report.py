@@ -20,6 +20,7 @@ it realises, and the plans' lambda0 beside the trips' lambda*.
 
 import csv
 import math
+import os
 from functools import lru_cache
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -629,18 +630,27 @@ def read_manifest(out_dir):
         raise InputError(path, 'runs', str(path), f"not a run manifest ({type(error).__name__}: {error})") from None
 
 
-def report(out_dir, capacity_ah=None, scenario=''):
+def report(out_dir, capacity_ah=None, scenario='', yardsticks_ready=None):
+    """The report of a commute folder (report.md, report.csv, figures); returns (text, runs,
+    table). ``yardsticks_ready``: called after the run bags are read and before the bounds
+    and oracles are (commute's yardsticks may still be computing meanwhile)."""
     runs_dir = Path(out_dir) / 'runs'
     bags = sorted(p for p in runs_dir.iterdir() if (p / 'metadata.yaml').is_file()) if runs_dir.is_dir() else []
     if not bags:
         raise InputError(out_dir, 'runs', str(runs_dir), 'no run bags to report on')
-    runs = [read_run(bag, capacity_ah) for bag in bags]
+    from concurrent.futures import ThreadPoolExecutor
+
+    # one bag per thread: the reading and the model's arrays are numpy, which lets go of the GIL
+    with ThreadPoolExecutor(max_workers=max(1, min(len(bags), os.cpu_count() or 1))) as pool:
+        runs = list(pool.map(lambda bag: read_run(bag, capacity_ah), bags))
     manifest = read_manifest(out_dir)
     routes = sorted({r.route_id for r in runs if r.route_id} | ({manifest[0]} if manifest else set()))
     if len(routes) > 1:
         by_route = {route: [r.name for r in runs if r.route_id == route] for route in routes}
         raise InputError(runs_dir, 'route_id', routes, f"runs of different routes cannot share one table: {by_route}")
     never_ran = [name for name in manifest[1] if name not in {r.name for r in runs}] if manifest else []
+    if yardsticks_ready is not None:
+        yardsticks_ready()
     bounds, bounds_missing = read_bounds(out_dir, runs[0].capacity_ah)
     bounds += read_oracles(out_dir, runs[0].capacity_ah)
     kg_per_soc = charge_balance(runs + bounds)

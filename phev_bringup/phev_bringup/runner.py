@@ -20,6 +20,7 @@ PLAN_METHODS); tests/test_registries.py holds the table against both registries.
 import multiprocessing
 import os
 import queue as queue_module
+import threading
 import time
 import traceback
 from dataclasses import dataclass, replace
@@ -403,25 +404,38 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     return bound, '', oracle
 
 
-def bound_scenario(scenario, trips, out_dir, log=print, vehicle='', max_duration_s=0.0, jobs=2):
-    """The yardsticks of every validation trip, ``jobs`` trips at a time: the hindsight bound
-    (phev_planner.hindsight) into out_dir/bounds/<trip>.json, a trip whose bound cannot be
-    computed gets <trip>.error with the reason (the report lists it); the constant-lambda
-    oracle (phev_ecms.oracle) into out_dir/oracle/<trip>.json."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+class Yardsticks:
+    """The yardsticks of every validation trip, computed in ``jobs`` worker processes
+    beside whatever the caller does meanwhile (the plans and the runs: the cores stay
+    busy): the hindsight bound (phev_planner.hindsight) into out_dir/bounds/<trip>.json, a
+    trip whose bound cannot be computed gets <trip>.error with the reason (the report lists
+    it); the constant-lambda oracle (phev_ecms.oracle) into out_dir/oracle/<trip>.json.
+    Each trip is logged as it finishes; ``wait()`` returns when all have."""
 
-    folder = Path(out_dir) / BOUNDS_DIR
-    folder.mkdir(parents=True, exist_ok=True)
-    started = time.monotonic()
-    log(f"hindsight bounds and constant-lambda oracles: {len(trips)} trips, {jobs} at a time")
-    threads = max(1, (os.cpu_count() or 1) // max(1, min(jobs, len(trips))))     # the cores shared out
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context('spawn')) as pool:
-        futures = {pool.submit(_bound_job, str(trip), scenario.initial_soc, scenario.final_soc, vehicle,
-                               max_duration_s, str(folder / f"{Path(trip).name}.json"), threads): Path(trip).name
-                   for trip in trips}
-        for done, future in enumerate(as_completed(futures), 1):
-            name = futures[future]
-            bound, reason, oracle = future.result()
+    def __init__(self, scenario, trips, out_dir, log=print, vehicle='', max_duration_s=0.0, jobs=2):
+        from concurrent.futures import ProcessPoolExecutor
+
+        folder = Path(out_dir) / BOUNDS_DIR
+        folder.mkdir(parents=True, exist_ok=True)
+        self.started, self.total, self.done, self.log = time.monotonic(), len(trips), 0, log
+        self.lock = threading.Lock()
+        log(f"hindsight bounds and constant-lambda oracles: {len(trips)} trips, {jobs} at a time")
+        threads = max(1, (os.cpu_count() or 1) // max(1, min(jobs, len(trips))))     # the cores shared out
+        self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context('spawn'))
+        self.futures = []
+        for trip in trips:
+            future = self.pool.submit(_bound_job, str(trip), scenario.initial_soc, scenario.final_soc, vehicle,
+                                      max_duration_s, str(folder / f"{Path(trip).name}.json"), threads)
+            future.add_done_callback(lambda done, name=Path(trip).name: self._finished(name, done))
+            self.futures.append(future)
+
+    def _finished(self, name, future):
+        if future.cancelled() or future.exception() is not None:
+            return                                  # wait() raises it
+        bound, reason, oracle = future.result()
+        with self.lock:
+            self.done += 1
+            log = self.log
             log(f"  constant-lambda oracle {name}: lambda* {oracle.lambda_star:.3f} EUR per unit SoC, fuel "
                 f"{oracle.fuel_kg:.3f} kg, final SoC {oracle.final_soc:.4f}"
                 f"{'' if oracle.within_tolerance else ' (no constant lambda lands within 0.002 of x_f)'} "
@@ -431,4 +445,16 @@ def bound_scenario(scenario, trips, out_dir, log=print, vehicle='', max_duration
             else:
                 log(f"  hindsight bound {name}: {bound.stages} stages of 1 s, fuel {bound.fuel_kg:.3f} kg, "
                     f"{bound.ah_throughput:.1f} Ah, final SoC {bound.final_soc:.3f} ({bound.solve_time_s:.1f} s; "
-                    f"{done} of {len(trips)}, {time.monotonic() - started:.0f} s)")
+                    f"{self.done} of {self.total} yardsticks, {time.monotonic() - self.started:.0f} s)")
+
+    def wait(self):
+        """Block until every trip's yardsticks are written; a worker's error is raised here."""
+        try:
+            for future in self.futures:
+                future.result()
+        finally:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def cancel(self):
+        self.pool.shutdown(wait=False, cancel_futures=True)
+

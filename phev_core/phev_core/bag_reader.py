@@ -116,7 +116,13 @@ def topic_rows(path, topic):
                     return None
                 size = int(lengths[0]) - 22
                 starts = offsets + 9 + 22
-                pieces.append(data[starts[:, None] + np.arange(size)])
+                steps = np.diff(starts)
+                if steps.size and np.all(steps == steps[0]) and steps[0] >= size:
+                    # evenly spaced (a chunk of rows written together): a strided view, one copy
+                    rows = np.lib.stride_tricks.as_strided(data[starts[0]:], (starts.size, size), (int(steps[0]), 1))
+                    pieces.append(rows.copy())
+                else:
+                    pieces.append(data[starts[:, None] + np.arange(size)])
                 times.append(entries[:, 0].astype(np.int64))
     except (McapError, OSError, ValueError, IndexError, struct.error):
         return None

@@ -8,12 +8,17 @@ saving prices charge about right on average; one that beats it prices charge bet
 any single number does (the bound's DP is the limit of that).
 
 A more negative lambda makes charge dearer, so the final SoC rises as lambda falls (not
-strictly: engine decisions switch, so it can jump). The bisection keeps a bracket
-[lambda_low, lambda_high] with the final SoC above x_f at lambda_low and below at
-lambda_high and stops when a run ends within ``tolerance`` of x_f; where a jump leaves no
-lambda that does (the bracket narrows below ``lambda_resolution``: on hilly_cd trip_059 the
-final SoC jumps from 0.271 to 0.353 between lambda = -5.740 and -5.750, one long engine-on
-stretch charging or not), the run closest above x_f is taken and flagged.
+strictly: engine decisions switch, so it can jump). The search first runs lambda = 0 (if
+free charge already ends at x_f there is nothing to price), then brackets x_f from a
+starting price (``lambda_guess``) in steps that double, and closes the bracket
+[lambda_low, lambda_high] (final SoC above x_f at lambda_low, below at lambda_high) by
+regula falsi with the Illinois correction, falling back to bisection where a step does not
+halve the bracket. It stops when a run ends within ``tolerance`` of x_f; where a jump
+leaves no lambda that does (the bracket narrows below ``lambda_resolution``: on hilly_cd
+trip_059 the final SoC jumps from 0.271 to 0.353 between lambda = -5.740 and -5.750, one
+long engine-on stretch charging or not), the run closest above x_f is taken and flagged.
+The start only decides how many runs it takes (5-9 on the shipped trips instead of the
+11-21 of plain bisection on [-30, 0]); any lambda it returns lands within the tolerance.
 """
 
 import time
@@ -58,7 +63,7 @@ class OracleResult:
 
 
 def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE, lambda_range=(-30.0, 0.0),
-                           lambda_resolution=1e-4, max_runs=40):
+                           lambda_resolution=1e-4, max_runs=40, lambda_guess=-5.5, first_step=0.25):
     """The oracle of one trip. ``drive(law)`` runs the trip in the plant with the ECMS
     following ``law`` and returns its result (fuel_kg, final_soc, ah_throughput,
     mean_c_rate, engine_starts, cost_eur, speed_rms_error_mps, as phev_plant_sim's TripResult)."""
@@ -76,24 +81,56 @@ def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE
                             result.speed_rms_error_mps * 3.6, abs(result.final_soc - final_soc) <= tolerance,
                             len(runs), time.perf_counter() - start)
 
-    low, high = lambda_range                    # charge dearest at low, free at high
-    at_high = run(high)
+    landed = lambda result: abs(result.final_soc - final_soc) <= tolerance
+    lowest, highest = lambda_range                  # charge dearest at lowest, free at highest
+    at_high = run(highest)
     if at_high.final_soc >= final_soc - tolerance:
-        return finish(high, at_high)            # x_f is met with free charge: nothing to price
-    at_low = run(low)
-    if at_low.final_soc < final_soc - tolerance:
-        return finish(low, at_low)              # even the dearest charge misses x_f (flagged)
-    if abs(at_low.final_soc - final_soc) <= tolerance:
-        return finish(low, at_low)
-    while len(runs) < max_runs and high - low > lambda_resolution:
-        middle = 0.5 * (low + high)
-        result = run(middle)
-        if abs(result.final_soc - final_soc) <= tolerance:
-            return finish(middle, result)
-        if result.final_soc > final_soc:
-            low = middle
+        return finish(highest, at_high)             # x_f is met with free charge: nothing to price
+    # bracket x_f from the guess: low ends above x_f, high below (the run at highest is below)
+    low, miss_low, high, miss_high = None, None, highest, at_high.final_soc - final_soc
+    lam, step = min(max(lambda_guess, lowest), highest), first_step
+    while True:
+        result = run(lam)
+        if landed(result):
+            return finish(lam, result)
+        miss = result.final_soc - final_soc
+        if miss > 0.0:
+            low, miss_low = lam, miss
+            if high != highest or lam + step >= highest:
+                break                               # a probe found the end below, or the run at highest is it
+            lam = lam + step                        # look for a nearer end below x_f
         else:
-            high = middle
+            high, miss_high = lam, miss
+            if low is not None:
+                break
+            if lam <= lowest:
+                return finish(lam, result)          # even the dearest charge misses x_f (flagged)
+            lam = max(lam - step, lowest)
+        step *= 2.0
+    # close it: regula falsi with the Illinois correction; bisection where two steps do not halve it
+    side, steps, width = 0, 0, high - low
+    while len(runs) < max_runs and high - low > lambda_resolution:
+        guess = low + (high - low) * miss_low / (miss_low - miss_high)
+        if steps == 2:
+            steps, guess = 0, 0.5 * (low + high) if high - low > 0.5 * width else guess
+            width = high - low
+        if not low < guess < high:
+            guess = 0.5 * (low + high)
+        steps += 1
+        result = run(guess)
+        if landed(result):
+            return finish(guess, result)
+        miss = result.final_soc - final_soc
+        if miss > 0.0:
+            low, miss_low = guess, miss
+            if side == 1:
+                miss_high *= 0.5                    # Illinois: an end kept twice in a row counts half
+            side = 1
+        else:
+            high, miss_high = guess, miss
+            if side == -1:
+                miss_low *= 0.5
+            side = -1
     above = [(lam, r) for lam, r in runs if r.final_soc >= final_soc - tolerance]
     lam, result = min(above, key=lambda item: item[1].final_soc)
     return finish(lam, result)

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from phev_bringup.report import report, write_manifest
-from phev_bringup.runner import (DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, bound_scenario,
+from phev_bringup.runner import (DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, Yardsticks,
                                  plan_scenario, run_all)
 from phev_core.errors import InputError, load_yaml_mapping
 from phev_core.output import ReplacedOutput
@@ -73,39 +73,48 @@ def main(argv=None):
 def _compare(args, out, strategies, disturbance, log, replaced):
     """Plans, runs and the report into ``out`` (a fresh, marked folder)."""
     started = time.monotonic()
-    scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle)
     disturbance = disturbance or scenario_disturbance(args.scenario)
-    if disturbance:
-        log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
-            f"{disturbance[2]:.0f} W extra aux load")
+    scenario = load_scenario(args.scenario)
     trips = scenario.validation[:args.trips] if args.trips else scenario.validation
-    names = run_trip_names(trips)
-    specs = [RunSpec(name=f"{names[trip]}_{strategy}", strategy=strategy, trip_bag=str(trip),
-                     plan_bag=str(plans[RUN_STRATEGIES[strategy].plan_method]),
-                     out_dir=str(out / 'runs' / f"{names[trip]}_{strategy}"),
-                     initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
-                     disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
-             for trip in trips for strategy in strategies]
-    write_manifest(out, scenario.route_id, specs, scenario.synthetic)
-    if args.bound and not disturbance:
-        bound_scenario(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
-                       jobs=args.jobs)
-    log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a time, "
-        f"{args.engine} engine")
+    # the yardsticks go first, in worker processes beside the plans and the library runs
+    yardsticks = Yardsticks(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
+                            jobs=args.jobs) if args.bound and not disturbance else None
     try:
+        scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle)
+        if disturbance:
+            log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
+                f"{disturbance[2]:.0f} W extra aux load")
+        names = run_trip_names(trips)
+        specs = [RunSpec(name=f"{names[trip]}_{strategy}", strategy=strategy, trip_bag=str(trip),
+                         plan_bag=str(plans[RUN_STRATEGIES[strategy].plan_method]),
+                         out_dir=str(out / 'runs' / f"{names[trip]}_{strategy}"),
+                         initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
+                         disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
+                 for trip in trips for strategy in strategies]
+        write_manifest(out, scenario.route_id, specs, scenario.synthetic)
+        if yardsticks and args.engine == 'ros':
+            yardsticks.wait()                   # the nodes' runs get the cores to themselves
+        log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a "
+            f"time, {args.engine} engine")
         if args.engine == 'library':
             from phev_bringup import library_engine
 
             outcome = library_engine.run_all(specs, jobs=args.jobs, log=log)
         else:
             outcome = run_all(specs, jobs=args.jobs, log=log)
+        text, runs, table = report(out, scenario=scenario.route_id, yardsticks_ready=yardsticks and yardsticks.wait)
     except KeyboardInterrupt:
+        if yardsticks:
+            yardsticks.cancel()
         old = replaced.keep_old()        # the user decides which to keep
         kept = f"; the output it replaces is kept in {old}" if old else ''
         print(f"commute: interrupted; the bags in {out / 'runs'} are closed where the runs stopped "
               f"(`report {out}` shows what ran){kept}", file=sys.stderr)
         return 130
-    text, runs, table = report(out, scenario=scenario.route_id)
+    except BaseException:
+        if yardsticks:
+            yardsticks.cancel()
+        raise
     print('\n' + text)
     for run in runs:
         if run.strategy == 'cdcs' and run.complete and run.final_soc > scenario.final_soc + 0.025 + 0.005:
