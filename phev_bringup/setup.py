@@ -9,7 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', ['config/commute.yaml']),
+        ('share/' + package_name + '/config', ['config/commute.yaml', 'config/calibration.yaml']),
         ('share/' + package_name + '/launch', ['launch/commute.launch.py']),
         ('share/' + package_name + '/cycles', ['cycles/udds.csv', 'cycles/hwfet.csv', 'cycles/us06.csv', 'cycles/wltc_class3b.csv',
                                               'cycles/README.md']),

@@ -214,7 +214,8 @@ def test_evaluation_and_report(fleet):
     out = fleet_command('fleet_eval', '--fleet', str(fleet), '--trips', '1', '--no-bound')
     assert '3 of 4 commuters evaluated' in out and 'without a usable plan' in out
     runs = store.read_table(fleet / 'results' / 'runs.parquet')
-    assert {row['strategy'] for row in runs} == {'cdcs', 'soc_reference', 'cost_to_go_pi', 'constant_lambda_oracle'}
+    assert {row['strategy'] for row in runs} == {'cdcs', 'soc_reference', 'cost_to_go_pi', 'soc_reference_calibrated',
+                                                 'cost_to_go_calibrated', 'constant_lambda_oracle'}
     oracles = [row for row in runs if row['strategy'] == 'constant_lambda_oracle']
     assert len(oracles) == 3 and all(-30.0 <= row['lambda_star'] <= 0.0 for row in oracles)
     assert all(row['final_soc'] >= 0.30 - 0.002 for row in oracles)          # lands on x_f, or above it

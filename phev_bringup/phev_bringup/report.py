@@ -68,6 +68,7 @@ class RunFigures:
     plan_method: str = ''
     final_soc_target: float = math.nan     # x_f of the run's plan
     plan_lambda0: float = math.nan         # EUR per unit SoC
+    law_lambda0: float = math.nan          # the lambda0 the law priced charge with (a calibrated law's is scaled)
     fuel_corrected_kg: float = math.nan    # fuel charge-balanced to x_f (see charge_balance)
     misses_target: bool = False            # final SoC below x_f - SOC_TARGET_TOLERANCE
     capacity_ah: float = math.nan
@@ -113,6 +114,15 @@ def model_figures(figures, arrays, vehicle_path):
     dt = float(np.median(np.diff(arrays['time'])))
     (figures.model_fuel_kg, figures.model_soc_drop, figures.model_ah_throughput,
      figures.plant_soc_drop) = model_along_states(model, motor, dt, arrays)
+
+
+def _follows_calibration(strategy, plan_msg):
+    """Whether a run's law priced charge with its plan's calibration (the price scale)."""
+    from phev_ecms.equivalence import LAWS
+
+    run_strategy = RUN_STRATEGIES.get(strategy)
+    law = LAWS.get(run_strategy.law) if run_strategy else None
+    return bool(getattr(law, 'needs_calibration', False)) and int(plan_msg.calibration_trips) > 0
 
 
 def read_run(bag_dir, capacity_ah=None):
@@ -191,6 +201,8 @@ def read_run(bag_dir, capacity_ah=None):
         figures.plan_method = METHOD_BY_ID.get(int(plan[0].method), '?')
         figures.final_soc_target = float(plan[0].final_soc)
         figures.plan_lambda0 = float(plan[0].lambda0)
+        figures.law_lambda0 = figures.plan_lambda0 * (float(plan[0].calibration_price_scale)
+                                                      if _follows_calibration(figures.strategy, plan[0]) else 1.0)
         figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0,
                              'soc': np.asarray(plan[0].soc_reference)}
     if figures.jam is not None:
@@ -408,27 +420,39 @@ def format_table(table, scenario='', synthetic=False, flagged=()):
     return '\n'.join(lines)
 
 
-PRECOMPUTED = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi')
+PRECOMPUTED = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'soc_ref_detailed_cal',
+               'soc_ref_simplified_cal', 'cost_to_go_cal')
 
 
 def targets_text(runs, table, trips):
     """The paper's claim as measurable targets, each with its margin: every precomputed
     strategy beats CDCS on charge-corrected fuel on every trip; >= 70 % of the hindsight
     bound's fuel saving and >= 60 % of its Ah saving; the SoC-reference and cost-to-go
-    results within 1.5 % of each other (the paper: 5.45 vs 5.41 kg)."""
+    results within 1.5 % of each other (the paper: 5.45 vs 5.41 kg); and the plans
+    issue's: every trip within 0.005 of x_f, >= 80 % of the constant-lambda oracle's
+    saving per route and >= 60 % on every trip."""
     if 'cdcs' not in table:
         return ''
     cdcs = {r.trip: r.fuel_corrected_kg for r in runs if r.strategy == 'cdcs' and r.trip in trips}
-    lines = ['', '', '## Targets (the paper\'s claim)', '']
+    oracle = {r.trip: r.fuel_corrected_kg for r in runs if r.strategy == ORACLE and r.trip in trips}
+    lines = ['', '', '## Targets (the paper\'s claim; the plans issue: >= 80 % of the oracle\'s saving)', '']
     for strategy in (s for s in PRECOMPUTED if s in table):
         row = table[strategy]
         mine = {r.trip: r.fuel_corrected_kg for r in runs if r.strategy == strategy and r.trip in trips}
         beaten = sum(1 for trip in mine if trip in cdcs and mine[trip] < cdcs[trip])
         verdict = lambda value, target: ('-' if not math.isfinite(value) else
                                          f"{value:.0f} % ({'met' if value >= target else f'MISSED by {target - value:.0f} points'})")
+        landed = [r for r in runs if r.strategy == strategy and r.trip in trips
+                  and abs(r.final_soc - r.final_soc_target) <= SOC_TARGET_TOLERANCE]
+        per_trip = [(cdcs[t] - mine[t]) / (cdcs[t] - oracle[t]) * 100.0 for t in mine
+                    if t in cdcs and t in oracle and cdcs[t] - oracle[t] > 0]
+        lowest = f"{min(per_trip):.0f} % ({'met' if min(per_trip) >= 60 else 'MISSED'}, target >= 60 %)" \
+            if per_trip else '-'
         lines.append(f"- {STRATEGY_LABELS[strategy]}: beats CDCS on {beaten} of {len(mine)} trips"
-                     f"{'' if beaten == len(mine) else ' (MISSED)'}; share of the oracle's fuel saving "
-                     f"{share(row['oracle_share_fuel'])}; share of the bound's fuel saving "
+                     f"{'' if beaten == len(mine) else ' (MISSED)'}; ends within {SOC_TARGET_TOLERANCE} of x_f on "
+                     f"{len(landed)} of {len(mine)}{'' if len(landed) == len(mine) else ' (MISSED)'}; share of the "
+                     f"oracle's fuel saving {verdict(row['oracle_share_fuel'], 80)} (target >= 80 %), lowest per trip "
+                     f"{lowest}; share of the bound's fuel saving "
                      f"{verdict(row['bound_share_fuel'], 70)} (target >= 70 %), of its Ah saving "
                      f"{verdict(row['bound_share_ah'], 60)} (target >= 60 %)")
     if 'soc_ref_detailed' in table:
@@ -452,14 +476,14 @@ def price_of_charge_text(runs, trips):
     lines = ['', '', '## Price of charge (EUR per unit SoC)', '',
              '| trip | oracle lambda* | oracle final SoC | ' + ' | '.join(
                  f"{STRATEGY_LABELS[s]} lambda0" for s in STRATEGY_ORDER
-                 if any(r.strategy == s and math.isfinite(r.plan_lambda0) for r in runs)) + ' |']
-    planned = [s for s in STRATEGY_ORDER if any(r.strategy == s and math.isfinite(r.plan_lambda0) for r in runs)]
+                 if any(r.strategy == s and math.isfinite(r.law_lambda0) for r in runs)) + ' |']
+    planned = [s for s in STRATEGY_ORDER if any(r.strategy == s and math.isfinite(r.law_lambda0) for r in runs)]
     lines.append('|' + '---|' * (3 + len(planned)))
     for o in oracles:
         lambdas = []
         for strategy in planned:
             run = next((r for r in runs if r.strategy == strategy and r.trip == o.trip), None)
-            lambdas.append(f"{run.plan_lambda0:.3f}" if run is not None and math.isfinite(run.plan_lambda0) else '-')
+            lambdas.append(f"{run.law_lambda0:.3f}" if run is not None and math.isfinite(run.law_lambda0) else '-')
         lines.append(f"| {o.trip}{'' if o.trip in trips else ' (not in the table)'} | {o.lambda_star:.3f} "
                      f"| {o.final_soc:.4f}{'' if not o.problem else ' (' + o.problem + ')'} | " + ' | '.join(lambdas) + ' |')
     return '\n'.join(lines)

@@ -49,9 +49,14 @@ RUN_STRATEGIES = {s.name: s for s in (
     RunStrategy('soc_ref_replan', 'soc_reference', 'detailed', 'SoC-ref re-planned after the jam'),
     RunStrategy('cost_to_go', 'cost_to_go', 'dp', 'DP cost-to-go'),
     RunStrategy('cost_to_go_pi', 'cost_to_go_pi', 'dp', 'DP cost-to-go + PI on its trajectory'),
+    # the plans calibrated in closed loop on the training trips (phev_bringup.calibration)
+    RunStrategy('soc_ref_detailed_cal', 'soc_reference_calibrated', 'detailed', 'SoC-ref detailed, calibrated'),
+    RunStrategy('soc_ref_simplified_cal', 'soc_reference_calibrated', 'simplified', 'SoC-ref simplified, calibrated'),
+    RunStrategy('cost_to_go_cal', 'cost_to_go_calibrated', 'dp', 'DP cost-to-go, calibrated'),
     RunStrategy('cdcs', 'cdcs', 'detailed', 'CDCS'),     # lambda0 and x_f of the detailed plan
 )}
-TABLE3_STRATEGIES = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'cdcs')
+TABLE3_STRATEGIES = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'soc_ref_detailed_cal',
+                     'soc_ref_simplified_cal', 'cost_to_go_cal', 'cdcs')
 DISTURBANCE_STRATEGIES = ('soc_ref_detailed', 'soc_ref_replan', 'cost_to_go')
 
 
@@ -342,25 +347,47 @@ def _run_queue(pending, running, outcome, slots, jobs, domain_base, context, que
             f"{elapsed:.0f} s elapsed, about {elapsed / done * (total - done):.0f} s to go]")
 
 
-def plan_scenario(scenario_path, out_dir, log=print, vehicle=''):
-    """A plan of every planner method for a scenario into out_dir/plans/<method>; returns the paths."""
+def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True, jobs=2):
+    """A plan of every planner method for a scenario into out_dir/plans/<method>, each
+    calibrated in closed loop on the scenario's training trips (phev_bringup.calibration;
+    its grid and scores in plans/<method>_calibration.csv); returns the scenario and the
+    paths."""
     from phev_core.quasi_static import fit_quasi_static_model
+    from phev_core.trip_bag import read_trip_bag
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
+    from phev_bringup.calibration import CalibrationSettings, calibrate_plan, calibration_line
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
     scenario, fit = fit_scenario_route(scenario_path)
     log(f"route {scenario.route_id}: {fit.model.segments} segments from {len(fit.trip_names)} training trips "
         f"(speed fit RMS {fit.speed_rms:.2f} m/s)")
+    settings = CalibrationSettings.from_config() if calibrate else None
+    training = [read_trip_bag(bag) for bag in scenario.training] if calibrate else []
     paths = {}
     for method in PLANNER_METHODS:
         plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method)
-        plan.stamp_ns = time.time_ns()
-        paths[method] = plan.save(Path(out_dir) / 'plans' / method)
         log(f"plan {method}: predicted cost {plan.predicted_cost_eur:.3f} EUR, {plan.solve_time_s:.2f} s, "
             f"{plan.size_bytes} bytes")
+        if calibrate:
+            started = time.monotonic()
+            plan, trials = calibrate_plan(model, plan, training, scenario.initial_soc, settings, jobs=jobs)
+            log(f"  {calibration_line(plan)} ({len(trials) * len(training)} closed-loop runs, "
+                f"{time.monotonic() - started:.1f} s)")
+            write_calibration_scores(Path(out_dir) / 'plans' / f"{method}_calibration.csv", trials)
+        plan.stamp_ns = time.time_ns()
+        paths[method] = plan.save(Path(out_dir) / 'plans' / method)
     return scenario, paths
+
+
+def write_calibration_scores(path, trials):
+    """The calibration's grid and scores: one row per price scale (0: the paper's law)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = ['price_scale,fuel_at_x_f_kg,objective_kg,final_socs']
+    lines += [f"{t.price_scale:.4f},{t.fuel_at_target_kg:.5f},{t.objective_kg:.5f},"
+              f"{' '.join(f'{x:.4f}' for x in t.final_socs)}" for t in trials]
+    path.write_text('\n'.join(lines) + '\n')
 
 
 BOUNDS_DIR = 'bounds'

@@ -40,6 +40,25 @@ METHOD_BY_ID = {m.msg_id: m.name for m in PLAN_METHODS.values()}
 SOC_WINDOW_TOLERANCE = 0.03
 
 
+@dataclass(frozen=True)
+class PlanCalibration:
+    """A plan's closed-loop calibration on the training trips (phev_planner.calibration):
+    the price scale and landing gains the *_calibrated laws use, and what they did on the
+    training trips (means, fuel at x_f) against the paper's law on the same plan."""
+
+    trips: int
+    price_scale: float
+    kp: float                     # EUR per unit SoC per unit SoC error, at the start
+    landing_min_m: float
+    fuel_before_kg: float
+    fuel_after_kg: float
+    final_soc_before: float
+    final_soc_after: float
+
+    FIELDS = ('trips', 'price_scale', 'kp', 'landing_min_m', 'fuel_before_kg', 'fuel_after_kg', 'final_soc_before',
+              'final_soc_after')
+
+
 @dataclass
 class Plan:
     route_id: str
@@ -58,6 +77,7 @@ class Plan:
     solve_time_s: float = 0.0
     stamp_ns: int = 0
     log: list = field(default_factory=list)
+    calibration: PlanCalibration = None
 
     def fields(self):
         """DischargePlan fields (without the header) as plain values and arrays."""
@@ -74,6 +94,10 @@ class Plan:
             soc_grid=np.asarray(self.soc_grid, np.float32), cost_to_go=np.asarray(self.cost_to_go, np.float32).ravel(),
             predicted_fuel_kg=float(self.predicted_fuel_kg), predicted_cost_eur=float(self.predicted_cost_eur),
             solver=self.solver, status=self.status, solve_time_s=float(self.solve_time_s))
+        calibration = self.calibration
+        for name in PlanCalibration.FIELDS:
+            value = 0 if calibration is None else getattr(calibration, name)
+            values[f'calibration_{name}'] = int(value) if name == 'trips' else float(value)
         return {name: np.ascontiguousarray(value) if isinstance(value, np.ndarray) else value
                 for name, value in values.items()}
 
@@ -212,8 +236,24 @@ def plan_from_msg(msg, soc_window=None):
                 final_soc=msg.final_soc, soc_reference=arrays('soc_reference'), lambda0=msg.lambda0, soc_grid=grid,
                 cost_to_go=cost, predicted_fuel_kg=msg.predicted_fuel_kg, predicted_cost_eur=msg.predicted_cost_eur,
                 solver=msg.solver, status=msg.status, solve_time_s=msg.solve_time_s,
-                stamp_ns=msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+                stamp_ns=msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                calibration=calibration_from_msg(msg))
     return validate_plan(plan, soc_window)
+
+
+def calibration_from_msg(msg):
+    """The plan message's calibration, None where it has none (calibration_trips 0)."""
+    if int(msg.calibration_trips) <= 0:
+        return None
+    values = {name: getattr(msg, f'calibration_{name}') for name in PlanCalibration.FIELDS}
+    calibration = PlanCalibration(**{name: int(v) if name == 'trips' else float(v) for name, v in values.items()})
+    bad = [name for name in PlanCalibration.FIELDS[1:] if not math.isfinite(getattr(calibration, name))]
+    if bad or calibration.price_scale <= 0.0 or calibration.kp < 0.0 or calibration.landing_min_m <= 0.0:
+        name = bad[0] if bad else 'price_scale' if calibration.price_scale <= 0.0 else \
+            'kp' if calibration.kp < 0.0 else 'landing_min_m'
+        raise InputError('plan', f'calibration_{name}', getattr(calibration, name),
+                         'expected a finite price scale > 0, kp >= 0 and landing distance > 0')
+    return calibration
 
 
 def load_plan(path, soc_window=None):

@@ -30,8 +30,11 @@ ECMS_STATE_SLOTS = 3
 
 # laws: kinds are the PowertrainCommand.STRATEGY_* ids
 LAW_SOC_REFERENCE, LAW_COST_TO_GO, LAW_CDCS, LAW_COST_TO_GO_PI = 0, 1, 2, 3
-(W_KIND, W_KP, W_KI, W_INTEGRAL_LIMIT, W_LAMBDA0, W_FINAL_SOC, W_SWITCH_SOC, W_REFERENCE, W_SLOPE) = range(9)
-W_SLOTS = 9
+# the same arithmetic with a plan's closed-loop calibration (price scale, landing gain)
+LAW_SOC_REFERENCE_CALIBRATED, LAW_COST_TO_GO_CALIBRATED = 4, 5
+(W_KIND, W_KP, W_KI, W_INTEGRAL_LIMIT, W_LAMBDA0, W_FINAL_SOC, W_SWITCH_SOC, W_REFERENCE, W_SLOPE,
+ W_LANDING_LENGTH, W_LANDING_MIN) = range(11)
+W_SLOTS = 11
 I_INTEGRAL, I_LAST_TIME, I_HAS_LAST_TIME = range(3)
 LAW_STATE_SLOTS = 3
 
@@ -339,12 +342,16 @@ def ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam):
 
 # --- equivalence-factor laws (Eqs. 20-23) ---------------------------------------------------
 def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0.0, switch_soc=0.0,
-             reference=None, slope=None):
+             reference=None, slope=None, landing=None):
     """A law's constants; ``reference`` (positions, SoC) the SoC reference, ``slope``
-    (positions, grid0, grid step, rows) dJ/dx on the plan's (z, x) grid."""
+    (positions, grid0, grid step, rows) dJ/dx on the plan's (z, x) grid; ``landing``
+    (route length, least remaining distance) in m: the proportional gain grows as
+    length / remaining distance (``landing_gain``), None: a constant gain."""
     flat = FlatData(W_SLOTS)
+    length, least = (0.0, 0.0) if landing is None else landing
     for slot, value in ((W_KIND, kind), (W_KP, kp), (W_KI, ki), (W_INTEGRAL_LIMIT, integral_limit),
-                        (W_LAMBDA0, lambda0), (W_FINAL_SOC, final_soc), (W_SWITCH_SOC, switch_soc)):
+                        (W_LAMBDA0, lambda0), (W_FINAL_SOC, final_soc), (W_SWITCH_SOC, switch_soc),
+                        (W_LANDING_LENGTH, length), (W_LANDING_MIN, least)):
         flat.set(slot, value)
     if reference is None:
         flat.set(W_REFERENCE, -1.0)
@@ -361,15 +368,28 @@ def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0
 
 
 @compiled
-def _pi(law_state, law_data, time_s, error):
-    """kp e + ki integral(e dt), the integral clamped to +-integral_limit (anti-windup)."""
+def landing_gain(law_data, position):
+    """The factor on kp at ``position``: 1 without a landing schedule, else L / max(L - z,
+    d_min). A SoC error e left at distance d to go has to be made up within d, so the price
+    change it takes grows about as e / d: a gain that is loose early (the plan's price
+    decides) and stiff near the end (the trip lands on x_f)."""
+    length = law_data[W_LANDING_LENGTH]
+    if length <= 0.0:
+        return 1.0
+    return length / max(length - position, law_data[W_LANDING_MIN])
+
+
+@compiled
+def _pi(law_state, law_data, time_s, error, position):
+    """kp g(z) e + ki integral(e dt), g the landing gain, the integral clamped to
+    +-integral_limit (anti-windup)."""
     if law_state[I_HAS_LAST_TIME] != 0.0 and time_s > law_state[I_LAST_TIME]:
         integral = law_state[I_INTEGRAL] + error * (time_s - law_state[I_LAST_TIME])
         limit = law_data[W_INTEGRAL_LIMIT]
         law_state[I_INTEGRAL] = min(max(integral, -limit), limit)
     law_state[I_LAST_TIME] = time_s
     law_state[I_HAS_LAST_TIME] = 1.0
-    return law_data[W_KP] * error + law_data[W_KI] * law_state[I_INTEGRAL]
+    return law_data[W_KP] * landing_gain(law_data, position) * error + law_data[W_KI] * law_state[I_INTEGRAL]
 
 
 @compiled
@@ -398,15 +418,15 @@ def law_value(law_state, law_data, time_s, position, soc):
             law_state[I_LAST_TIME] = time_s          # no integration while depleting
             law_state[I_HAS_LAST_TIME] = 1.0
             return 0.0
-        return min(law_data[W_LAMBDA0] - _pi(law_state, law_data, time_s, law_data[W_FINAL_SOC] - soc), 0.0)
-    if kind == LAW_SOC_REFERENCE:
+        return min(law_data[W_LAMBDA0] - _pi(law_state, law_data, time_s, law_data[W_FINAL_SOC] - soc, position), 0.0)
+    if kind == LAW_SOC_REFERENCE or kind == LAW_SOC_REFERENCE_CALIBRATED:
         reference = table1(law_data, int(law_data[W_REFERENCE]), position)
-        return min(law_data[W_LAMBDA0] - _pi(law_state, law_data, time_s, reference - soc), 0.0)
+        return min(law_data[W_LAMBDA0] - _pi(law_state, law_data, time_s, reference - soc, position), 0.0)
     slope = _cost_to_go_slope(law_data, position, soc)
     if kind == LAW_COST_TO_GO:
         return slope
     reference = table1(law_data, int(law_data[W_REFERENCE]), position)
-    return min(slope - _pi(law_state, law_data, time_s, reference - soc), 0.0)
+    return min(slope - _pi(law_state, law_data, time_s, reference - soc, position), 0.0)
 
 
 @compiled_with(CONTROLLER_SIGNATURE)

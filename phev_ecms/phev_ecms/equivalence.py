@@ -163,7 +163,65 @@ class CostToGoPILaw(CostToGoLaw):
         return dict(super()._data(plan), reference=(plan.route.boundaries_m, plan.soc_reference), **self.gains)
 
 
-LAWS = {law.name: law for law in (SoCReferenceLaw, CostToGoLaw, CDCSLaw, CostToGoPILaw)}
+class SoCReferenceCalibratedLaw(CompiledLaw):
+    """Eqs. 20-21 with the plan's closed-loop calibration (phev_planner.calibration): lambda0
+    times the calibrated price scale, and a proportional pull to the reference whose gain
+    grows as the route's remaining distance shrinks (ecms_core.landing_gain): the plan's
+    price decides early, the feedback lands the trip on x_f. No integral term."""
+
+    name = 'soc_reference_calibrated'
+    strategy_id = 4                # PowertrainCommand.STRATEGY_SOC_REFERENCE_CALIBRATED
+    plan_methods = ('detailed', 'simplified')
+    needs_calibration = True
+
+    @classmethod
+    def from_plan(cls, plan, settings):
+        return cls(plan, plan.calibration)
+
+    def __init__(self, plan, calibration):
+        self.lambda0 = float(calibration.price_scale * plan.lambda0)
+        self._compile(kp=calibration.kp, lambda0=self.lambda0,
+                      reference=(plan.route.boundaries_m, plan.soc_reference),
+                      landing=(float(plan.route.boundaries_m[-1]), calibration.landing_min_m))
+
+
+class CostToGoCalibratedLaw(CostToGoLaw):
+    """Eq. 22 with the plan's calibration: dJ/dx times the price scale, and the landing pull
+    to the DP's own optimal trajectory (as SoCReferenceCalibratedLaw's). dJ/dx is clipped
+    at PRICE_FLOOR_FACTOR x the plan's lambda0 (not -50): near the route's end, below the
+    DP's reachable band, J rises as a steep ramp whose slope would make the ECMS charge the
+    battery above x_f; the landing pull does that job instead. Chosen on training trips:
+    the best calibrated fuel at x_f against CDCS went -6.60 -> -7.10 % (hilly_dc),
+    -4.71 -> -4.95 % (expressway_ab), -5.36 -> -6.98 % (hilly_cd) with 1.5 instead of -50."""
+
+    PRICE_FLOOR_FACTOR = 1.5
+
+    name = 'cost_to_go_calibrated'
+    strategy_id = 5                # PowertrainCommand.STRATEGY_COST_TO_GO_CALIBRATED
+    plan_methods = ('dp',)
+    needs_calibration = True
+
+    @classmethod
+    def from_plan(cls, plan, settings):
+        return cls(plan, plan.calibration)
+
+    def __init__(self, plan, calibration, **cost_to_go):
+        self.calibration = calibration
+        if plan.lambda0 < 0:
+            cost_to_go.setdefault('lambda_floor', self.PRICE_FLOOR_FACTOR * float(plan.lambda0))
+        super().__init__(plan, **cost_to_go)
+
+    def _data(self, plan):
+        c = self.calibration
+        data = super()._data(plan)
+        positions, grid0, step, slope = data['slope']
+        return dict(slope=(positions, grid0, step, c.price_scale * slope), kp=c.kp,
+                    reference=(plan.route.boundaries_m, plan.soc_reference),
+                    landing=(float(plan.route.boundaries_m[-1]), c.landing_min_m))
+
+
+LAWS = {law.name: law for law in (SoCReferenceLaw, CostToGoLaw, CDCSLaw, CostToGoPILaw, SoCReferenceCalibratedLaw,
+                                  CostToGoCalibratedLaw)}
 FALLBACK_LAW = CDCSLaw          # what runs, flagged, while a law has no usable plan
 
 
@@ -171,4 +229,6 @@ def plan_refusal(law, plan):
     """Why ``law`` cannot follow ``plan`` (None if it can)."""
     if law.plan_methods and plan.method not in law.plan_methods:
         return f"plan method {plan.method!r} does not serve {law.name}"
+    if getattr(law, 'needs_calibration', False) and plan.calibration is None:
+        return f"{law.name} needs a calibrated plan (phev_planner.calibration); this {plan.method} plan has none"
     return None

@@ -13,7 +13,9 @@ import math
 import time
 from pathlib import Path
 
-STRATEGIES = (('cdcs', None), ('soc_reference', 'detailed'), ('cost_to_go_pi', 'dp'))
+# (law, plan method); a calibrated law runs where its plan carries a calibration (fleet_plan's)
+STRATEGIES = (('cdcs', None), ('soc_reference', 'detailed'), ('cost_to_go_pi', 'dp'),
+              ('soc_reference_calibrated', 'detailed'), ('cost_to_go_calibrated', 'dp'))
 ORACLE = 'constant_lambda_oracle'
 
 
@@ -45,6 +47,8 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
         trip = read_trip_bag(bag)
         for strategy, method in STRATEGIES:
             if method is not None and method not in plans:
+                continue
+            if getattr(LAWS[strategy], 'needs_calibration', False) and plans[method].calibration is None:
                 continue
             law = LAWS[strategy].from_plan(plans.get(method, plans['detailed']), settings)
             began = time.perf_counter()

@@ -36,3 +36,14 @@ float64 predicted_cost_eur
 string solver
 string status
 float64 solve_time_s
+
+# Closed-loop calibration on the training trips (phev_planner.calibration), used by the
+# *_calibrated laws; calibration_trips = 0: none (the plan is the paper's method only)
+uint32 calibration_trips
+float64 calibration_price_scale       # multiplies the plan's price of charge (lambda0, or dJ/dx)
+float64 calibration_kp                # EUR per unit SoC per unit SoC error, at the route's start
+float64 calibration_landing_min_m     # d_min of the landing gain L / max(L - z, d_min)
+float64 calibration_fuel_before_kg    # training trips' mean fuel at x_f with the paper's law
+float64 calibration_fuel_after_kg     # ... with the calibrated law
+float64 calibration_final_soc_before  # training trips' mean final SoC with the paper's law
+float64 calibration_final_soc_after   # ... with the calibrated law

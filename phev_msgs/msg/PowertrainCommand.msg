@@ -17,6 +17,8 @@ uint8 STRATEGY_SOC_REFERENCE = 0   # lambda from a PI on a SoC reference (Eqs. 2
 uint8 STRATEGY_COST_TO_GO = 1      # lambda = dJ/dx from a DP cost-to-go (Eq. 22)
 uint8 STRATEGY_CDCS = 2            # charge depleting, charge sustaining (Eq. 23)
 uint8 STRATEGY_COST_TO_GO_PI = 3   # dJ/dx plus a PI on the DP's own optimal SoC trajectory
+uint8 STRATEGY_SOC_REFERENCE_CALIBRATED = 4  # SoC reference, calibrated price and landing gain
+uint8 STRATEGY_COST_TO_GO_CALIBRATED = 5     # dJ/dx, calibrated price, landing pull to the DP trajectory
 # Strategy that produced this command (after any fallback).
 uint8 strategy
 

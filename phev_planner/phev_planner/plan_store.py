@@ -33,10 +33,11 @@ def plan_dir(fleet, commuter_id, method):
     return Path(fleet) / 'plans' / shard(commuter_id) / commuter_id / method
 
 
-def stored_or_computed_plan(fleet, commuter_id, method, model, soc_points=400, log=None):
+def stored_or_computed_plan(fleet, commuter_id, method, model, soc_points=400, log=None, refine=None):
     """(plan, computed): the commuter's stored ``method`` plan, or, if it is missing or not a
     valid plan bag, the plan computed from the commuter's training trips and scenario window
-    and stored. The bag is written in a sibling folder and renamed, so a process killed while
+    and stored; ``refine(plan, scenario)`` -> plan, if given, comes between (fleet_plan's
+    closed-loop calibration, which needs the plant and the ECMS this layer does not import). The bag is written in a sibling folder and renamed, so a process killed while
     writing leaves no half bag where a reader looks."""
     from phev_core.plan import load_plan
     from phev_planner.methods import compute_plan
@@ -54,6 +55,8 @@ def stored_or_computed_plan(fleet, commuter_id, method, model, soc_points=400, l
     scenario, fit = fit_scenario_route(scenario_path)
     plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method, soc_points=soc_points,
                         log=log)
+    if refine is not None:
+        plan = refine(plan, scenario)
     # in a sibling folder, so the bag keeps its name: <method>/<method>_0.mcap
     path.parent.mkdir(parents=True, exist_ok=True)
     for stale in path.parent.glob(f'.partial-{path.name}-*'):

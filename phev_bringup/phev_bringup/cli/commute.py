@@ -80,7 +80,12 @@ def _compare(args, out, strategies, disturbance, log, replaced):
     yardsticks = Yardsticks(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
                             jobs=args.jobs) if args.bound and not disturbance else None
     try:
-        scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle)
+        from phev_ecms.equivalence import LAWS
+
+        # calibrated in closed loop on the training trips when a strategy follows a calibrated plan
+        calibrate = any(getattr(LAWS[RUN_STRATEGIES[s].law], 'needs_calibration', False) for s in strategies)
+        scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle, calibrate=calibrate,
+                                        jobs=args.jobs)
         if disturbance:
             log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
                 f"{disturbance[2]:.0f} W extra aux load")

@@ -1,5 +1,5 @@
 """fleet_plan: the plans of every commuter of a fleet (one Ray task per commuter and
-method), written as plan bags under DIR/plans/<shard>/<commuter>/<method> with the index
+method), each calibrated in closed loop on the commuter's training trips, written as plan bags under DIR/plans/<shard>/<commuter>/<method> with the index
 DIR/plans/index.parquet (commuter, method, status, reason, predicted cost, solve time,
 size). Idempotent: a rerun skips every plan whose bag is there and loads; a failure (an
 infeasible final SoC, a bad trip) is recorded with its reason and never stops the rest."""
@@ -29,13 +29,26 @@ def bag_size(path):
     return sum(f.stat().st_size for f in Path(path).iterdir() if f.is_file())
 
 
+def calibrated(plan, scenario):
+    """The plan calibrated in closed loop on the commuter's training trips (phev_bringup.calibration)."""
+    from phev_bringup.calibration import CalibrationSettings, calibrate_plan
+    from phev_core.trip_bag import read_trip_bag
+    from phev_fleet.ray_support import vehicle_model
+
+    trips = [read_trip_bag(bag) for bag in scenario.training]
+    plan, _ = calibrate_plan(vehicle_model(), plan, trips, scenario.initial_soc, CalibrationSettings.from_config(),
+                             jobs=1)
+    return plan
+
+
 def plan_commuter(item):
-    """One commuter's plan for one method (a Ray task)."""
+    """One commuter's plan for one method, calibrated on its training trips (a Ray task)."""
     from phev_fleet.ray_support import vehicle_model
     from phev_planner.plan_store import stored_or_computed_plan
 
     row = dict(item['row'])
-    plan, computed = stored_or_computed_plan(item['fleet'], row['commuter_id'], row['method'], vehicle_model())
+    plan, computed = stored_or_computed_plan(item['fleet'], row['commuter_id'], row['method'], vehicle_model(),
+                                             refine=calibrated)
     return dict(row, status='ok', reason='', predicted_cost_eur=plan.predicted_cost_eur,
                 predicted_fuel_kg=plan.predicted_fuel_kg, solve_time_s=plan.solve_time_s,
                 size_bytes=bag_size(Path(item['fleet']) / item['path']), path=item['path'], skipped=not computed)

@@ -14,6 +14,7 @@ from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 from phev_fleet import store
 
 LABELS = {'soc_reference': 'SoC-ref detailed', 'cost_to_go_pi': 'DP cost-to-go + PI',
+          'soc_reference_calibrated': 'SoC-ref detailed, calibrated', 'cost_to_go_calibrated': 'DP cost-to-go, calibrated',
           'constant_lambda_oracle': 'constant-lambda oracle', 'hindsight_bound': 'hindsight bound'}
 
 
@@ -81,7 +82,8 @@ def main(argv=None):
     manifest = store.read_table(fleet / store.MANIFEST)
     index = store.read_table(fleet / store.PLAN_INDEX)
     status = store.read_table(fleet / 'results' / 'status.parquet')
-    strategies = [s for s in ('soc_reference', 'cost_to_go_pi', 'constant_lambda_oracle', 'hindsight_bound')
+    strategies = [s for s in ('soc_reference', 'cost_to_go_pi', 'soc_reference_calibrated', 'cost_to_go_calibrated',
+                              'constant_lambda_oracle', 'hindsight_bound')
                   if any(r['strategy'] == s for r in rows)]
     lines = [f"# Fleet report: {fleet.name} (SYNTHETIC commuters)", '',
              f"{len(manifest)} commuters; {sum(r['status'] == 'ok' for r in index)} of {len(index)} plans ok; "

@@ -1,0 +1,140 @@
+"""Closed-loop calibration of a plan on the training trips (the plans issue): the price of
+charge a plan hands the ECMS, tuned so that the ECMS following it in the plant burns the
+least fuel at x_f on the trips the route model was fitted to.
+
+Why: a plan prices charge on the planning model, which books net charge close to, but
+not as, the plant does (the yardstick issue's model check); the paper's laws (Eqs.
+20-22) then follow the plan's SoC shape with stiff feedback, so a plan that prices
+charge a few per cent too cheaply spends it early and the feedback runs the engine late.
+The calibrated laws (phev_ecms.equivalence ``*_calibrated``) take the plan's price
+times a scale and pull to the plan's trajectory with a gain that grows as the remaining
+distance shrinks (ecms_core.landing_gain): the price decides mid-route, the pull lands
+the trip on x_f.
+
+The calibration chooses the scale from a grid, each candidate driven on every training
+trip through the closed loop the runs use (phev_bringup.library_engine.drive); the gain
+and its least distance are the project's (config/calibration.yaml, tuned on the shipped
+routes' training trips with tools/tune_landing.py). Objective, the honest one: the mean
+fuel at x_f (charge-corrected at the plan's lambda0) plus LANDING_PENALTY_KG_PER_SOC for
+every unit of SoC a trip ends outside x_f +- 0.005; nothing rewards tracking. The paper's
+law on the same plan is driven on the same trips for the "before" figures. Validation
+trips are never used.
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_per_unit_soc
+from phev_core.plan import PlanCalibration
+
+# the law the paper gives each plan method, and the calibrated law that replaces it
+PAPER_LAW = {'detailed': 'soc_reference', 'simplified': 'soc_reference', 'dp': 'cost_to_go'}
+CALIBRATED_LAW = {'detailed': 'soc_reference_calibrated', 'simplified': 'soc_reference_calibrated',
+                  'dp': 'cost_to_go_calibrated'}
+LANDING_PENALTY_KG_PER_SOC = 5.0      # 0.05 kg for a trip 0.01 outside the band: far more than any saving
+LANDING_BAND = SOC_TARGET_TOLERANCE   # 0.005
+
+
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """The calibrated laws' gain (EUR per unit SoC per unit SoC error at the route's
+    start), the landing gain's least remaining distance, and the price scales tried."""
+
+    kp: float = 5.0
+    landing_min_m: float = 1000.0
+    price_scales: tuple = (0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25, 1.3)
+
+    @classmethod
+    def from_config(cls, path=None):
+        """config/calibration.yaml of phev_bringup (or ``path``)."""
+        import yaml
+
+        from phev_core.errors import InputError
+
+        if path is None:
+            from ament_index_python.packages import get_package_share_directory
+
+            path = Path(get_package_share_directory('phev_bringup')) / 'config' / 'calibration.yaml'
+        data = yaml.safe_load(Path(path).read_text()) or {}
+        values = data.get('calibration', {})
+        try:
+            settings = cls(kp=float(values.get('kp', cls.kp)),
+                           landing_min_m=float(values.get('landing_min_m', cls.landing_min_m)),
+                           price_scales=tuple(float(x) for x in values.get('price_scales', cls.price_scales)))
+        except (TypeError, ValueError) as error:
+            raise InputError(path, 'calibration', values, f"expected numbers ({error})") from None
+        if settings.kp < 0 or settings.landing_min_m <= 0 or not settings.price_scales or \
+                min(settings.price_scales) <= 0:
+            raise InputError(path, 'calibration', values, 'expected kp >= 0, landing_min_m > 0, price_scales > 0')
+        return settings
+
+
+@dataclass(frozen=True)
+class TrialScore:
+    """One candidate on the training trips: mean fuel at x_f, the objective, final SoCs."""
+
+    price_scale: float
+    fuel_at_target_kg: float
+    objective_kg: float
+    final_socs: tuple
+
+
+def score_runs(results, final_soc, kg_per_soc, price_scale=1.0):
+    fuel = [fuel_at_target(r.fuel_kg, r.final_soc, final_soc, kg_per_soc) for r in results]
+    outside = [max(0.0, abs(r.final_soc - final_soc) - LANDING_BAND) for r in results]
+    return TrialScore(price_scale, float(np.mean(fuel)), float(np.mean(fuel) + LANDING_PENALTY_KG_PER_SOC *
+                                                               np.mean(outside)),
+                      tuple(round(float(r.final_soc), 4) for r in results))
+
+
+def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings(), paper_settings=None,
+                   jobs=2, decision_period_s=2.0, log=None):
+    """The plan with its calibration (``Plan.calibration``) on ``trips`` (the training
+    trips), and the scores of every scale tried [TrialScore], the paper's law first
+    (price_scale 0 marks it)."""
+    from phev_ecms.equivalence import LAWS, LawSettings
+    from phev_plant_sim.plant import PlantConfig
+    from phev_bringup.library_engine import drive
+
+    if not trips:
+        raise ValueError('calibration needs training trips')
+    paper_settings = paper_settings or LawSettings(final_soc=plan.final_soc)
+    config = PlantConfig(initial_soc=initial_soc)
+    kg_per_soc = kg_per_unit_soc(plan.lambda0)
+    law_class = LAWS[CALIBRATED_LAW[plan.method]]
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:       # the compiled loop lets go of the GIL
+        def results_of(make_law):
+            return list(pool.map(lambda trip: drive(model, trip, make_law(), config, decision_period_s,
+                                                    record=False).result, trips))
+
+        paper = score_runs(results_of(lambda: LAWS[PAPER_LAW[plan.method]].from_plan(plan, paper_settings)),
+                           plan.final_soc, kg_per_soc, price_scale=0.0)
+        trials = []
+        for scale in settings.price_scales:
+            trial = PlanCalibration(len(trips), scale, settings.kp, settings.landing_min_m, 0.0, 0.0, 0.0, 0.0)
+            trials.append(score_runs(results_of(lambda: law_class(plan, trial)), plan.final_soc, kg_per_soc, scale))
+            if log:
+                log(f"    price scale {scale:.3f}: fuel at x_f {trials[-1].fuel_at_target_kg:.4f} kg, objective "
+                    f"{trials[-1].objective_kg:.4f} kg, final SoC {', '.join(f'{x:.3f}' for x in trials[-1].final_socs)}")
+    best = min(trials, key=lambda t: t.objective_kg)
+    calibration = PlanCalibration(
+        trips=len(trips), price_scale=best.price_scale, kp=settings.kp, landing_min_m=settings.landing_min_m,
+        fuel_before_kg=paper.fuel_at_target_kg, fuel_after_kg=best.fuel_at_target_kg,
+        final_soc_before=float(np.mean(paper.final_socs)), final_soc_after=float(np.mean(best.final_socs)))
+    return replace(plan, calibration=calibration), [paper] + trials
+
+
+def calibration_line(plan):
+    """One line on a plan's calibration, for ``commute`` and ``calibrate``."""
+    c = plan.calibration
+    if c is None:
+        return f"plan {plan.method}: not calibrated"
+    change = (c.fuel_after_kg / c.fuel_before_kg - 1.0) * 100.0 if c.fuel_before_kg > 0 else 0.0
+    return (f"calibrated {plan.method} on {c.trips} training trips: price scale {c.price_scale:.3f}, kp {c.kp:g}, "
+            f"landing from {c.landing_min_m:.0f} m; training fuel at x_f {c.fuel_before_kg:.4f} -> "
+            f"{c.fuel_after_kg:.4f} kg ({change:+.1f} %), mean final SoC {c.final_soc_before:.4f} -> "
+            f"{c.final_soc_after:.4f}")

@@ -1,0 +1,107 @@
+"""Plans calibrated in closed loop on the training trips (the plans issue): the landing
+gain and the calibrated laws against hand calculations, the calibration carried by the
+plan message and bag (and refused when malformed), and the calibration on the real
+hilly_cd training trips: it picks the scale of least objective, and the law it yields
+burns less fuel at x_f than the paper's law on the same plan while landing on x_f."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import BAGS
+from phev_bringup.calibration import (LANDING_BAND, LANDING_PENALTY_KG_PER_SOC, CalibrationSettings, calibrate_plan,
+                                      calibration_line)
+from phev_bringup.library_engine import drive, vehicle_model
+from phev_core.charge_balance import fuel_at_target, kg_per_unit_soc
+from phev_core.errors import InputError
+from phev_core.plan import Plan, PlanCalibration, load_plan, plan_from_msg
+from phev_core.route_model import RouteModel
+from phev_core.trip_bag import read_trip_bag
+from phev_ecms import ecms_core as core
+from phev_ecms.equivalence import LAWS, SoCReferenceCalibratedLaw, plan_refusal
+from phev_plant_sim.plant import PlantConfig
+
+CALIBRATION = PlanCalibration(trips=3, price_scale=1.2, kp=10.0, landing_min_m=1000.0, fuel_before_kg=0.27,
+                              fuel_after_kg=0.25, final_soc_before=0.299, final_soc_after=0.301)
+
+
+def small_plan(calibration=CALIBRATION):
+    route = RouteModel('r', np.array([0.0, 5000.0, 10000.0]), np.array([10.0, 20.0, 10.0]), np.zeros(3))
+    return Plan(route_id='r', method='detailed', route=route, initial_soc=0.6, final_soc=0.3,
+                soc_reference=np.array([0.6, 0.45, 0.3]), lambda0=-5.0, calibration=calibration)
+
+
+def test_the_landing_gain_grows_as_length_over_the_distance_to_go():
+    data = core.law_data(core.LAW_SOC_REFERENCE_CALIBRATED, kp=1.0, landing=(10000.0, 1000.0))
+    # L / max(L - z, d_min) by hand: 10 km route, least distance 1 km
+    for position, gain in ((0.0, 1.0), (5000.0, 2.0), (8000.0, 5.0), (9500.0, 10.0), (12000.0, 10.0)):
+        assert core.landing_gain(data, position) == pytest.approx(gain)
+    assert core.landing_gain(core.law_data(core.LAW_SOC_REFERENCE, kp=1.0), 9999.0) == 1.0     # no schedule
+
+
+def test_the_calibrated_soc_reference_law_by_hand():
+    law = SoCReferenceCalibratedLaw(small_plan(), CALIBRATION)
+    # at 5 km: reference 0.45, SoC 0.44, e = 0.01, gain 2: lambda = 1.2 x -5 - 10 x 2 x 0.01 = -6.2
+    assert law(100.0, 5000.0, 0.44) == pytest.approx(-6.2)
+    # at 9 km: reference 0.33, SoC 0.32, gain 10: -6 - 10 x 10 x 0.01 = -7.0; no integral term
+    assert law(200.0, 9000.0, 0.32) == pytest.approx(-7.0)
+    assert law(300.0, 9000.0, 0.32) == pytest.approx(-7.0)        # the integral is not used
+
+
+def test_a_calibrated_law_refuses_a_plan_without_calibration():
+    reason = plan_refusal(LAWS['soc_reference_calibrated'], small_plan(None))
+    assert reason and 'needs a calibrated plan' in reason and 'detailed' in reason
+    assert plan_refusal(LAWS['soc_reference'], small_plan(None)) is None
+    assert plan_refusal(LAWS['soc_reference_calibrated'], small_plan()) is None
+
+
+def test_the_calibration_travels_in_the_plan_bag_and_bad_values_are_refused(tmp_path):
+    plan = small_plan()
+    loaded = load_plan(plan.save(tmp_path / 'plan'))
+    assert loaded.calibration == CALIBRATION
+    assert load_plan(small_plan(None).save(tmp_path / 'plain')).calibration is None
+    from phev_core.bag_types import typestore
+    from phev_core.topics import PLAN
+
+    msg = typestore().deserialize_cdr(plan.serialize(), PLAN.type)
+    assert msg.calibration_trips == 3 and msg.calibration_price_scale == 1.2
+    msg.calibration_price_scale = -1.0
+    with pytest.raises(InputError) as error:
+        plan_from_msg(msg)
+    assert 'calibration_price_scale' in str(error.value) and '-1.0' in str(error.value)
+    msg.calibration_price_scale, msg.calibration_landing_min_m = 1.0, math.nan
+    with pytest.raises(InputError) as error:
+        plan_from_msg(msg)
+    assert 'calibration_landing_min_m' in str(error.value)
+
+
+def test_the_calibration_on_the_training_trips_lowers_fuel_at_x_f_and_lands():
+    from phev_planner.methods import compute_plan
+    from phev_planner.scenario_route import fit_scenario_route
+
+    model = vehicle_model()
+    scenario, fit = fit_scenario_route(BAGS / 'hilly_cd' / 'scenario.yaml')
+    trips = [read_trip_bag(bag) for bag in scenario.training]
+    plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, 'detailed')
+    settings = CalibrationSettings(price_scales=(1.0, 1.1, 1.2))
+    calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings)
+    c = calibrated.calibration
+    assert [t.price_scale for t in trials] == [0.0, 1.0, 1.1, 1.2]          # the paper's law first
+    best = min(trials[1:], key=lambda t: t.objective_kg)
+    assert c.price_scale == best.price_scale and c.trips == len(trips) and plan.calibration is None
+    # the figures re-derived from independent drives of the calibrated law and the formula
+    config = PlantConfig(initial_soc=scenario.initial_soc)
+    law = LAWS['soc_reference_calibrated'].from_plan(calibrated, None)
+    results = [drive(model, trip, LAWS['soc_reference_calibrated'].from_plan(calibrated, None), config,
+                     record=False).result for trip in trips]
+    kg = kg_per_unit_soc(plan.lambda0)
+    fuel = np.mean([fuel_at_target(r.fuel_kg, r.final_soc, scenario.final_soc, kg) for r in results])
+    outside = np.mean([max(0.0, abs(r.final_soc - scenario.final_soc) - LANDING_BAND) for r in results])
+    assert c.fuel_after_kg == pytest.approx(fuel, rel=1e-12)
+    assert best.objective_kg == pytest.approx(fuel + LANDING_PENALTY_KG_PER_SOC * outside, rel=1e-12)
+    assert law.lambda0 == pytest.approx(c.price_scale * plan.lambda0)
+    # what it is for: less fuel at x_f than the paper's law on the same plan, on x_f
+    assert c.fuel_after_kg < 0.99 * c.fuel_before_kg, calibration_line(calibrated)
+    assert all(abs(r.final_soc - scenario.final_soc) <= 0.006 for r in results), [r.final_soc for r in results]
+    assert 'price scale' in calibration_line(calibrated) and 'training fuel at x_f' in calibration_line(calibrated)
