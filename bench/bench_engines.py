@@ -7,7 +7,9 @@
    the same trip.
 2. The main job: `commute` of the default scenario (bags/gothenburg_commute, bounds and
    oracles included, the report) on this built tree, wall time (budget < 60 s), once
-   with --quick, else 3 times.
+   with --quick, else 3 times: as `make run` does it (eight strategies, the three plans
+   calibrated on the training trips), and, as the baseline, the paper's five strategies
+   alone (no calibration: what the engines issue's budget was set for).
 
 Usage: python bench/bench_engines.py [--quick]   (workspace sourced)
 """
@@ -32,7 +34,7 @@ def engine_speeds(root, repeats, ros_seconds):
     from phev_bringup.library_engine import run_library, vehicle_model
     from phev_bringup.runner import RunSpec, plan_scenario, run_one, shared_parameters
 
-    scenario, plans = plan_scenario(SCENARIO, root, log=lambda text: None)
+    scenario, plans = plan_scenario(SCENARIO, root, log=lambda text: None, calibrate=False)
     spec = lambda name, seconds=0.0: RunSpec(name=name, strategy='soc_ref_detailed', trip_bag=str(TRIP),
                                              plan_bag=str(plans['detailed']), out_dir=str(root / name),
                                              initial_soc=scenario.initial_soc, max_duration_s=seconds,
@@ -49,13 +51,13 @@ def engine_speeds(root, repeats, ros_seconds):
     return speeds, result.duration_s, size, ros.duration_s / ros_wall
 
 
-def commute_times(repeats):
+def commute_times(repeats, *extra):
     walls = []
     for _ in range(repeats):
         out = Path(tempfile.mkdtemp(prefix='bench_commute_'))
         started = time.monotonic()
         result = subprocess.run([sys.executable, str(ROOT / 'tools' / 'ros2run.py'), 'phev_bringup', 'commute',
-                                 '--scenario', str(SCENARIO), '--out', str(out / 'out')],
+                                 '--scenario', str(SCENARIO), '--out', str(out / 'out'), *extra],
                                 capture_output=True, text=True)
         walls.append(time.monotonic() - started)
         shutil.rmtree(out, ignore_errors=True)
@@ -72,8 +74,12 @@ def collect(quick=False):
                  f'{statistics.median(speeds):.0f}x real time ({min(speeds):.0f}..{max(speeds):.0f}x)', '>= 5000x',
                  f'ROS engine (nodes + recorder, lockstep): {ros:.0f}x'))
     walls = commute_times(1 if quick else 3)
-    rows.append((f'make run: commute of the default scenario ({len(walls)} run{"s" if len(walls) > 1 else ""})',
-                 f'{statistics.median(walls):.0f} s ({min(walls):.0f}..{max(walls):.0f} s)', '< 60 s', '-'))
+    paper = commute_times(1 if quick else 3, '--strategies', 'soc_ref_detailed,soc_ref_simplified,cost_to_go,'
+                                                             'cost_to_go_pi,cdcs')
+    figure = lambda values: f'{statistics.median(values):.0f} s ({min(values):.0f}..{max(values):.0f} s)'
+    rows.append((f'make run: commute of the default scenario, 8 strategies, 3 calibrated plans ({len(walls)} '
+                 f'run{"s" if len(walls) > 1 else ""})', figure(walls), '< 60 s',
+                 f'the paper\'s 5 strategies, no calibration: {figure(paper)}'))
     return rows
 
 

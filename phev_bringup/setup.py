@@ -26,6 +26,7 @@ setup(
             'report = phev_bringup.cli.report_cli:main',
             'recorder = phev_bringup.recorder:main',
             'cycle = phev_bringup.cli.cycle:main',
+            'calibrate = phev_bringup.cli.calibrate:main',
         ],
     },
 )

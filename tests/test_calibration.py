@@ -5,6 +5,7 @@ hilly_cd training trips: it picks the scale of least objective, and the law it y
 burns less fuel at x_f than the paper's law on the same plan while landing on x_f."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,3 +106,33 @@ def test_the_calibration_on_the_training_trips_lowers_fuel_at_x_f_and_lands():
     assert c.fuel_after_kg < 0.99 * c.fuel_before_kg, calibration_line(calibrated)
     assert all(abs(r.final_soc - scenario.final_soc) <= 0.006 for r in results), [r.final_soc for r in results]
     assert 'price scale' in calibration_line(calibrated) and 'training fuel at x_f' in calibration_line(calibrated)
+
+
+def test_calibrate_rewrites_plans_of_plan_with_their_calibration(tmp_path):
+    """The user's path: `plan` writes the paper's plans, `calibrate` (its executable)
+    calibrates them on the scenario's training trips, prints the line and keeps the grid;
+    a plan of another route is refused in one line."""
+    import subprocess
+
+    from ament_index_python.packages import get_package_prefix
+
+    prefix = lambda package, name: str(Path(get_package_prefix(package)) / 'lib' / package / name)
+    scenario = BAGS / 'hilly_cd' / 'scenario.yaml'
+    done = subprocess.run([prefix('phev_planner', 'plan'), '--scenario', str(scenario), '--methods', 'detailed',
+                           '--out', str(tmp_path / 'plans'), '--quiet'], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    plan_bag = next(p for p in (tmp_path / 'plans').iterdir() if p.is_dir())
+    assert load_plan(plan_bag).calibration is None
+    config = tmp_path / 'calibration.yaml'
+    config.write_text('calibration:\n  kp: 5.0\n  landing_min_m: 1000.0\n  price_scales: [1.0, 1.15]\n')
+    done = subprocess.run([prefix('phev_bringup', 'calibrate'), '--scenario', str(scenario), '--config', str(config),
+                           str(plan_bag)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    calibration = load_plan(plan_bag).calibration
+    assert calibration is not None and calibration.trips == 3 and calibration.price_scale in (1.0, 1.15)
+    assert 'calibrated detailed on 3 training trips: price scale' in done.stdout
+    assert (plan_bag.parent / f'{plan_bag.name}_calibration.csv').read_text().count('\n') == 1 + 1 + 2
+    other = subprocess.run([prefix('phev_bringup', 'calibrate'), '--scenario', str(BAGS / 'hilly_dc' / 'scenario.yaml'),
+                            str(plan_bag)], capture_output=True, text=True, timeout=120)
+    assert other.returncode == 2 and "route_id = 'hilly_cd': the scenario is of route 'hilly_dc'" in other.stderr
+    assert 'Traceback' not in other.stderr

@@ -41,13 +41,21 @@ def commute_run(tmp_path_factory):
     return out, result.stdout
 
 
-def test_all_five_strategies_run_and_are_recorded(commute_run):
+STRATEGIES = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'soc_ref_detailed_cal',
+              'soc_ref_simplified_cal', 'cost_to_go_cal', 'cdcs')
+
+
+def test_all_eight_strategies_run_and_are_recorded(commute_run):
     out, stdout = commute_run
     runs = sorted(p.name for p in (out / 'runs').iterdir())
-    assert runs == sorted(f'trip_024_{s}' for s in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go',
-                                                    'cost_to_go_pi', 'cdcs'))
-    assert '5 of 5 runs complete' in stdout
-    assert '[1 of 5 runs done, ' in stdout and '[5 of 5 runs done, ' in stdout and 's to go]' in stdout   # progress
+    assert runs == sorted(f'trip_024_{s}' for s in STRATEGIES)
+    assert '8 of 8 runs complete' in stdout
+    assert '[1 of 8 runs done, ' in stdout and '[8 of 8 runs done, ' in stdout and 's to go]' in stdout   # progress
+    # each plan calibrated on the 3 training trips, its grid and scores beside it
+    for method in ('detailed', 'simplified', 'dp'):
+        assert f'calibrated {method} on 3 training trips: price scale' in stdout
+        scores = (out / 'plans' / f'{method}_calibration.csv').read_text().splitlines()
+        assert scores[0].startswith('price_scale,fuel_at_x_f_kg') and len(scores) == 1 + 1 + 8
     for name in runs:
         info, topics = decoded(out / 'runs' / name)
         counts = {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
@@ -59,7 +67,12 @@ def test_all_five_strategies_run_and_are_recorded(commute_run):
         assert len(topics['/phev/plan']) == 1
         method = topics['/phev/plan'][0].method
         assert method == {'soc_ref_detailed': 0, 'soc_ref_simplified': 1, 'cost_to_go': 2, 'cost_to_go_pi': 2,
+                          'soc_ref_detailed_cal': 0, 'soc_ref_simplified_cal': 1, 'cost_to_go_cal': 2,
                           'cdcs': 0}[name[9:]]
+        # the plan carries its calibration; the calibrated laws' commands say so in their strategy id
+        assert topics['/phev/plan'][0].calibration_trips == 3
+        if name.endswith('_cal'):
+            assert {c.strategy for c in commands} == {4 if 'soc_ref' in name else 5}
 
 
 def test_report_numbers_match_the_bags(commute_run):
@@ -77,7 +90,7 @@ def test_report_numbers_match_the_bags(commute_run):
     assert 'constant-lambda oracle' in text and '## Price of charge' in text and f"{oracle['lambda_star']:.3f}" in text
     assert "share of the oracle's fuel saving" in text
     csv_rows = (out / 'report.csv').read_text().splitlines()[1:]
-    assert len(csv_rows) == 7
+    assert len(csv_rows) == 10
     bound_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_hindsight_bound'))
     assert float(bound_row[6]) == pytest.approx(bound['ah_throughput'], rel=1e-6)
     oracle_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_constant_lambda_oracle'))
@@ -109,6 +122,13 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "training = 'nowhere': no trip bag at" in result.stderr
     assert 'Traceback' not in result.stderr
+    # argument values out of range: one line each from the parser, before anything runs
+    for flag, value, text in (('--max-duration', '-5', 'expected seconds >= 0'), ('--max-duration', 'nan', 'expected'),
+                              ('--trips', '-1', 'at least 0'), ('--jobs', '0', 'at least 1')):
+        result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'), flag, value],
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2 and f"argument {flag}" in result.stderr and text in result.stderr, result.stderr
+        assert 'Traceback' not in result.stderr and not (tmp_path / 'r').exists()
 
 
 def test_a_run_killed_mid_trip_leaves_a_readable_bag(tmp_path):

@@ -101,7 +101,7 @@ def test_the_compiled_loop_and_the_python_loop_agree_bit_for_bit(vehicle_and_mod
 @pytest.mark.parametrize('physics', ['model', 'plant'])
 def test_the_compiled_dp_recursion_equals_its_array_form(vehicle_and_model, physics):
     """Every stage of the compiled backward recursion against DPProblem.stage_costs (the
-    array form the forward pass uses), on a real 5 min trip at 1 s stages: on the planning
+    array form the forward pass uses; equal to 1e-11 relative: where J is steep, an ulp of x_next moves it by 4e-13), on a real 5 min trip at 1 s stages: on the planning
     model, and on the plant's physics with the bound's reachable band and dominated
     controls left out."""
     from phev_planner.dp import DPProblem
@@ -125,7 +125,9 @@ def test_the_compiled_dp_recursion_equals_its_array_form(vehicle_and_model, phys
             costs, _ = problem.stage_costs(k, column, layers[k + 1], entering)
             expected = np.minimum(costs[:, ~on].min(axis=1), costs[:, on].min(axis=1))
             band = slice(first[k], None)          # below it (no way to x_f) UNREACHABLE, as expected has it
-            assert np.array_equal(layers[k, entering, band], expected[band]), (k, entering)
+            # to rounding: the kernel multiplies by 1 / 2R and t / C where the array form divides
+            np.testing.assert_allclose(layers[k, entering, band], expected[band], rtol=1e-11, atol=1e-12,
+                                       err_msg=str((k, entering)))
             assert np.all(expected[:first[k]] >= 1e6) and np.all(layers[k, entering, :first[k]] >= 1e6)
     assert (layers[0, 0] < 1e6).sum() > 50            # a real problem: many reachable states
     assert physics == 'model' or first.max() > 0       # the band leaves states out

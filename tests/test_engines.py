@@ -89,6 +89,7 @@ def test_both_engines_record_the_same_messages(plans, strategy, tmp_path):
     assert topics(ros_info) == topics(lib_info)
     assert ros_info['custom_data'].pop('phev.engine') == 'ros' and lib_info['custom_data'].pop('phev.engine') == 'library'
     assert ros_info['custom_data'] == lib_info['custom_data']
+    assert lib_info['custom_data']['phev.time_base'] == 'sim time: ns from the start of the trip'
     assert ros_info['starting_time'] == lib_info['starting_time'] == {'nanoseconds_since_epoch': 0}
     # log times: the library logs each message at its stamp; the recorder on receipt, at the
     # sim time of the last /clock it had taken, at most one step behind

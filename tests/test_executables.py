@@ -20,7 +20,7 @@ EXECUTABLES = [('phev_core', 'import_trip'), ('phev_core', 'trip_summary'), ('ph
                ('phev_plant_sim', 'plant_node'), ('phev_planner', 'route_fit'), ('phev_planner', 'plan'),
                ('phev_planner', 'planner_node'), ('phev_ecms', 'ecms_node'),
                ('phev_bringup', 'commute'), ('phev_bringup', 'report'), ('phev_bringup', 'recorder'),
-               ('phev_bringup', 'cycle')]
+               ('phev_bringup', 'cycle'), ('phev_bringup', 'calibrate')]
 
 
 def test_every_package_is_in_the_ament_index():

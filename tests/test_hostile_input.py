@@ -158,3 +158,21 @@ def test_garbage_replan_requests_are_answered_and_the_plan_kept():
             node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def _raise_input_error(path):
+    raise InputError(path, 'custom_data', ['a', 'list'], 'expected a mapping')
+
+
+def test_an_input_error_in_a_worker_process_reaches_the_parent_as_its_line():
+    """A bound worker's InputError used to end commute in BrokenProcessPool (the exception
+    could not be unpickled); it now arrives whole, with its four parts."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as pool:
+        with pytest.raises(InputError) as error:
+            pool.submit(_raise_input_error, '/bags/trip_9').result()
+    assert str(error.value) == "/bags/trip_9: custom_data = ['a', 'list']: expected a mapping"
+    assert (error.value.source, error.value.field, error.value.problem) == ('/bags/trip_9', 'custom_data',
+                                                                          'expected a mapping')

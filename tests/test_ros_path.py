@@ -142,8 +142,10 @@ def check_run(run_dir, trip, realtime):
         assert last.min() - first.min() < 10.0, (first.min(), last.min())
         assert np.median(lag) < 50.0, np.median(lag)        # received about when due, not seconds late
         assert abs(info['starting_time']['nanoseconds_since_epoch'] * 1e-9 - time.time()) < 600   # wall clock
+        assert info['custom_data']['phev.time_base'] == 'wall clock: UTC ns since the epoch'
     else:
         assert info['starting_time']['nanoseconds_since_epoch'] == 0             # sim time from 0, plan included
+        assert info['custom_data']['phev.time_base'] == 'sim time: ns from the start of the trip'
         assert info['duration']['nanoseconds'] == pytest.approx(trip.duration_s * 1e9, abs=1e7)
         assert log_times['/phev/plant/state'][-1] == pytest.approx(trip.duration_s * 1e9, abs=1e7)
     return states, commands

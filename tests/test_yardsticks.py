@@ -123,7 +123,7 @@ def test_the_oracle_takes_free_charge_when_the_trip_stays_electric(model):
 
 @pytest.mark.parametrize('route', ['hilly_cd', 'expressway_ab'])
 def test_the_bound_is_below_every_precomputed_strategy(model, route):
-    """Plans from the training trips (all three methods), every strategy of the comparison
+    """Plans from the training trips (all three methods, calibrated), every strategy of the comparison
     driven in the plant on both validation trips (the library loop, the nodes' code): the
     bound burns no more fuel at x_f than any run that ends within the tolerance of x_f."""
     from phev_bringup.runner import RUN_STRATEGIES, TABLE3_STRATEGIES
@@ -132,8 +132,14 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
     from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
 
+    from phev_bringup.calibration import CalibrationSettings, calibrate_plan
+
     scenario, fit = fit_scenario_route(BAGS / route / 'scenario.yaml')
-    plans = {method: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method)
+    training = [read_trip_bag(bag) for bag in scenario.training]
+    # calibrated on the training trips (a coarse grid of scales: the bound must hold for any)
+    plans = {method: calibrate_plan(model, compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc,
+                                                        method), training, scenario.initial_soc,
+                                    CalibrationSettings(price_scales=(1.0, 1.15, 1.3)))[0]
              for method in PLANNER_METHODS}
     at_target = lambda fuel, soc: fuel_at_target(fuel, soc, scenario.final_soc, kg_per_unit_soc(plans['detailed'].lambda0))
     settings = LawSettings(final_soc=scenario.final_soc)
@@ -149,4 +155,4 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
                 continue
             compared += 1
             assert limit <= 1.005 * at_target(run.fuel_kg, run.final_soc), (bag.name, name)
-    assert compared >= 6
+    assert compared >= 10

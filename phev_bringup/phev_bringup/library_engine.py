@@ -203,7 +203,7 @@ def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
 
     states, commands, stamps = run_messages(run, dt)
     recorded = {topic.absolute: (topic.type, topic.bag_qos()) for topic in topics.RUN_TOPICS}
-    custom = {**custom_data, 'phev.engine': ENGINE_NAME}
+    custom = {**custom_data, 'phev.engine': ENGINE_NAME, topics.TIME_BASE_KEY: topics.TIME_BASE_SIM}
     try:
         # a finished run goes in whole: 1 MiB chunks (mcap's own default), where a recorder's
         # small ones are about what a kill can lose; a reader then has 16x fewer chunks to walk

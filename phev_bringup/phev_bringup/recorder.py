@@ -32,7 +32,7 @@ from rclpy.task import Future
 from phev_core.bag_writer import BagWriter
 from phev_core.errors import InputError
 from phev_core.node_support import declare_parameters, run_node
-from phev_core.topics import COMMAND, RUN_TOPICS, STATE
+from phev_core.topics import COMMAND, RUN_TOPICS, STATE, TIME_BASE_KEY, TIME_BASE_SIM, TIME_BASE_WALL
 
 PARAMETERS = (
     ('out', '', 'bag directory to create (must not exist yet)', None, True),
@@ -71,6 +71,8 @@ class RecorderNode(Node):
             raise InputError('parameter', 'out', '', 'give the bag directory to create')
         self.stop_on_finish = self.get_parameter('stop_on_trip_finished').value
         names = {topic: self.resolve_topic_name(topic.name) for topic in recorded}
+        sim_time = bool(self.get_parameter('use_sim_time').value)
+        custom_data = {**(custom_data or {}), TIME_BASE_KEY: TIME_BASE_SIM if sim_time else TIME_BASE_WALL}
         try:
             self.bag = BagWriter(out, {names[topic]: (topic.type, topic.bag_qos()) for topic in recorded},
                                  custom_data, library='phev_bringup recorder')

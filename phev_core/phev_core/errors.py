@@ -15,6 +15,13 @@ class InputError(ValueError):
         self.problem = problem
         super().__init__(f"{self.source}: {field} = {value!r}: {problem}")
 
+    def __reduce__(self):
+        # crosses process boundaries (a worker's error reaches the parent as its one line, not
+        # as a BrokenProcessPool): rebuilt from its four parts, a value pickle cannot carry as its repr
+        plain = (str, bytes, int, float, bool, type(None), list, tuple, dict)
+        value = self.value if isinstance(self.value, plain) else repr(self.value)
+        return type(self), (self.source, self.field, value, self.problem)
+
 
 MAX_YAML_BYTES = 1 << 20
 

@@ -134,7 +134,11 @@ class Plan:
         from phev_core.output import ReplacedOutput
 
         path = Path(path)
-        custom = {'phev.plan_method': self.method, 'phev.route_id': self.route_id}
+        from phev_core.topics import TIME_BASE_KEY, TIME_BASE_SIM, TIME_BASE_WALL
+
+        # stamped when planned (wall clock); a plan stamped 0 is one a run bag carries at sim time 0
+        custom = {'phev.plan_method': self.method, 'phev.route_id': self.route_id,
+                  TIME_BASE_KEY: TIME_BASE_WALL if self.stamp_ns else TIME_BASE_SIM}
         with ReplacedOutput(path, force, 'bag'):
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)

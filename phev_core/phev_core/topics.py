@@ -74,3 +74,13 @@ def stream_depth(topic, lockstep):
 
 # What a run bag holds (recorder) and what the report reads.
 RUN_TOPICS = (PLAN, STATE, COMMAND)
+
+
+# What the log times and stamps of a bag count from (its custom_data phev.time_base), so that
+# bags of one run opened side by side (Foxglove) can be told apart: run bags of lockstep
+# runs, either engine, are on sim time (ns from the trip's start, the plan at 0); a recorder
+# on the wall clock (realtime) and plan bags (stamped when planned) are on UTC ns since the
+# epoch. Trip bags keep the log's own time (bags/README.md).
+TIME_BASE_KEY = 'phev.time_base'
+TIME_BASE_SIM = 'sim time: ns from the start of the trip'
+TIME_BASE_WALL = 'wall clock: UTC ns since the epoch'

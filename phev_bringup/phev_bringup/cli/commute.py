@@ -35,8 +35,8 @@ def build_parser():
                         help="the traffic-jam experiment (Sec. 6): stand still for DURATION_S at the slowest point "
                              "within 300 m of POSITION_M with AUX_W of extra auxiliary load (default 0); also from the "
                              "scenario's 'disturbance' key")
-    parser.add_argument('--trips', type=int, default=0, help='only the first N validation trips (0 = all)')
-    parser.add_argument('--max-duration', type=float, default=0.0,
+    parser.add_argument('--trips', type=non_negative_int, default=0, help='only the first N validation trips (0 = all)')
+    parser.add_argument('--max-duration', type=non_negative_seconds, default=0.0,
                         help='drive only the first seconds of each trip (0 = whole trips)')
     parser.add_argument('--engine', choices=('library', 'ros'), default='library',
                         help="library: the compiled closed loop writing the run bags (default); ros: the nodes in "
@@ -148,13 +148,30 @@ def run_trip_names(trips):
     return names
 
 
-def positive_int(text):
+def whole_number_from(least, note=''):
+    """An argparse type: a whole number >= ``least`` (one line from the parser otherwise)."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"{value}: at least {least}{note}")
+        return value
+    return parse
+
+
+positive_int = whole_number_from(1)
+non_negative_int = whole_number_from(0, ' (0 = all)')
+
+
+def non_negative_seconds(text):
     try:
-        value = int(text)
+        value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value}: at least 1")
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not value >= 0.0 or value == float('inf'):
+        raise argparse.ArgumentTypeError(f"{value}: expected seconds >= 0 (0 = whole trips)")
     return value
 
 
