@@ -85,10 +85,12 @@ def test_the_calibration_on_the_training_trips_lowers_fuel_at_x_f_and_lands():
     scenario, fit = fit_scenario_route(BAGS / 'hilly_cd' / 'scenario.yaml')
     trips = [read_trip_bag(bag) for bag in scenario.training]
     plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, 'detailed')
-    settings = CalibrationSettings(price_scales=(1.0, 1.1, 1.2))
+    settings = CalibrationSettings(price_scales=(1.0, 1.1, 1.2), refine_steps=(0.05,))
     calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings)
     c = calibrated.calibration
-    assert [t.price_scale for t in trials] == [0.0, 1.0, 1.1, 1.2]          # the paper's law first
+    coarse = min(trials[1:4], key=lambda t: t.objective_kg).price_scale
+    assert [t.price_scale for t in trials] == [0.0, 1.0, 1.1, 1.2] + sorted({round(coarse - 0.05, 6),
+                                                                             round(coarse + 0.05, 6)})   # paper's first
     best = min(trials[1:], key=lambda t: t.objective_kg)
     assert c.price_scale == best.price_scale and c.trips == len(trips) and plan.calibration is None
     # the figures re-derived from independent drives of the calibrated law and the formula
@@ -98,9 +100,12 @@ def test_the_calibration_on_the_training_trips_lowers_fuel_at_x_f_and_lands():
                      record=False).result for trip in trips]
     kg = kg_per_unit_soc(plan.lambda0)
     fuel = np.mean([fuel_at_target(r.fuel_kg, r.final_soc, scenario.final_soc, kg) for r in results])
-    outside = np.mean([max(0.0, abs(r.final_soc - scenario.final_soc) - LANDING_BAND) for r in results])
+    # the objective by hand: corrected to x_f only within the band, the penalty beyond it
+    edge = [min(max(r.final_soc, scenario.final_soc - LANDING_BAND), scenario.final_soc + LANDING_BAND) for r in results]
+    banded = np.mean([r.fuel_kg + (scenario.final_soc - x) * kg for r, x in zip(results, edge)])
+    outside = np.mean([abs(r.final_soc - x) for r, x in zip(results, edge)])
     assert c.fuel_after_kg == pytest.approx(fuel, rel=1e-12)
-    assert best.objective_kg == pytest.approx(fuel + LANDING_PENALTY_KG_PER_SOC * outside, rel=1e-12)
+    assert best.objective_kg == pytest.approx(banded + LANDING_PENALTY_KG_PER_SOC * outside, rel=1e-12)
     assert law.lambda0 == pytest.approx(c.price_scale * plan.lambda0)
     # what it is for: less fuel at x_f than the paper's law on the same plan, on x_f
     assert c.fuel_after_kg < 0.99 * c.fuel_before_kg, calibration_line(calibrated)
@@ -124,7 +129,8 @@ def test_calibrate_rewrites_plans_of_plan_with_their_calibration(tmp_path):
     plan_bag = next(p for p in (tmp_path / 'plans').iterdir() if p.is_dir())
     assert load_plan(plan_bag).calibration is None
     config = tmp_path / 'calibration.yaml'
-    config.write_text('calibration:\n  kp: 5.0\n  landing_min_m: 1000.0\n  price_scales: [1.0, 1.15]\n')
+    config.write_text('calibration:\n  kp: 5.0\n  landing_min_m: 1000.0\n  price_scales: [1.0, 1.15]\n'
+                      '  refine_steps: []\n')
     done = subprocess.run([prefix('phev_bringup', 'calibrate'), '--scenario', str(scenario), '--config', str(config),
                            str(plan_bag)], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]

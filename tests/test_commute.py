@@ -55,7 +55,7 @@ def test_all_eight_strategies_run_and_are_recorded(commute_run):
     for method in ('detailed', 'simplified', 'dp'):
         assert f'calibrated {method} on 3 training trips: price scale' in stdout
         scores = (out / 'plans' / f'{method}_calibration.csv').read_text().splitlines()
-        assert scores[0].startswith('price_scale,fuel_at_x_f_kg') and len(scores) == 1 + 1 + 8
+        assert scores[0].startswith('price_scale,fuel_at_x_f_kg') and len(scores) == 1 + 1 + 5 + 4     # grid, refined
     for name in runs:
         info, topics = decoded(out / 'runs' / name)
         counts = {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}

@@ -139,7 +139,7 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
     # calibrated on the training trips (a coarse grid of scales: the bound must hold for any)
     plans = {method: calibrate_plan(model, compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc,
                                                         method), training, scenario.initial_soc,
-                                    CalibrationSettings(price_scales=(1.0, 1.15, 1.3)))[0]
+                                    CalibrationSettings(price_scales=(1.0, 1.15, 1.3), refine_steps=()))[0]
              for method in PLANNER_METHODS}
     at_target = lambda fuel, soc: fuel_at_target(fuel, soc, scenario.final_soc, kg_per_unit_soc(plans['detailed'].lambda0))
     settings = LawSettings(final_soc=scenario.final_soc)

@@ -11,12 +11,13 @@ times a scale and pull to the plan's trajectory with a gain that grows as the re
 distance shrinks (ecms_core.landing_gain): the price decides mid-route, the pull lands
 the trip on x_f.
 
-The calibration chooses the scale from a grid, each candidate driven on every training
+The calibration chooses the scale from a coarse grid refined around its best, each candidate driven on every training
 trip through the closed loop the runs use (phev_bringup.library_engine.drive); the gain
 and its least distance are the project's (config/calibration.yaml, tuned on the shipped
 routes' training trips with tools/tune_landing.py). Objective, the honest one: the mean
-fuel at x_f (charge-corrected at the plan's lambda0) plus LANDING_PENALTY_KG_PER_SOC for
-every unit of SoC a trip ends outside x_f +- 0.005; nothing rewards tracking. The paper's
+fuel at x_f (charge-corrected at the plan's lambda0, within x_f +- 0.005 only) plus
+LANDING_PENALTY_KG_PER_SOC for every unit of SoC a trip ends outside that band; nothing
+rewards tracking. The paper's
 law on the same plan is driven on the same trips for the "before" figures. Validation
 trips are never used.
 """
@@ -45,7 +46,8 @@ class CalibrationSettings:
 
     kp: float = 5.0
     landing_min_m: float = 1000.0
-    price_scales: tuple = (0.95, 1.0, 1.05, 1.1, 1.15, 1.2, 1.25, 1.3)
+    price_scales: tuple = (0.6, 0.8, 1.0, 1.2, 1.4)     # the coarse grid
+    refine_steps: tuple = (0.1, 0.05)                     # then the best +- each step in turn
 
     @classmethod
     def from_config(cls, path=None):
@@ -63,7 +65,8 @@ class CalibrationSettings:
         try:
             settings = cls(kp=float(values.get('kp', cls.kp)),
                            landing_min_m=float(values.get('landing_min_m', cls.landing_min_m)),
-                           price_scales=tuple(float(x) for x in values.get('price_scales', cls.price_scales)))
+                           price_scales=tuple(float(x) for x in values.get('price_scales', cls.price_scales)),
+                           refine_steps=tuple(float(x) for x in values.get('refine_steps', cls.refine_steps)))
         except (TypeError, ValueError) as error:
             raise InputError(path, 'calibration', values, f"expected numbers ({error})") from None
         if settings.kp < 0 or settings.landing_min_m <= 0 or not settings.price_scales or \
@@ -83,10 +86,17 @@ class TrialScore:
 
 
 def score_runs(results, final_soc, kg_per_soc, price_scale=1.0):
+    """The calibration's objective over some trips. Fuel at x_f, with the charge correction
+    taken only within the landing band: a trip ending outside it is corrected to the
+    band's edge and pays LANDING_PENALTY_KG_PER_SOC per unit SoC beyond, so a plan that
+    prices charge dearly cannot buy a better score by ending high (its surplus credited at
+    its own dear lambda0). ``fuel_at_target_kg`` is the plain charge-corrected mean."""
     fuel = [fuel_at_target(r.fuel_kg, r.final_soc, final_soc, kg_per_soc) for r in results]
-    outside = [max(0.0, abs(r.final_soc - final_soc) - LANDING_BAND) for r in results]
-    return TrialScore(price_scale, float(np.mean(fuel)), float(np.mean(fuel) + LANDING_PENALTY_KG_PER_SOC *
-                                                               np.mean(outside)),
+    edge = [min(max(r.final_soc, final_soc - LANDING_BAND), final_soc + LANDING_BAND) for r in results]
+    banded = [fuel_at_target(r.fuel_kg, x, final_soc, kg_per_soc) for r, x in zip(results, edge)]
+    outside = [abs(r.final_soc - x) for r, x in zip(results, edge)]
+    return TrialScore(price_scale, float(np.mean(fuel)),
+                      float(np.mean(banded) + LANDING_PENALTY_KG_PER_SOC * np.mean(outside)),
                       tuple(round(float(r.final_soc), 4) for r in results))
 
 
@@ -114,12 +124,23 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
         paper = score_runs(results_of(lambda: LAWS[PAPER_LAW[plan.method]].from_plan(plan, paper_settings)),
                            plan.final_soc, kg_per_soc, price_scale=0.0)
         trials = []
-        for scale in settings.price_scales:
-            trial = PlanCalibration(len(trips), scale, settings.kp, settings.landing_min_m, 0.0, 0.0, 0.0, 0.0)
-            trials.append(score_runs(results_of(lambda: law_class(plan, trial)), plan.final_soc, kg_per_soc, scale))
+
+        def trial(scale):
+            if any(abs(t.price_scale - scale) < 1e-9 for t in trials) or scale <= 0.0:
+                return
+            calibration = PlanCalibration(len(trips), scale, settings.kp, settings.landing_min_m, 0.0, 0.0, 0.0, 0.0)
+            trials.append(score_runs(results_of(lambda: law_class(plan, calibration)), plan.final_soc, kg_per_soc,
+                                     scale))
             if log:
                 log(f"    price scale {scale:.3f}: fuel at x_f {trials[-1].fuel_at_target_kg:.4f} kg, objective "
                     f"{trials[-1].objective_kg:.4f} kg, final SoC {', '.join(f'{x:.3f}' for x in trials[-1].final_socs)}")
+
+        for scale in settings.price_scales:
+            trial(scale)
+        for step in settings.refine_steps:
+            centre = min(trials, key=lambda t: t.objective_kg).price_scale
+            trial(round(centre - step, 6))
+            trial(round(centre + step, 6))
     best = min(trials, key=lambda t: t.objective_kg)
     calibration = PlanCalibration(
         trips=len(trips), price_scale=best.price_scale, kp=settings.kp, landing_min_m=settings.landing_min_m,
