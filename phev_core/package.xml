@@ -16,6 +16,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <!-- no rosdep key (ros/rosdistro rosdep/python.yaml, 2026-12-17): mcap; pip install -r requirements.txt
+       (the key mcap-ros2-support is another package, which depends on mcap) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -15,7 +15,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- ray and pyarrow have no rosdep keys here: pip install ray pyarrow (README.md) -->
+  <!-- no rosdep key (ros/rosdistro rosdep/python.yaml, 2026-12-17): ray pyarrow; pip install -r requirements.txt -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

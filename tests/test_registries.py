@@ -91,3 +91,37 @@ def test_layering(package):
 def test_package_xml_declares_the_project_packages_it_imports(package):
     uses = (imported_packages(package) & set(PROJECT)) - {package}
     assert uses <= declared_dependencies(package), f"{package}/package.xml misses {sorted(uses - declared_dependencies(package))}"
+
+
+# The rosdep key of each third-party module the packages import (ros/rosdistro's
+# rosdep/python.yaml and base.yaml), ROS packages by their own name.
+ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml', 'numba': 'python3-numba',
+               'matplotlib': 'python3-matplotlib', 'cvxpy': 'python3-cvxpy-pip', 'rosbags': 'python3-rosbags-pip',
+               'pytest': 'python3-pytest'}
+ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'ament_index_python', 'rosgraph_msgs', 'launch', 'launch_ros'}
+
+
+def pip_only(package):
+    """The modules a package.xml says have no rosdep key: '<!-- no rosdep key (...): a b; ...'."""
+    import re
+
+    text = (ROOT / package / 'package.xml').read_text()
+    return {name for match in re.finditer(r'no rosdep key \([^)]*\): ([^;]*);', text) for name in match.group(1).split()}
+
+
+@pytest.mark.parametrize('package', PROJECT[2:] + ('phev_core',))
+def test_every_import_is_declared_with_its_rosdep_key_or_documented(package):
+    """Each third-party import outside tests is a package.xml dependency under its rosdep
+    key, or listed in the package.xml's 'no rosdep key' comment; and every python3-* key a
+    package declares is still imported (no drift either way)."""
+    imported = imported_packages(package) - set(sys.stdlib_module_names) - set(PROJECT)
+    declared = declared_dependencies(package)
+    unknown = imported - set(ROSDEP_KEYS) - ROS_PACKAGES - pip_only(package)
+    assert not unknown, f"{package} imports {sorted(unknown)}: add its rosdep key to ROSDEP_KEYS or a 'no rosdep key' comment"
+    missing = {m for m in imported if m in ROSDEP_KEYS and ROSDEP_KEYS[m] not in declared} | \
+              {m for m in imported & ROS_PACKAGES if m not in declared}
+    assert not missing, f"{package}/package.xml lacks {sorted(ROSDEP_KEYS.get(m, m) for m in missing)}"
+    keys = {key for key in declared if key.startswith('python3-') and key != 'python3-pytest'}
+    stale = keys - {ROSDEP_KEYS[m] for m in imported if m in ROSDEP_KEYS}
+    assert not stale, f"{package}/package.xml declares {sorted(stale)}, which it does not import"
+    assert pip_only(package) <= imported, f"{package}: 'no rosdep key' lists {sorted(pip_only(package) - imported)}"
