@@ -122,6 +122,18 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "training = 'nowhere': no trip bag at" in result.stderr
     assert 'Traceback' not in result.stderr
+    # a scenario whose SoC window leaves the vehicle's: named with the vehicle's limit
+    data = yaml.safe_load(SCENARIO.read_text())
+    data.update(training=[str(SCENARIO.parent / t) for t in data['training']],
+                validation=[str(SCENARIO.parent / t) for t in data['validation']], initial_soc=0.97)
+    scenario.write_text(yaml.safe_dump(data))
+    for command in ([str(COMMUTE), '--scenario', str(scenario), '--out', str(tmp_path / 'w')],
+                    [str(Path(get_package_prefix('phev_planner')) / 'lib' / 'phev_planner' / 'plan'),
+                     '--scenario', str(scenario), '--out', str(tmp_path / 'w')]):
+        result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2 and 'initial_soc = 0.97: above battery.soc_max = 0.9' in result.stderr, \
+            result.stderr
+        assert 'Traceback' not in result.stderr and not (tmp_path / 'w').exists()
     # argument values out of range: one line each from the parser, before anything runs
     for flag, value, text in (('--max-duration', '-5', 'expected seconds >= 0'), ('--max-duration', 'nan', 'expected'),
                               ('--trips', '-1', 'at least 0'), ('--jobs', '0', 'at least 1')):

@@ -92,6 +92,20 @@ def load_scenario(path):
                     description=description, synthetic=synthetic)
 
 
+def check_soc_window(scenario, vehicle, vehicle_path=''):
+    """The scenario's SoC window inside the vehicle's (soc_min, soc_max): an error that names
+    the scenario's key and value and the vehicle's limit, instead of an infeasible plan
+    later."""
+    where = f" of the vehicle{f' {vehicle_path}' if vehicle_path else ''}"
+    if scenario.initial_soc > vehicle.soc_max:
+        raise InputError(scenario.path, 'initial_soc', scenario.initial_soc,
+                         f"above battery.soc_max = {vehicle.soc_max}{where}")
+    if scenario.final_soc < vehicle.soc_min:
+        raise InputError(scenario.path, 'final_soc', scenario.final_soc,
+                         f"below battery.soc_min = {vehicle.soc_min}{where}")
+    return scenario
+
+
 def find_scenarios(root):
     """Every scenario.yaml under ``root``, sorted."""
     return sorted(Path(root).glob('**/scenario.yaml'))

@@ -20,7 +20,7 @@ from phev_bringup.runner import (DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_
                                  plan_scenario, run_all)
 from phev_core.errors import InputError, load_yaml_mapping
 from phev_core.output import ReplacedOutput
-from phev_core.scenario import load_scenario
+from phev_core.scenario import check_soc_window, load_scenario
 
 
 def build_parser():
@@ -61,7 +61,11 @@ def main(argv=None):
         if unknown or not strategies:
             raise InputError('--strategies', 'strategies', args.strategies, f"unknown {unknown}; use {list(RUN_STRATEGIES)}")
         out = Path(args.out)
-        load_scenario(args.scenario)        # every input read and checked before anything is replaced
+        # every input read and checked before anything is replaced
+        from phev_core.vehicle import default_vehicle_path, load_vehicle
+
+        check_soc_window(load_scenario(args.scenario), load_vehicle(args.vehicle or default_vehicle_path()),
+                         args.vehicle)
         replaced = ReplacedOutput(out, args.force, 'folder', 'phev_bringup commute')
         with replaced:
             return _compare(args, out, strategies, disturbance, log, replaced)

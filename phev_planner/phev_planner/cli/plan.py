@@ -9,6 +9,7 @@ from pathlib import Path
 
 from phev_core.errors import InputError
 from phev_core.quasi_static import fit_quasi_static_model
+from phev_core.scenario import check_soc_window, load_scenario
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_planner.methods import compute_plan, parse_methods
 from phev_planner.scenario_route import fit_scenario_route
@@ -43,6 +44,7 @@ def main(argv=None):
         if existing and not args.force:
             raise InputError(existing[0], 'output', existing[0], 'exists already; use --force to replace it')
         vehicle = load_vehicle(args.vehicle or default_vehicle_path())
+        check_soc_window(load_scenario(args.scenario), vehicle, args.vehicle or '')
         model = fit_quasi_static_model(vehicle)
         scenario, fit = fit_scenario_route(args.scenario, args.segment_m)
         log(f"route {scenario.route_id}: {fit.model.segments} segments, speed fit RMS {fit.speed_rms:.2f} m/s")
