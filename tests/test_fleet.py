@@ -241,6 +241,19 @@ def test_unknown_plan_methods_are_named_in_one_line(tmp_path):
         assert f"{name}: error: --methods: methods = 'detailed,convexx': unknown ['convexx']" in result.stderr
 
 
+def test_fleet_synth_refuses_a_commuter_count_beyond_its_ids_at_once(tmp_path):
+    from ament_index_python.packages import get_package_prefix
+
+    executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_synth'
+    for count in ('100000000000', '0'):
+        result = subprocess.run([str(executable), '--commuters', count, '--out', str(tmp_path / 'f')],
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2 and 'Traceback' not in result.stderr
+        assert f"fleet_synth: error: --commuters = {count}: expected 1 to 1000000 (commuter ids c000000..c999999)" \
+            in result.stderr
+        assert not (tmp_path / 'f').exists()          # refused before any work
+
+
 def test_planner_node_names_a_bad_commuter_in_one_line(fleet):
     from ament_index_python.packages import get_package_prefix
 

@@ -72,10 +72,16 @@ def synthesise(item):
     return row
 
 
+# ids are c + 6 digits (phev_planner.plan_store shards them): a bound on --commuters before
+# any work, instead of minutes of silent memory growth on a typo
+MAX_COMMUTERS = 1_000_000
+
+
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    if args.commuters < 1:
-        print(f"fleet_synth: error: --commuters = {args.commuters}: at least one", file=sys.stderr)
+    if not 1 <= args.commuters <= MAX_COMMUTERS:
+        print(f"fleet_synth: error: --commuters = {args.commuters}: expected 1 to {MAX_COMMUTERS} (commuter ids "
+              f"c000000..c{MAX_COMMUTERS - 1:06d})", file=sys.stderr)
         return 2
     if not 0.0 < args.final_soc < args.initial_soc < 1.0:
         print(f"fleet_synth: error: --final-soc {args.final_soc} / --initial-soc {args.initial_soc}: expected "
