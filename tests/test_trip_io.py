@@ -208,3 +208,19 @@ def test_write_is_atomic_and_never_overwrites_without_force(tmp_path, segment_cs
 def test_real_trip_file_reads_whole(tmp_path):
     trip = read_trip_csv(DATA / 'trip_021.csv')
     assert len(trip.time_s) == 938 and 14.0e3 < trip.length_m < 14.5e3
+
+
+def test_a_byte_order_mark_is_dropped_and_a_duplicated_column_is_refused(tmp_path, segment_csv):
+    """A spreadsheet's UTF-8 BOM used to hide the comment line (so no start time was found);
+    a header that names a needed column twice was read from its first one, silently."""
+    plain = read_trip_csv(segment_csv)
+    marked = tmp_path / 'bom.csv'
+    marked.write_bytes(b'\xef\xbb\xbf' + segment_csv.read_bytes())
+    with_bom = read_trip_csv(marked, name=plain.name)
+    assert with_bom.start_time_ns == plain.start_time_ns and np.array_equal(with_bom.speed_mps, plain.speed_mps)
+    rows = [row + [row[1]] for row in real_rows(20)]
+    doubled = write_csv(tmp_path / 'twice.csv', rows, header='t_s,speed_kmh,latitude_deg,longitude_deg,altitude_m,'
+                                                             'speed_kmh')
+    with pytest.raises(InputError) as error:
+        read_trip_csv(doubled)
+    assert 'speed_kmh' in str(error.value) and 'named 2 times in the header (columns 2, 6)' in str(error.value)

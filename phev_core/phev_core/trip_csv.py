@@ -86,7 +86,9 @@ def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto', pla
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding='utf-8')
+        # utf-8-sig: a leading byte-order mark (spreadsheet exports write one) is dropped,
+        # so that it cannot hide the comment line with the start time or the first column
+        text = path.read_text(encoding='utf-8-sig')
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(path, 'file', str(path), f"cannot be read: {error}") from None
     lines = text.splitlines()
@@ -106,6 +108,10 @@ def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto', pla
     for column in fields.values():
         if column not in header:
             raise InputError(path, column, header_line, "column missing from the header")
+        places = [i + 1 for i, name in enumerate(header) if name == column]
+        if len(places) > 1:
+            raise InputError(path, column, header_line, f"column named {len(places)} times in the header "
+                             f"(columns {', '.join(map(str, places))}): which one is meant is not known")
     index = {field: header.index(column) for field, column in fields.items()}
 
     raw = {field: np.empty(len(rows)) for field in fields}
