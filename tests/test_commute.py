@@ -221,3 +221,32 @@ def test_standstill_is_inserted_at_the_slowest_nearby_point():
     ramps = (jammed.time_s > start - 20.0) & (jammed.time_s < start + 630.0)
     rates = np.diff(jammed.speed_mps[ramps]) / np.diff(jammed.time_s[ramps])
     assert rates.min() >= -1.5 - 1e-9 and rates.max() <= 1.0 + 1e-9          # brake 1.5, launch 1.0 m/s^2
+
+
+def test_ctrl_c_of_the_library_engine_ends_with_130_and_no_worker_left(tmp_path):
+    """Ctrl-C reaches the whole process group (commute and its yardstick workers): commute
+    says it was interrupted and exits 130; no worker prints a traceback or outlives it."""
+    import os
+    import signal
+
+    out = tmp_path / 'out'
+    process = subprocess.Popen([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (out / 'plans').is_dir():
+        time.sleep(0.2)
+    time.sleep(3.0)                                 # the yardstick workers are at work
+    os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err[-3000:]
+    assert 'Traceback' not in err and 'commute: interrupted' in err
+    deadline = time.monotonic() + 10.0             # nothing of the group is left (a terminated
+    while time.monotonic() < deadline:             # worker may show as a zombie until init reaps it)
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        left = subprocess.run(['ps', '-o', 'pid,stat,cmd', '-g', str(process.pid)], capture_output=True, text=True)
+        pytest.fail(f"processes of commute's group left 10 s after Ctrl-C:\n{left.stdout}")

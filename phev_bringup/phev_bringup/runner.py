@@ -448,7 +448,10 @@ class Yardsticks:
         self.lock = threading.Lock()
         log(f"hindsight bounds and constant-lambda oracles: {len(trips)} trips, {jobs} at a time")
         threads = max(1, (os.cpu_count() or 1) // max(1, min(jobs, len(trips))))     # the cores shared out
-        self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context('spawn'))
+        # the workers leave Ctrl-C (SIGINT goes to the whole process group) to the parent,
+        # which ends them (``cancel``): no worker traceback on the user's terminal
+        self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context('spawn'),
+                                        initializer=_ignore_sigint)
         self.futures = []
         for trip in trips:
             future = self.pool.submit(_bound_job, str(trip), scenario.initial_soc, scenario.final_soc, vehicle,
@@ -483,5 +486,17 @@ class Yardsticks:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
     def cancel(self):
+        """Stop at once (interrupted or failed): the pending trips are dropped and the worker
+        processes ended, so that the interpreter's exit does not wait for a running DP."""
+        processes = list((getattr(self.pool, '_processes', None) or {}).values())
         self.pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+
+
+def _ignore_sigint():
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
