@@ -159,3 +159,12 @@ def calibration_line(plan):
             f"landing from {c.landing_min_m:.0f} m; training fuel at x_f {c.fuel_before_kg:.4f} -> "
             f"{c.fuel_after_kg:.4f} kg ({change:+.1f} %), mean final SoC {c.final_soc_before:.4f} -> "
             f"{c.final_soc_after:.4f}")
+
+
+def write_calibration_scores(path, trials):
+    """The calibration's grid and scores: one row per price scale (0: the paper's law)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = ['price_scale,fuel_at_x_f_kg,objective_kg,final_socs']
+    lines += [f"{t.price_scale:.4f},{t.fuel_at_target_kg:.5f},{t.objective_kg:.5f},"
+              f"{' '.join(f'{x:.4f}' for x in t.final_socs)}" for t in trials]
+    path.write_text('\n'.join(lines) + '\n')

@@ -122,7 +122,7 @@ def _follows_calibration(strategy, plan_msg):
 
     run_strategy = RUN_STRATEGIES.get(strategy)
     law = LAWS.get(run_strategy.law) if run_strategy else None
-    return bool(getattr(law, 'needs_calibration', False)) and int(plan_msg.calibration_trips) > 0
+    return law is not None and law.needs_calibration and int(plan_msg.calibration_trips) > 0
 
 
 def read_run(bag_dir, capacity_ah=None):

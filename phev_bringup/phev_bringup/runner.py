@@ -357,7 +357,8 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
-    from phev_bringup.calibration import CalibrationSettings, calibrate_plan, calibration_line
+    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line,
+                                          write_calibration_scores)
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
     scenario, fit = fit_scenario_route(scenario_path)
@@ -379,15 +380,6 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
         plan.stamp_ns = time.time_ns()
         paths[method] = plan.save(Path(out_dir) / 'plans' / method)
     return scenario, paths
-
-
-def write_calibration_scores(path, trials):
-    """The calibration's grid and scores: one row per price scale (0: the paper's law)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    lines = ['price_scale,fuel_at_x_f_kg,objective_kg,final_socs']
-    lines += [f"{t.price_scale:.4f},{t.fuel_at_target_kg:.5f},{t.objective_kg:.5f},"
-              f"{' '.join(f'{x:.4f}' for x in t.final_socs)}" for t in trials]
-    path.write_text('\n'.join(lines) + '\n')
 
 
 BOUNDS_DIR = 'bounds'

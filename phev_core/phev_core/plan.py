@@ -42,7 +42,7 @@ SOC_WINDOW_TOLERANCE = 0.03
 
 @dataclass(frozen=True)
 class PlanCalibration:
-    """A plan's closed-loop calibration on the training trips (phev_planner.calibration):
+    """A plan's closed-loop calibration on the training trips (phev_bringup.calibration):
     the price scale and landing gains the *_calibrated laws use, and what they did on the
     training trips (means, fuel at x_f) against the paper's law on the same plan."""
 
@@ -251,12 +251,12 @@ def calibration_from_msg(msg):
         return None
     values = {name: getattr(msg, f'calibration_{name}') for name in PlanCalibration.FIELDS}
     calibration = PlanCalibration(**{name: int(v) if name == 'trips' else float(v) for name, v in values.items()})
-    bad = [name for name in PlanCalibration.FIELDS[1:] if not math.isfinite(getattr(calibration, name))]
-    if bad or calibration.price_scale <= 0.0 or calibration.kp < 0.0 or calibration.landing_min_m <= 0.0:
-        name = bad[0] if bad else 'price_scale' if calibration.price_scale <= 0.0 else \
-            'kp' if calibration.kp < 0.0 else 'landing_min_m'
-        raise InputError('plan', f'calibration_{name}', getattr(calibration, name),
-                         'expected a finite price scale > 0, kp >= 0 and landing distance > 0')
+    limits = {'price_scale': lambda v: v > 0.0, 'kp': lambda v: v >= 0.0, 'landing_min_m': lambda v: v > 0.0}
+    for name in PlanCalibration.FIELDS[1:]:
+        value = getattr(calibration, name)
+        if not math.isfinite(value) or not limits.get(name, lambda v: True)(value):
+            raise InputError('plan', f'calibration_{name}', value,
+                             'expected a finite price scale > 0, kp >= 0 and landing distance > 0')
     return calibration
 
 

@@ -50,6 +50,8 @@ from phev_ecms import ecms_core as core
 class CompiledLaw:
     """A law as (data, state) arrays for ``ecms_core.law_value``."""
 
+    needs_calibration = False      # follows a plan's closed-loop calibration (refused without one)
+
     def __call__(self, time_s, position, soc):
         return core.law_value(self.law_state, self.law_data, float(time_s), float(position), float(soc))
 
@@ -164,7 +166,7 @@ class CostToGoPILaw(CostToGoLaw):
 
 
 class SoCReferenceCalibratedLaw(CompiledLaw):
-    """Eqs. 20-21 with the plan's closed-loop calibration (phev_planner.calibration): lambda0
+    """Eqs. 20-21 with the plan's closed-loop calibration (phev_bringup.calibration): lambda0
     times the calibrated price scale, and a proportional pull to the reference whose gain
     grows as the route's remaining distance shrinks (ecms_core.landing_gain): the plan's
     price decides early, the feedback lands the trip on x_f. No integral term."""
@@ -229,6 +231,6 @@ def plan_refusal(law, plan):
     """Why ``law`` cannot follow ``plan`` (None if it can)."""
     if law.plan_methods and plan.method not in law.plan_methods:
         return f"plan method {plan.method!r} does not serve {law.name}"
-    if getattr(law, 'needs_calibration', False) and plan.calibration is None:
-        return f"{law.name} needs a calibrated plan (phev_planner.calibration); this {plan.method} plan has none"
+    if law.needs_calibration and plan.calibration is None:
+        return f"{law.name} needs a calibrated plan (phev_bringup.calibration); this {plan.method} plan has none"
     return None

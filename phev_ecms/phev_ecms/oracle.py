@@ -71,9 +71,10 @@ def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE
     runs = []
 
     def run(lam):
+        """The trip at ``lam``: its result and its miss, final SoC - x_f."""
         result = drive(ConstantLambdaLaw(lam))
         runs.append((lam, result))
-        return result
+        return result, result.final_soc - final_soc
 
     def finish(lam, result):
         return OracleResult(trip, float(lam), result.fuel_kg, result.final_soc, final_soc, result.ah_throughput,
@@ -81,19 +82,17 @@ def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE
                             result.speed_rms_error_mps * 3.6, abs(result.final_soc - final_soc) <= tolerance,
                             len(runs), time.perf_counter() - start)
 
-    landed = lambda result: abs(result.final_soc - final_soc) <= tolerance
     lowest, highest = lambda_range                  # charge dearest at lowest, free at highest
-    at_high = run(highest)
+    at_high, miss_high = run(highest)
     if at_high.final_soc >= final_soc - tolerance:
         return finish(highest, at_high)             # x_f is met with free charge: nothing to price
     # bracket x_f from the guess: low ends above x_f, high below (the run at highest is below)
-    low, miss_low, high, miss_high = None, None, highest, at_high.final_soc - final_soc
+    low, miss_low, high = None, None, highest
     lam, step = min(max(lambda_guess, lowest), highest), first_step
     while True:
-        result = run(lam)
-        if landed(result):
+        result, miss = run(lam)
+        if abs(miss) <= tolerance:
             return finish(lam, result)
-        miss = result.final_soc - final_soc
         if miss > 0.0:
             low, miss_low = lam, miss
             if high != highest or lam + step >= highest:
@@ -117,10 +116,9 @@ def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE
         if not low < guess < high:
             guess = 0.5 * (low + high)
         steps += 1
-        result = run(guess)
-        if landed(result):
+        result, miss = run(guess)
+        if abs(miss) <= tolerance:
             return finish(guess, result)
-        miss = result.final_soc - final_soc
         if miss > 0.0:
             low, miss_low = guess, miss
             if side == 1:

@@ -48,7 +48,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
         for strategy, method in STRATEGIES:
             if method is not None and method not in plans:
                 continue
-            if getattr(LAWS[strategy], 'needs_calibration', False) and plans[method].calibration is None:
+            if LAWS[strategy].needs_calibration and plans[method].calibration is None:
                 continue
             law = LAWS[strategy].from_plan(plans.get(method, plans['detailed']), settings)
             began = time.perf_counter()

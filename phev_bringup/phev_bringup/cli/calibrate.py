@@ -39,9 +39,9 @@ def main(argv=None):
 
 
 def _calibrate(args):
-    from phev_bringup.calibration import CalibrationSettings, calibrate_plan, calibration_line
+    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line,
+                                          write_calibration_scores)
     from phev_bringup.library_engine import vehicle_model
-    from phev_bringup.runner import write_calibration_scores
     from phev_core.plan import load_plan
     from phev_core.scenario import load_scenario
     from phev_core.trip_bag import read_trip_bag

@@ -87,7 +87,7 @@ def _compare(args, out, strategies, disturbance, log, replaced):
         from phev_ecms.equivalence import LAWS
 
         # calibrated in closed loop on the training trips when a strategy follows a calibrated plan
-        calibrate = any(getattr(LAWS[RUN_STRATEGIES[s].law], 'needs_calibration', False) for s in strategies)
+        calibrate = any(LAWS[RUN_STRATEGIES[s].law].needs_calibration for s in strategies)
         scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle, calibrate=calibrate,
                                         jobs=args.jobs)
         if disturbance:
