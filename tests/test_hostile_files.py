@@ -2,6 +2,7 @@
 and only after every input was read; implausible logs are refused naming what was found;
 hostile YAML costs nothing; the report never mixes routes and lists what never ran."""
 
+import shutil
 import subprocess
 import time
 from pathlib import Path
@@ -14,7 +15,7 @@ from conftest import BAGS, real_rows, write_csv
 from phev_bringup.cli.commute import run_trip_names
 from phev_bringup.report import report, write_manifest
 from phev_bringup.runner import RunSpec
-from phev_core.bag_types import typestore
+from phev_core.bag_types import qos, typestore
 from phev_core.bag_writer import BagWriter
 from phev_core.errors import InputError
 from phev_core.plan import Plan
@@ -239,3 +240,85 @@ def test_scenario_fields_of_the_wrong_kind_are_named(tmp_path, key, value, words
     with pytest.raises(InputError) as caught:
         load_scenario(path)
     assert words in str(caught.value) and str(path) in str(caught.value)
+
+
+def trip_route(tmp_path, edit_metadata=None, garble=None):
+    """A route folder with one trip bag (a real 300 s segment): ``edit_metadata`` (dict ->
+    None) edits its metadata.yaml, ``garble`` (message index, bytes) replaces the raw CDR of
+    that /vehicle/twist message. Returns (the route folder, the bag)."""
+    import yaml
+    from rosbags.rosbag2 import Reader
+
+    route = tmp_path / 'route'
+    route.mkdir()
+    trip = read_trip_csv(write_csv(tmp_path / 'segment.csv', segment_rows()))
+    bag = write_trip_bag(trip, route / 'trip_a')
+    if garble is not None:
+        with Reader(bag) as reader:
+            kinds = {c.topic: c.msgtype for c in reader.connections}
+            messages = [(conn.topic, stamp, bytes(raw)) for conn, stamp, raw in reader.messages()]
+        twist = [i for i, m in enumerate(messages) if m[0] == '/vehicle/twist']
+        topic, stamp, _ = messages[twist[garble[0]]]
+        messages[twist[garble[0]]] = (topic, stamp, garble[1])
+        custom = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']['custom_data']
+        shutil.rmtree(bag)
+        with BagWriter(bag, {t: (kinds[t], qos()) for t in kinds}, custom) as writer:
+            for topic, stamp, raw in messages:
+                writer.write(topic, raw, stamp)
+    if edit_metadata is not None:
+        metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
+        edit_metadata(metadata['rosbag2_bagfile_information'])
+        (bag / 'metadata.yaml').write_text(yaml.safe_dump(metadata))
+    (route / 'scenario.yaml').write_text('route_id: route\ntraining: [trip_a]\nvalidation: [trip_a]\n'
+                                         'initial_soc: 0.4\nfinal_soc: 0.3\n')
+    return route, bag
+
+
+def set_custom(value):
+    return lambda info: info.__setitem__('custom_data', value)
+
+
+@pytest.mark.parametrize('edit, words', [
+    (set_custom(['a', 'b']), ['custom_data', "'list'", 'mapping']),
+    (set_custom('phev.trip_name=x'), ['custom_data', "'str'", 'mapping']),
+    (set_custom({'phev.trip_name': {'nested': 1}}), ['custom_data.phev.trip_name', "'dict'", 'plain']),
+    (set_custom({'phev.start_time_known': 'maybe'}), ['custom_data.phev.start_time_known', "'maybe'",
+                                                      "'true' or 'false'"]),
+    (lambda info: info.pop('custom_data'), None),
+])
+def test_trip_bags_with_custom_data_of_the_wrong_shape_are_named(tmp_path, edit, words):
+    route, bag = trip_route(tmp_path, edit)
+    result = subprocess.run([executable('phev_core', 'trip_summary'), str(route)], capture_output=True, text=True,
+                            timeout=120)
+    if words is None:           # no custom_data at all is a bag of another tool: read, named by its folder
+        assert result.returncode == 0 and 'trip_a' in result.stdout, result.stderr
+        return
+    assert result.returncode != 0 and 'Traceback' not in result.stderr, result.stderr
+    line = [line for line in result.stderr.splitlines() if 'error' in line]
+    assert len(line) == 1 and str(bag / 'metadata.yaml') in line[0], result.stderr
+    for word in words:
+        assert word in line[0], line[0]
+
+
+@pytest.mark.parametrize('raw', [b'\x00\x01\x00\x00\x07', b'garbage bytes of no message at all' * 3])
+def test_a_trip_bag_message_that_is_not_cdr_is_named_by_topic_index_and_time(tmp_path, raw):
+    route, bag = trip_route(tmp_path, garble=(7, raw))
+    with pytest.raises(InputError) as caught:
+        read_trip_bag(bag)
+    text = str(caught.value)
+    assert '/vehicle/twist' in text and 'message 7 at log time' in text and 'geometry_msgs/msg/TwistStamped' in text
+    result = subprocess.run([executable('phev_core', 'trip_summary'), str(route)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode != 0 and 'Traceback' not in result.stderr
+    assert 'message 7 at log time' in result.stderr and str(bag) in result.stderr
+
+
+def test_a_trip_bag_read_as_whole_arrays_equals_rosbags_message_by_message():
+    """The fast reader (one numpy decode per topic) against rosbags' own deserializer."""
+    from phev_core.trip_bag import _samples_as_arrays, _samples_one_by_one
+
+    for bag in (BAGS / 'hilly_cd' / 'trip_024', BAGS / 'gothenburg_commute' / 'synthetic_00'):
+        fast, slow = _samples_as_arrays(bag), _samples_one_by_one(bag)
+        assert fast is not None
+        for a, b in zip(fast, slow):
+            assert np.array_equal(np.asarray(a), np.asarray(b))

@@ -165,8 +165,9 @@ def _replanner(model, plan, final_soc, soc_points, law_class, settings, progress
 
 
 def run_messages(run, dt=0.01, frame_id='base_link'):
-    """The run's PlantState and PowertrainCommand messages as CDR rows (uint8 arrays, one
-    message per row) and their stamps in ns, as the plant and ECMS nodes publish them."""
+    """The run's PlantState and PowertrainCommand messages as the plant and ECMS nodes
+    publish them (phev_core.cdr_layout.EncodedRows, ``.encode`` for an array of CDR rows)
+    and their stamps in ns."""
     from phev_core.cdr_layout import MessageLayout
     from phev_plant_sim import plant_core as core
 
@@ -181,14 +182,14 @@ def run_messages(run, dt=0.01, frame_id='base_link'):
         values = record[:, column]
         fields[name] = values != 0.0 if name == 'engine_on' else values.astype(np.int64) \
             if name in core.FIELD_KINDS else values
-    states = state_layout.encode(steps, header__stamp__sec=sec, header__stamp__nanosec=nanosec, step=k,
+    states = state_layout.rows(steps, header__stamp__sec=sec, header__stamp__nanosec=nanosec, step=k,
                                  trip_finished=k >= steps - 1, **fields)
     strategy = np.zeros(steps, np.int64)
     for first, strategy_id, _ in run.laws:
         strategy[first:] = strategy_id
     command = record[:, core.RECORD_COMMAND:]
     command_layout = MessageLayout(topics.COMMAND.type, {'header.frame_id': frame_id, 'fallback_reason': ''})
-    commands = command_layout.encode(steps, header__stamp__sec=sec, header__stamp__nanosec=nanosec, step=k,
+    commands = command_layout.rows(steps, header__stamp__sec=sec, header__stamp__nanosec=nanosec, step=k,
                                      engine_on=command[:, 0] != 0.0, engine_torque_reference_nm=command[:, 1],
                                      motor_torque_reference_nm=command[:, 2], equivalence_factor=command[:, 3],
                                      strategy=strategy, fallback=False)

@@ -9,6 +9,13 @@ then read in order with the mcap stream reader, up to the first incomplete recor
 from pathlib import Path
 
 
+def metadata_loader():
+    """The safe YAML loader for metadata.yaml: libyaml's where PyYAML has it (the same data, 5x faster)."""
+    import yaml
+
+    return getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
 class BagMessages:
     """Iterate (topic, type name, log time ns, raw CDR) over a bag directory or .mcap file."""
 
@@ -24,7 +31,7 @@ class BagMessages:
         metadata = self.path / 'metadata.yaml'
         if metadata.is_file():
             try:
-                info = yaml.safe_load(metadata.read_text())['rosbag2_bagfile_information']
+                info = yaml.load(metadata.read_text(), Loader=metadata_loader())['rosbag2_bagfile_information']
                 files = [self.path / name for name in info.get('relative_file_paths') or []]
                 if files and all(f.is_file() for f in files):
                     return files
@@ -71,8 +78,9 @@ class BagMessages:
                           f"up to the last complete chunk")
 
 
-def topic_rows(path, topic):
-    """The messages of ``topic`` (a phev_core.topics.Topic) in a closed rosbag2 MCAP bag as
+def topic_rows(path, topic, msgtype=None):
+    """The messages of ``topic`` (a phev_core.topics.Topic, or a recorded name) of type
+    ``msgtype`` (None: any) in a closed rosbag2 MCAP bag as
     one uint8 array (n, size) and their log times, read chunk by chunk through the MCAP
     summary and message indexes (no Python per message): the fast path for the 100 Hz
     topics of a run bag. None when it does not apply (no summary, a compressed chunk, or
@@ -91,8 +99,12 @@ def topic_rows(path, topic):
             summary = make_reader(stream).get_summary()
             if summary is None:
                 return None
-            channels = [c.id for c in summary.channels.values() if topic.matches(c.topic)]
+            matches = topic.matches if hasattr(topic, 'matches') else str(topic).__eq__
+            channels = [c.id for c in summary.channels.values() if matches(c.topic)]
             if len(channels) != 1:
+                return None
+            schema = summary.schemas.get(summary.channels[channels[0]].schema_id)
+            if msgtype is not None and (schema is None or schema.name != msgtype):
                 return None
             channel = channels[0]
             pieces, times = [], []

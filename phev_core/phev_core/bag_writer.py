@@ -57,6 +57,12 @@ def _message_records_dtype(sizes):
     return np.dtype(fields)
 
 
+
+def _yaml_text(data):
+    """YAML as rosbag2 writes it; libyaml's emitter where PyYAML has it (the same text, 5x faster:
+    a bag's metadata is rewritten on every flush)."""
+    return yaml.dump(data, Dumper=getattr(yaml, 'CSafeDumper', yaml.SafeDumper), default_flow_style=False)
+
 class BagWriter:
     """Writes serialized (CDR) messages of known types into a rosbag2 MCAP directory."""
 
@@ -92,7 +98,7 @@ class BagWriter:
             definition, _ = store.generate_msgdef(msgtype, ros_version=2)
             schema = Schema(id=len(self._schemas) + 1, name=msgtype, encoding='ros2msg', data=definition.encode())
             rihs = store.hash_rihs01(msgtype)
-            qos_text = yaml.safe_dump(dump_qos_v9([qos]), default_flow_style=False)
+            qos_text = _yaml_text(dump_qos_v9([qos]))
             channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding='cdr', schema_id=schema.id,
                               metadata={'offered_qos_profiles': qos_text, 'topic_type_hash': rihs})
             # as mcap's own writer does: schema and channel records open the first chunk
@@ -128,9 +134,10 @@ class BagWriter:
     def write_rows(self, columns):
         """Add ``n`` rows of fixed-size messages, each row one message per column in column
         order (e.g. the state of step k, then the command answering it). ``columns``:
-        [(topic, payloads as uint8 array (n, size), log times ns as int array (n,))], every
-        column the same n and its log times non-decreasing. Each block of rows is a chunk
-        of its own, written from the numpy buffer without further copies."""
+        [(topic, payloads, log times ns as int array (n,))], payloads a uint8 array (n, size)
+        or phev_core.cdr_layout.EncodedRows (encoded block by block straight into the chunk
+        buffer), every column the same n and its log times non-decreasing. Each block of
+        rows is a chunk of its own, written from the numpy buffer without further copies."""
         if self.closed or not columns:
             return
         self._finish_chunk()                      # what came one at a time goes first
@@ -138,7 +145,7 @@ class BagWriter:
             self.stream.write(self._chunk)
             self._chunk = bytearray()
         rows = len(columns[0][1])
-        sizes = [payloads.shape[1] for _, payloads, _ in columns]
+        sizes = [payloads.size if hasattr(payloads, 'fill') else payloads.shape[1] for _, payloads, _ in columns]
         dtype = _message_records_dtype(sizes)
         offsets = [dtype.fields[f'op{i}'][1] for i in range(len(columns))]
         per_chunk = max(1, self.chunk_bytes // dtype.itemsize)
@@ -157,7 +164,10 @@ class BagWriter:
                 part[f'seq{i}'] = (self.counts[topic] + np.arange(end - begin)) & 0xFFFFFFFF
                 part[f'log{i}'] = times
                 part[f'pub{i}'] = times
-                part[f'data{i}'] = payloads[begin:end]
+                if hasattr(payloads, 'fill'):
+                    payloads.fill(part[f'data{i}'], begin, end)
+                else:
+                    part[f'data{i}'] = payloads[begin:end]
                 index = np.empty((end - begin, 2), '<u8')
                 index[:, 0] = times
                 index[:, 1] = offsets[i] + np.arange(end - begin, dtype=np.uint64) * dtype.itemsize
@@ -243,7 +253,7 @@ class BagWriter:
         }
 
     def write_metadata(self):
-        text = yaml.safe_dump({'rosbag2_bagfile_information': self.metadata()}, default_flow_style=False)
+        text = _yaml_text({'rosbag2_bagfile_information': self.metadata()})
         temporary = self.path / 'metadata.yaml.tmp'
         temporary.write_text(text)
         temporary.replace(self.path / 'metadata.yaml')
@@ -258,7 +268,7 @@ class BagWriter:
         self.closed = True
         # the byte order of mcap.Writer's add_metadata then finish: the metadata record, then
         # the last chunk (still being filled when the metadata went out)
-        serialized = yaml.safe_dump({'rosbag2_bagfile_information': self.metadata()}, default_flow_style=False)
+        serialized = _yaml_text({'rosbag2_bagfile_information': self.metadata()})
         metadata_offset = self.stream.tell()
         Metadata(name='rosbag2', metadata={'serialized_metadata': serialized, 'ROS_DISTRO': ROS_DISTRO}).write(
             self._records)

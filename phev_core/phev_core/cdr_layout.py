@@ -1,7 +1,7 @@
 """CDR of whole arrays of flat messages at once: the library engine's run bags.
 
-A message whose fields are primitives, nested messages of primitives, and strings whose
-text is the same in every message (the header's frame_id, an empty fallback_reason) has
+A message whose fields are primitives, fixed arrays of primitives, nested messages of
+those, and strings whose text is the same in every message (the header's frame_id, an empty fallback_reason) has
 one fixed byte layout. ``MessageLayout`` computes it from the type's definition (the
 rosbags typestore of phev_core.bag_types, i.e. the installed .msg files) by the rules of
 little-endian XCDR1, as ROS 2's rmw_fastrtps writes it: a 4-byte encapsulation header,
@@ -80,8 +80,15 @@ class MessageLayout:
             if kind.name == 'NAME':
                 placed |= self._place(detail, dotted + '.', example)
                 continue
+            if kind.name == 'ARRAY' and detail[0][0].name == 'BASE' and detail[0][1][0] != 'string':
+                (_, (base, _)), count = detail        # a fixed array of primitives: count in a row, no length
+                dtype = np.dtype((_PRIMITIVES[base], (count,)))
+                self._align(dtype.base.itemsize)
+                self.fields.append((dotted, dtype, 4 + self._end))
+                self._end += dtype.itemsize
+                continue
             if kind.name != 'BASE':
-                raise ValueError(f"{msgtype}.{name}: arrays and sequences have no fixed layout")
+                raise ValueError(f"{msgtype}.{name}: sequences and arrays of strings or messages have no fixed layout")
             base = detail[0]
             if base == 'string':
                 self._align(4)
@@ -105,15 +112,59 @@ class MessageLayout:
         """``n`` messages as a uint8 array (n, size): every field of ``fields`` given as an
         array of n values or one scalar (dots in nested names as double underscores:
         header__stamp__sec)."""
-        out = np.empty((n, self.size), np.uint8)
-        out[:] = self.template
-        records = out.view(self.dtype).reshape(n)
+        return self.rows(n, **values).fill(np.empty((n, self.size), np.uint8), 0, n)
+
+    def rows(self, n, **values):
+        """``n`` messages given as ``encode`` takes them, encoded only when a writer asks for
+        a block of them (``EncodedRows.fill``): a bag writer then lays each block straight
+        into its chunk buffer, with no array of all n messages in between."""
         given = {name.replace('__', '.'): value for name, value in values.items()}
         missing = [name for name, _, _ in self.fields if name not in given]
         extra = set(given) - {name for name, _, _ in self.fields}
         if missing or extra:
             raise InputError(self.msgtype, 'fields', sorted(missing or extra),
                              'missing' if missing else 'not fields of the message')
-        for name, value in given.items():
-            records[name] = value
+        return EncodedRows(self, n, given)
+
+    def constant_ranges(self):
+        """The byte ranges [begin, end) no field covers: the encapsulation header, the strings
+        and the padding, the same in every message (``template``)."""
+        covered = np.zeros(self.size, bool)
+        for _, dtype, offset in self.fields:
+            covered[offset:offset + dtype.itemsize] = True
+        edges = np.flatnonzero(np.diff(np.concatenate(([True], covered, [True])).astype(np.int8)))
+        return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+class EncodedRows:
+    """``n`` messages of one layout, their fields as arrays (or scalars), encoded block by
+    block; a slice [begin:end] is the same messages from ``begin`` on (nothing copied)."""
+
+    def __init__(self, layout, n, values, start=0):
+        self.layout, self.n, self.values, self.start = layout, n, values, start
+        self.size = layout.size
+        self._constants = layout.constant_ranges()
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, part):
+        begin, end, step = part.indices(self.n)
+        if step != 1:
+            raise ValueError('EncodedRows: slices of consecutive messages only')
+        return EncodedRows(self.layout, max(0, end - begin), self.values, self.start + begin)
+
+    def fill(self, out, begin, end):
+        """Messages [begin, end) into ``out``: a uint8 array (end - begin, size) whose rows may
+        be strided (a column of a writer's record buffer); returns ``out``."""
+        template = self.layout.template
+        first_row = self.start + begin
+        for first, last in self._constants:
+            out[:, first:last] = template[first:last]
+        for name, dtype, offset in self.layout.fields:
+            value = self.values[name]
+            if np.ndim(value) > (1 if dtype.shape else 0):
+                value = value[first_row:first_row + end - begin]
+            target = out[:, offset:offset + dtype.itemsize].view(dtype.base)
+            target[...] = np.reshape(value, (-1, 1)) if not dtype.shape and np.ndim(value) else value
         return out

@@ -21,9 +21,9 @@ class SpeedReference:
         times = np.arange(self.steps) * dt
         speed = np.interp(times, trip.time_s, trip.speed_mps)
         acceleration = np.gradient(speed, dt) if self.steps > 1 else np.zeros(1)
-        self.speed = speed.tolist()
-        self.acceleration = acceleration.tolist()
-        self.time = times.tolist()
+        self.speed = speed                  # arrays: the compiled plant reads them whole
+        self.acceleration = acceleration
+        self.time = times
 
 
 class GradeProfile:
