@@ -1,5 +1,5 @@
 # One-step set-up, build, test and run of the PHEV discharge-strategy workspace.
-#   make test   create .venv, colcon build, run the whole pytest suite
+#   make test   create .venv, colcon build, colcon test (the whole pytest suite) and colcon test-result
 #   make run    the main job: the strategy comparison on the default scenario (SCENARIO=...)
 # Every target re-uses what is already done: a second call with nothing changed is quick.
 
@@ -8,8 +8,9 @@ PYTHON ?= python3
 VENV := .venv
 VENV_STAMP := $(VENV)/.requirements-installed
 BUILD_STAMP := install/.colcon-built
-PACKAGES := phev_msgs phev_core phev_planner phev_ecms phev_plant_sim phev_bringup
-PACKAGE_SOURCES := $(shell find $(PACKAGES) -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null)
+PACKAGES := phev_msgs phev_core phev_planner phev_ecms phev_plant_sim phev_bringup phev_fleet
+PACKAGE_SOURCES := $(shell find $(PACKAGES) -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null) \
+	tests/package.xml tests/setup.py
 
 # The environment a ROS 2 user gets from `source install/setup.bash`, on top of the venv
 # whose prefix holds the ROS 2 Jazzy wheels (share/ament_index, lib/, ...).
@@ -36,8 +37,14 @@ $(BUILD_STAMP): $(VENV_STAMP) $(PACKAGE_SOURCES)
 	  --cmake-args -DBUILD_TESTING=OFF -Wno-dev
 	@touch $@
 
+# The suite is the test-only package phev_tests (tests/): `colcon test` runs its pytest (the
+# output shown as it comes, pytest's summary line last), `colcon test-result` then fails
+# the target if any test failed or errored (colcon test itself exits 0 then).
+# PYTEST_ARGS='-x -k bags' reaches pytest (each word passed on with colcon's leading space).
 test: build
-	$(ROS_ENV) && python -m pytest tests $(PYTEST_ARGS)
+	$(ROS_ENV) && colcon test --packages-select phev_tests --event-handlers console_direct+ summary- \
+	  $(if $(PYTEST_ARGS),--pytest-args $(foreach arg,$(PYTEST_ARGS),' $(arg)')) && \
+	  colcon test-result --test-result-base build/phev_tests --verbose
 
 bags: build
 	$(ROS_ENV) && bash bags/import_motives.sh && \

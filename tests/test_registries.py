@@ -125,3 +125,28 @@ def test_every_import_is_declared_with_its_rosdep_key_or_documented(package):
     stale = keys - {ROSDEP_KEYS[m] for m in imported if m in ROSDEP_KEYS}
     assert not stale, f"{package}/package.xml declares {sorted(stale)}, which it does not import"
     assert pip_only(package) <= imported, f"{package}: 'no rosdep key' lists {sorted(pip_only(package) - imported)}"
+
+
+def test_the_suite_declares_what_it_imports_as_test_dependencies():
+    """tests/ is the test-only package phev_tests (colcon test runs it): each package and
+    third-party module the suite imports is a test_depend (under its rosdep key), or listed
+    in its 'no rosdep key' comment; nothing declared is unused."""
+    local = {path.stem for path in (ROOT / 'tests').glob('*.py')} | {'reference_results'}   # tools/, on sys.path
+    imported = set()
+    for path in set((ROOT / 'tests').glob('*.py')) - {ROOT / 'tests' / 'setup.py'}:     # setup.py: the build's
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name.split('.')[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                imported.add(node.module.split('.')[0])
+    imported -= set(sys.stdlib_module_names) | local
+    tree = ElementTree.parse(ROOT / 'tests' / 'package.xml')
+    declared = {e.text for e in tree.getroot().iter('test_depend')}
+    needed = {ROSDEP_KEYS.get(m, m) for m in imported if m in ROSDEP_KEYS or m in ROS_PACKAGES or m in PROJECT}
+    unknown = imported - set(ROSDEP_KEYS) - ROS_PACKAGES - set(PROJECT) - pip_only('tests')
+    assert tree.getroot().findtext('name') == 'phev_tests'
+    assert not unknown, f"tests import {sorted(unknown)}: add its rosdep key or a 'no rosdep key' comment"
+    assert needed <= declared, f"tests/package.xml lacks {sorted(needed - declared)}"
+    assert declared - needed <= {'python3-pytest'} | set(PROJECT), f"tests/package.xml declares {sorted(declared - needed)}"
+    assert set(PROJECT) <= declared, "the suite tests every package: each is a test_depend"
+    assert pip_only('tests') <= imported
