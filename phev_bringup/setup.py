@@ -11,6 +11,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', ['config/commute.yaml', 'config/calibration.yaml']),
         ('share/' + package_name + '/launch', ['launch/commute.launch.py']),
+        ('share/' + package_name + '/foxglove', ['foxglove/run_bag_layout.json']),
         ('share/' + package_name + '/cycles', ['cycles/udds.csv', 'cycles/hwfet.csv', 'cycles/us06.csv', 'cycles/wltc_class3b.csv',
                                               'cycles/README.md']),
     ],

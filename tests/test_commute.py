@@ -250,3 +250,66 @@ def test_ctrl_c_of_the_library_engine_ends_with_130_and_no_worker_left(tmp_path)
     else:
         left = subprocess.run(['ps', '-o', 'pid,stat,cmd', '-g', str(process.pid)], capture_output=True, text=True)
         pytest.fail(f"processes of commute's group left 10 s after Ctrl-C:\n{left.stdout}")
+
+
+def layout_paths(layout):
+    """Every message path a Foxglove layout names (series, x axes, raw-message topics)."""
+    for panel, config in layout['configById'].items():
+        for series in config.get('paths', []):
+            yield panel, series['value']
+        if 'xAxisPath' in config:
+            yield panel, config['xAxisPath']['value']
+        if 'topicPath' in config:
+            yield panel, config['topicPath']
+
+
+def test_the_foxglove_layout_names_fields_the_run_and_bound_bags_hold(commute_run):
+    """phev_bringup's Foxglove layout: each panel of its tree configured and each configured
+    panel placed; each message path a topic of the run bag or of the bound's bag beside it,
+    with that type, and a numeric or boolean field of its message definition (an array for
+    the plan panel's x and y); the bound's bag holds the bound's SoC trajectory."""
+    import json
+
+    from ament_index_python.packages import get_package_share_directory
+    from rosbags.rosbag2 import Reader
+
+    from phev_core.bag_types import typestore
+
+    out, _ = commute_run
+    layout = json.loads((Path(get_package_share_directory('phev_bringup')) / 'foxglove' /
+                         'run_bag_layout.json').read_text())
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node['first']) + leaves(node['second'])
+    assert sorted(leaves(layout['layout'])) == sorted(layout['configById'])
+    recorded = {}
+    for bag in (out / 'runs' / 'trip_024_soc_ref_detailed', out / 'bounds' / 'trip_024'):
+        with Reader(bag) as reader:
+            recorded.update({c.topic: c.msgtype for c in reader.connections})
+    store = typestore()
+    numeric = {'bool', 'uint8', 'int8', 'uint16', 'int16', 'uint32', 'int32', 'uint64', 'int64', 'float32', 'float64'}
+    named = set()
+    for panel, path in layout_paths(layout):
+        topic, _, fields = path.partition('.')
+        assert topic in recorded, f"{panel}: {topic} is in neither bag ({sorted(recorded)})"
+        named.add(topic)
+        if not fields:
+            continue
+        msgtype = recorded[topic]
+        for depth, field in enumerate(fields.split('.')):
+            definitions = dict(store.fielddefs[msgtype][1])
+            assert field in definitions, f"{panel}: {msgtype} has no field {field} ({path})"
+            kind, detail = definitions[field]
+            if kind.name == 'NAME':
+                msgtype = detail
+                continue
+            base = detail[0] if kind.name == 'BASE' else detail[0][1][0]
+            assert depth == len(fields.split('.')) - 1 and base in numeric, f"{panel}: {path} is not a number"
+            assert (kind.name == 'SEQUENCE') == panel.startswith('Plot!reference'), path
+    assert named == set(recorded)                    # every recorded topic is shown
+    # the bound's bag: its SoC every 10 s of sim time, the trajectory of bounds/trip_024.json
+    bound = yaml.safe_load((out / 'bounds' / 'trip_024.json').read_text())
+    with Reader(out / 'bounds' / 'trip_024') as reader:
+        samples = [(t, store.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages()]
+    assert [t for t, _ in samples] == [i * 10_000_000_000 for i in range(len(bound['soc']))]
+    assert [x for _, x in samples] == bound['soc']

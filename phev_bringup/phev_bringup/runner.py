@@ -420,7 +420,30 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
         return None, str(error), oracle
     bound = replace(bound, trip=name)
     bound.save(out_path)
+    write_bound_bag(Path(out_path).with_suffix(''), bound)
     return bound, '', oracle
+
+
+def write_bound_bag(bag_dir, bound):
+    """The bound's SoC trajectory as a bag (phev_core.topics.HINDSIGHT_SOC, std_msgs/Float64,
+    log time = sim time of the sample) to open beside a run bag of the same trip (Foxglove:
+    both files at once; the SoC panel of phev_bringup's layout plots both)."""
+    from phev_core import topics
+    from phev_core.bag_types import typestore
+    from phev_core.bag_writer import BagWriter
+    from phev_planner.hindsight import TRAJECTORY_EVERY_S
+
+    store = typestore()
+
+    Float64 = store.types[topics.HINDSIGHT_SOC.type]
+    custom = {'phev.trip_name': bound.trip, 'phev.bound_fuel_kg': f'{bound.fuel_kg:.6f}',
+              topics.TIME_BASE_KEY: topics.TIME_BASE_SIM}
+    with BagWriter(bag_dir, {topics.HINDSIGHT_SOC.absolute: (topics.HINDSIGHT_SOC.type, topics.HINDSIGHT_SOC.bag_qos())},
+                   custom, library='phev_bringup hindsight bound') as writer:
+        for index, soc in enumerate(bound.soc):
+            writer.write(topics.HINDSIGHT_SOC.absolute, store.serialize_cdr(Float64(data=float(soc)), Float64.__msgtype__),
+                         int(round(index * TRAJECTORY_EVERY_S * 1e9)))
+    return bag_dir
 
 
 class Yardsticks:

@@ -82,6 +82,8 @@ class HindsightBound:
 # up to J'' dx^2 / 8: on the planner's 400-point grid (dx = 1.7e-3) that tax made the DP
 # keep charge it should use. The grid spans x_f - 0.02 .. x_0 + 0.05 only.
 BOUND_SOC_STEP = 1e-4
+# The bound's SoC trajectory is kept every this many seconds of the trip (HindsightBound.soc).
+TRAJECTORY_EVERY_S = 10.0
 
 
 def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP, step_s=1.0, physics='plant',
@@ -111,7 +113,7 @@ def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP
     ah = float(np.sum(np.abs(current) * problem.inputs.time) / 3600.0)
     duration = float(np.sum(problem.inputs.time))
     capacity_ah = model.vehicle.capacity_ah
-    keep = slice(None, None, max(1, int(round(10.0 / step_s))))
+    keep = slice(None, None, max(1, int(round(TRAJECTORY_EVERY_S / step_s))))
     return HindsightBound(
         trip=trip.name, fuel_kg=solution.fuel_kg, final_soc=float(solution.soc[-1]), final_soc_target=final_soc,
         ah_throughput=ah, mean_c_rate=ah / capacity_ah / (duration / 3600.0), engine_starts=solution.engine_starts,
