@@ -1,6 +1,7 @@
 """Vehicle description (phev_core.vehicle): Table 1 ratings, scaled maps, checked fields."""
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -68,3 +69,35 @@ def test_map_with_a_hole(tmp_path):
         load_vehicle(default_vehicle_path(), maps_dir=maps)
     assert caught.value.field == 'engine.fuel_map' and caught.value.value == ''
     assert 'hole or non-number in engine_FC_SI95_fuel_map_gps.csv, data row 3' in str(caught.value)
+
+
+@pytest.mark.parametrize('name', ['../../../../../../../../etc/passwd', '/etc/passwd', 'maps/../../../../../../etc/hosts'])
+def test_a_map_path_that_climbs_out_of_its_folders_is_refused_unread(tmp_path, name):
+    import subprocess
+
+    from ament_index_python.packages import get_package_prefix
+
+    path = write_vehicle(tmp_path, lambda d: d['engine'].update(fuel_map=name))
+    with pytest.raises(InputError) as caught:
+        load_vehicle(path)
+    assert caught.value.field == 'engine.fuel_map' and 'leads outside the vehicle file' in str(caught.value)
+    executable = Path(get_package_prefix('phev_core')) / 'lib' / 'phev_core' / 'model_fit'
+    result = subprocess.run([str(executable), '--vehicle', str(path)], capture_output=True, text=True, timeout=120)
+    assert result.returncode != 0 and 'Traceback' not in result.stderr
+    assert 'engine.fuel_map' in result.stderr and 'leads outside' in result.stderr
+    foreign = Path('/etc/passwd').read_text().splitlines()[0] if Path('/etc/passwd').is_file() else 'root:'
+    assert foreign not in result.stderr and foreign not in result.stdout
+
+
+def test_a_map_beside_the_vehicle_file_is_found_there(tmp_path):
+    """A user's own map next to the vehicle file: read from there (its fuel rates, doubled
+    in the copy, come out doubled)."""
+    lines = (MAPS_DIR / 'engine_FC_SI95_fuel_map_gps.csv').read_text().splitlines()
+    data = [i for i, line in enumerate(lines) if line and not line.startswith('#')]
+    for i in data[1:]:
+        cells = lines[i].split(',')
+        lines[i] = ','.join([cells[0]] + [repr(2.0 * float(cell)) for cell in cells[1:]])
+    (tmp_path / 'my_engine_fuel.csv').write_text('\n'.join(lines) + '\n')
+    path = write_vehicle(tmp_path, lambda d: d['engine'].update(fuel_map='my_engine_fuel.csv'))
+    mine, shipped = load_vehicle(path).engine_fuel_rate, load_vehicle(default_vehicle_path()).engine_fuel_rate
+    assert np.allclose(mine.values, 2.0 * shipped.values, rtol=1e-12)

@@ -169,11 +169,24 @@ class _Reader:
         return tuple(float(v) for v in values)
 
     def map_file(self, key, maps_dir):
+        """The map a vehicle file names: a relative path inside the vehicle file's folder, or
+        else inside the package maps. A name that leads out of both (absolute, or climbing
+        out with ..) is refused without opening the file, so no error quotes foreign content."""
         name = self.raw(key)
-        path = Path(maps_dir) / str(name)
-        if not path.is_file():
-            raise InputError(self.path, key, name, f"map file not found at {path}")
-        return path
+        if not isinstance(name, str) or not name.strip():
+            raise InputError(self.path, key, name, "expected the name of a map file (e.g. engine_fuel_map.csv)")
+        folders = (self.path.resolve().parent, Path(maps_dir).resolve())
+        inside = False
+        for folder in folders:
+            candidate = (folder / name).resolve()
+            if candidate.is_relative_to(folder):
+                inside = True
+                if candidate.is_file():
+                    return candidate
+        if not inside:
+            raise InputError(self.path, key, name, f"leads outside the vehicle file's folder ({folders[0]}) and the "
+                                                   f"package maps ({folders[1]}): maps are read from those only")
+        raise InputError(self.path, key, name, f"map file not found in {folders[0]} or {folders[1]}")
 
 
 def _csv_rows(path, key_path, source, columns=None):
