@@ -85,14 +85,22 @@ def mcap_log_times_in_file_order(path):
     return times
 
 
-def run_stack(inputs, mode, domain, run_dir):
+def run_stack(inputs, mode, domain, run_dir, passive_listener=False):
+    """The four executables as separate processes. ``passive_listener``: the recorder is
+    started first and the plant is not told of it (state_subscribers 1), as a user's own
+    `ros2 bag record` or Foxglove would be."""
     root, bag, plan_bag, trip = inputs
     sim_time = 'true' if mode == 'lockstep' else 'false'
+    recorder_args = ('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', f'use_sim_time:={sim_time}')
+    if passive_listener:
+        recorder = start(*recorder_args)
+        time.sleep(2.0)                               # subscribed and discovered long before the nodes
     plant = start('phev_plant_sim', 'plant_node', domain, '-p', f'trip_bag:={bag}', '-p', f'mode:={mode}',
-                  '-p', 'initial_soc:=0.40', '-p', 'state_subscribers:=2')
-    recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', f'use_sim_time:={sim_time}')
+                  '-p', 'initial_soc:=0.40', '-p', f'state_subscribers:={1 if passive_listener else 2}')
+    if not passive_listener:
+        recorder = start(*recorder_args)
     ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', f'use_sim_time:={sim_time}',
-                 '-p', 'command_subscribers:=2')
+                 '-p', f'command_subscribers:={1 if passive_listener else 2}')
     time.sleep(1.0)                                   # the ECMS is up long before the plan exists
     planner = start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}',
                     '-p', f'use_sim_time:={sim_time}')
@@ -155,6 +163,56 @@ def test_separate_processes_in_lockstep(inputs, tmp_path):
     run_dir = tmp_path / 'lockstep_run'
     run_stack(inputs, 'lockstep', 140 + os.getpid() % 40, run_dir)
     check_run(run_dir, inputs[3], realtime=False)
+
+
+def test_a_passive_listener_started_first_does_not_start_the_trip_before_the_controller(inputs, tmp_path):
+    """A bag recorder subscribed to the states before the nodes start satisfies the plant's
+    subscriber count; the plant still waits until the ECMS itself listens, so step 0 is
+    answered with the plan: no limp-home, no timeout, no fallback. (The listener, not
+    counted in state_subscribers, may join a few steps late: that is what the count is for.)"""
+    root, bag, plan_bag, trip = inputs
+    short = trip_segment(trip, 20.0)
+    run_dir = tmp_path / 'listened_run'
+    plant_err = run_stack((root, write_trip_bag(short, tmp_path / 'trip_20s'), plan_bag, short), 'lockstep',
+                          100 + os.getpid() % 40, run_dir, passive_listener=True)
+    assert 'limp-home' not in plant_err and '(0 stale commands, 0 timeouts)' in plant_err, plant_err[-3000:]
+    _, topics, _ = read_bag(run_dir)
+    states, commands = topics['/phev/plant/state'], topics['/phev/ecms/command']
+    assert states and states[-1].trip_finished and not any(s.fault_flags & 8 for s in states)
+    assert commands and not any(c.fallback for c in commands)
+    assert all(c.strategy == PowertrainCommand.STRATEGY_SOC_REFERENCE for c in commands)
+
+
+def test_the_plant_waits_for_its_controller_to_listen_whatever_else_subscribes(inputs, tmp_path):
+    """The plant's start rule itself, made deterministic: the ECMS has its plan and its command
+    publisher but never subscribes to the states (it waits for 3 command subscribers, there
+    are 2), while a recorder listens to the states from before. The plant must not start:
+    no state is published, nothing goes limp-home (it used to start on the recorder's count
+    and run step 0 limp-home after 1 s)."""
+    root, bag, plan_bag, trip = inputs
+    domain = 60 + os.getpid() % 40
+    run_dir = tmp_path / 'never_started'
+    recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', 'use_sim_time:=true')
+    time.sleep(2.0)
+    plant = start('phev_plant_sim', 'plant_node', domain, '-p', f'trip_bag:={bag}', '-p', 'initial_soc:=0.40')
+    ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', 'use_sim_time:=true',
+                 '-p', 'command_subscribers:=3')
+    planner = start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}', '-p', 'use_sim_time:=true')
+    try:
+        time.sleep(8.0)                   # ECMS up, plan received and used, its publisher discovered
+        _, plant_err = stop(plant, signal.SIGINT)
+        _, ecms_err = stop(ecms, signal.SIGINT)
+        stop(recorder, signal.SIGINT)
+        stop(planner, signal.SIGTERM)
+    finally:
+        for process in (plant, recorder, ecms, planner):
+            if process.poll() is None:
+                process.kill()
+    assert 'using detailed plan' in ecms_err, ecms_err[-2000:]
+    assert 'limp-home' not in plant_err and 'controller ready' not in plant_err, plant_err[-2000:]
+    assert 'waiting for a controller' in plant_err
+    _, topics, _ = read_bag(run_dir)
+    assert '/phev/plant/state' not in topics and len(topics['/phev/plan']) == 1
 
 
 def test_separate_processes_in_realtime(inputs, tmp_path):

@@ -18,10 +18,11 @@ phev_msgs/PowertrainCommand on /phev/ecms/command, in one of two modes:
   behind its deadline (median, p99, max) and the overruns (states published a whole
   period or more late).
 
-Both modes start when a controller is ready: a subscriber on the state topic and a
-publisher on the command topic (the ECMS creates its publisher once it has its plan),
-and, with ``state_subscribers`` = 2, a recorder matched on the state topic and present on
-the command topic (so that a bag has the trip from step 0: discovery of a late
+Both modes start when a controller is ready: a node that publishes on the command topic
+(the ECMS creates its publisher once it has its plan) and subscribes to the states, that
+subscription matched (whatever else listens: a bag recorder or Foxglove started first
+does not start the trip before the controller hears it), and, with ``state_subscribers``
+= 2, a recorder matched on the state topic and present on the command topic (so that a bag has the trip from step 0: discovery of a late
 participant can take seconds, and a fast lockstep run would be far along by then).
 
 The last state has trip_finished = true; then the node stops spinning and exits.
@@ -49,6 +50,11 @@ from phev_plant_sim.plant import FAULT_COMMAND_STALE, FAULT_COMMAND_TIMEOUT, Pla
 # PlantState fields and the plant state slots they come from, split by type once
 _FLOAT_FIELDS = tuple((name, slot) for name, slot in core.SNAPSHOT_SLOTS.items() if name not in core.FIELD_KINDS)
 _INT_FIELDS = tuple((name, slot) for name, slot in core.SNAPSHOT_SLOTS.items() if core.FIELD_KINDS.get(name) is int)
+
+
+# Longest wait, once the controller subscribes to the states, for the state publisher to
+# match every subscriber the graph shows (discovery precedes matching by milliseconds).
+START_MATCH_WAIT_S = 2.0
 
 
 def state_to_msg(plant, stamp_ns, msg):
@@ -118,6 +124,8 @@ class PlantNode(Node):
         self.timeouts = 0
 
         self.command_topic = self.resolve_topic_name(topics.COMMAND.name)
+        self.state_topic = self.resolve_topic_name(topics.STATE.name)
+        self.listening_since = None
         self.state_pub = self.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile(
             depth=topics.stream_depth(topics.STATE, lockstep=self.mode == 'lockstep')))
         self.create_subscription(PowertrainCommand, topics.COMMAND.name, self.on_command, topics.COMMAND.qos_profile())
@@ -219,7 +227,7 @@ class PlantNode(Node):
             # command publisher only when it is ready (its plan received), so the first
             # state is already answered with the plan
             wanted = self.get_parameter('state_subscribers').value
-            if (self.state_pub.get_subscription_count() >= wanted and self.count_publishers(self.command_topic)
+            if (self.state_pub.get_subscription_count() >= wanted and self.controller_listening()
                     and self.count_subscribers(self.command_topic) >= wanted):   # this node's own, plus a recorder's
                 self.started = True
                 self.waiting_since = time.monotonic()
@@ -247,6 +255,29 @@ class PlantNode(Node):
             self.integrate(None, FAULT_COMMAND_TIMEOUT)
             self.waiting_since = time.monotonic()
             self.publish_state()
+
+    def controller_listening(self):
+        """True once the controller listens: a node that publishes on the command topic also
+        subscribes to the states, and this node's state publisher has matched every state
+        subscriber the graph shows (so the controller's own too). A passive listener (a bag
+        recorder, Foxglove) started first satisfies a count of subscribers, not this. A
+        subscriber that never matches (incompatible QoS) holds the start for
+        START_MATCH_WAIT_S at most, then the trip starts (and says so)."""
+        controllers = {(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(self.command_topic)}
+        subscribers = self.get_subscriptions_info_by_topic(self.state_topic)
+        if not any((i.node_namespace, i.node_name) in controllers for i in subscribers):
+            self.listening_since = None
+            return False
+        now = time.monotonic()
+        self.listening_since = self.listening_since or now
+        matched = self.state_pub.get_subscription_count()
+        if matched >= len(subscribers):
+            return True
+        if now - self.listening_since > START_MATCH_WAIT_S:
+            self.get_logger().warn(f"{len(subscribers) - matched} of {len(subscribers)} state subscribers not matched "
+                                   f"after {START_MATCH_WAIT_S:g} s (incompatible QoS?): starting without them")
+            return True
+        return False
 
     # --- realtime -------------------------------------------------------------------
     def on_realtime_tick(self):
