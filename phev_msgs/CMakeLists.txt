@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlantState.msg"
   "msg/PowertrainCommand.msg"
   "msg/DischargePlan.msg"
+  "msg/TripInfo.msg"
   "srv/ComputePlan.srv"
   DEPENDENCIES std_msgs builtin_interfaces
 )

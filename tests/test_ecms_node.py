@@ -25,7 +25,7 @@ def short_bag(tmp_path_factory):
     return write_trip_bag(trip, tmp_path_factory.mktemp('bags') / 'short')
 
 
-def run(bag, strategy='soc_reference', with_plan=True, method='detailed'):
+def run(bag, strategy='soc_reference', with_plan=True, method='detailed', route='hilly_cd', plant_route=''):
     context = rclpy.Context()
     rclpy.init(context=context)
     nodes = []
@@ -33,7 +33,7 @@ def run(bag, strategy='soc_reference', with_plan=True, method='detailed'):
         executor = make_executor(context)
         if with_plan:
             planner = PlannerNode(context=context, parameter_overrides=[
-                Parameter('scenario', value=str(BAGS / 'hilly_cd' / 'scenario.yaml')),
+                Parameter('scenario', value=str(BAGS / route / 'scenario.yaml')),
                 Parameter('method', value=method)])
             nodes.append(planner)
             executor.add_node(planner)
@@ -42,7 +42,8 @@ def run(bag, strategy='soc_reference', with_plan=True, method='detailed'):
         ecms = EcmsNode(context=context, parameter_overrides=[Parameter('strategy', value=strategy),
                                                              Parameter('plan_wait_s', value=1.0)])
         plant = PlantNode(context=context, parameter_overrides=[
-            Parameter('trip_bag', value=str(bag)), Parameter('initial_soc', value=0.40)])
+            Parameter('trip_bag', value=str(bag)), Parameter('initial_soc', value=0.40),
+            Parameter('route_id', value=plant_route)])
         commands = []
         recorder = rclpy.create_node('listener', context=context)
         recorder.create_subscription(PowertrainCommand, topics.COMMAND.name,
@@ -91,6 +92,21 @@ def test_wrong_method_falls_back_and_rerun_is_identical(short_bag):
     key = lambda c: (c.step, c.engine_on, c.engine_torque_reference_nm, c.motor_torque_reference_nm,
                      c.equivalence_factor)
     assert [key(c) for c in first] == [key(c) for c in second]
+
+
+@pytest.mark.parametrize('plant_route, flagged', [('hilly_cd', True), ('', False)])
+def test_a_plan_of_another_route_than_the_plants_trip_is_refused(short_bag, plant_route, flagged):
+    """An expressway_ab plan while the plant replays a hilly_cd trip (its route_id on the
+    latched trip topic): every command is CDCS, flagged, the reason naming both routes. A
+    trip of unknown route cannot be checked: the plan is used."""
+    commands, _, _ = run(short_bag, route='expressway_ab', plant_route=plant_route)
+    assert commands
+    if flagged:
+        assert all(c.fallback and c.strategy == PowertrainCommand.STRATEGY_CDCS for c in commands)
+        assert all("plan for route 'expressway_ab', but the plant replays a trip of route 'hilly_cd'"
+                   in c.fallback_reason for c in commands)
+    else:
+        assert not any(c.fallback for c in commands)
 
 
 def test_invalid_states_get_a_safe_flagged_answer():

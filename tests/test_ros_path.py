@@ -215,6 +215,47 @@ def test_the_plant_waits_for_its_controller_to_listen_whatever_else_subscribes(i
     assert '/phev/plant/state' not in topics and len(topics['/phev/plan']) == 1
 
 
+def test_a_plan_of_another_route_is_refused_and_every_command_flagged(inputs, tmp_path):
+    """The ECMS started without route_id (as README shows) and a plan of another route: the
+    plant names its trip's route on its latched trip topic (here from the scenario.yaml of
+    the trip bag's folder), the ECMS refuses the plan naming both routes and answers every
+    state with CDCS, flagged."""
+    from dataclasses import replace
+
+    from phev_core.plan import load_plan
+
+    root, bag, plan_bag, trip = inputs
+    other = replace(load_plan(plan_bag, (0.0, 1.0)), route_id='expressway_ab')
+    other.stamp_ns = 1
+    other_bag = other.save(tmp_path / 'plan_of_expressway_ab')
+    domain = 20 + os.getpid() % 40
+    run_dir = tmp_path / 'wrong_route'
+    sim = ('-p', 'use_sim_time:=true')
+    recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', *sim)
+    plant = start('phev_plant_sim', 'plant_node', domain, '-p', f"trip_bag:={BAGS / 'hilly_cd' / 'trip_024'}",
+                  '-p', 'max_duration_s:=10', '-p', 'initial_soc:=0.40', '-p', 'state_subscribers:=2')
+    ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', 'command_subscribers:=2',
+                 *sim)
+    planner = start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={other_bag}', *sim)
+    try:
+        _, plant_err = plant.communicate(timeout=150)
+        assert plant.returncode == 0, plant_err[-3000:]
+        recorder.communicate(timeout=20)
+        _, ecms_err = stop(ecms, signal.SIGINT)
+        stop(planner, signal.SIGTERM)
+    finally:
+        for process in (plant, recorder, ecms, planner):
+            if process.poll() is None:
+                process.kill()
+    assert 'replaying trip_024 of route hilly_cd' in plant_err
+    assert "plan for route 'expressway_ab', but the plant replays a trip of route 'hilly_cd'" in ecms_err, ecms_err
+    _, topics, _ = read_bag(run_dir)
+    commands = topics['/phev/ecms/command']
+    assert len(commands) >= 1000 and all(c.fallback for c in commands)
+    assert all(c.strategy == PowertrainCommand.STRATEGY_CDCS for c in commands)
+    assert "a trip of route 'hilly_cd'" in commands[0].fallback_reason
+
+
 def test_separate_processes_in_realtime(inputs, tmp_path):
     root, bag, plan_bag, trip = inputs
     short = write_trip_bag(trip_segment(trip, 15.0), tmp_path / 'trip_15s')

@@ -109,3 +109,19 @@ def check_soc_window(scenario, vehicle, vehicle_path=''):
 def find_scenarios(root):
     """Every scenario.yaml under ``root``, sorted."""
     return sorted(Path(root).glob('**/scenario.yaml'))
+
+
+def route_of_trip_bag(path):
+    """The route_id of the scenario.yaml in the trip bag's folder when that scenario lists
+    the trip (bags/<route>/<trip>), else '' (a bag elsewhere: its route is unknown). A
+    scenario that cannot be read counts as none."""
+    path = Path(path)
+    scenario_path = path.parent / 'scenario.yaml'
+    if not scenario_path.is_file():
+        return ''
+    try:
+        scenario = load_scenario(scenario_path)
+    except InputError:
+        return ''
+    listed = {Path(trip).resolve() for trip in scenario.trips}
+    return scenario.route_id if path.resolve() in listed else ''

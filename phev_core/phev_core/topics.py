@@ -54,6 +54,8 @@ class Topic:
 PLAN = Topic('phev/plan', 'phev_msgs/msg/DischargePlan', depth=1, transient_local=True)
 STATE = Topic('phev/plant/state', 'phev_msgs/msg/PlantState', depth=10)
 COMMAND = Topic('phev/ecms/command', 'phev_msgs/msg/PowertrainCommand', depth=10)
+# The trip the plant replays, latched before its first state (a controller checks its plan's route against it).
+TRIP = Topic('phev/plant/trip', 'phev_msgs/msg/TripInfo', depth=1, transient_local=True)
 # The hindsight bound's SoC trajectory (every 10 s of the trip as driven, log time = sim
 # time), in the bag beside the bound's JSON (bounds/<trip>/), to open with a run bag.
 HINDSIGHT_SOC = Topic('phev/hindsight/soc', 'std_msgs/msg/Float64', depth=1)

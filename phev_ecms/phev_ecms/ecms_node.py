@@ -34,7 +34,7 @@ from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.controller import EcmsController
 from phev_ecms.ecms import ECMS
 from phev_ecms.equivalence import FALLBACK_LAW, LAWS, LawSettings, plan_refusal
-from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand
+from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand, TripInfo
 
 PARAMETERS = (
     ('strategy', 'soc_reference', ' | '.join(LAWS), None, True),
@@ -94,6 +94,8 @@ class EcmsNode(Node):
         # first state is answered with the plan, whatever the start order of the nodes.
         self.command_pub = None
         self.create_subscription(DischargePlan, topics.PLAN.name, self.on_plan, topics.PLAN.qos_profile())
+        self.trip_route = ''               # the route of the trip the plant replays (its latched TripInfo)
+        self.create_subscription(TripInfo, topics.TRIP.name, self.on_trip, topics.TRIP.qos_profile())
         self.steady = SteadyClock(clock_type=ClockType.STEADY_TIME)
         self.match_timer = None
         self.out = PowertrainCommand()
@@ -135,10 +137,7 @@ class EcmsNode(Node):
             keeping = 'keeping the last valid plan' if self.plan is not None else 'running CDCS'
             self.log_once(f"plan refused ({keeping}): {error}")
             return
-        if self.route_id and plan.route_id != self.route_id:
-            reason = f"plan for route {plan.route_id!r}, not {self.route_id!r}"
-        else:
-            reason = plan_refusal(self.law, plan)
+        reason = self.route_refusal(plan) or plan_refusal(self.law, plan)
         if reason is not None:
             if self.plan is None:
                 self.fallback_reason = reason
@@ -154,6 +153,29 @@ class EcmsNode(Node):
         self.fallback_reason = ''
         self.get_logger().info(f"using {plan.method} plan for {plan.route_id} ({plan.route.segments} segments)")
         self.become_ready()
+
+    def route_refusal(self, plan):
+        """Why ``plan`` is of another route than this node's route_id parameter, or than the
+        trip the plant replays (its TripInfo); None when it is not (or a route is unknown)."""
+        if self.route_id and plan.route_id != self.route_id:
+            return f"plan for route {plan.route_id!r}, not {self.route_id!r} (route_id parameter)"
+        if self.trip_route and plan.route_id != self.trip_route:
+            return (f"plan for route {plan.route_id!r}, but the plant replays a trip of route {self.trip_route!r}: "
+                    f"a plan of another route")
+        return None
+
+    def on_trip(self, msg):
+        self.trip_route = msg.route_id
+        if not msg.route_id:
+            self.log_once(f"the plant's trip {msg.trip_name} has no route id: the plan's route cannot be checked")
+            return
+        if self.plan is not None:
+            reason = self.route_refusal(self.plan)
+            if reason is not None:              # the plan came first: drop it, every command from now flagged
+                self.plan = None
+                self.fallback_reason = reason
+                self.controller = EcmsController(self.ecms, FALLBACK_LAW.from_plan(None, self.settings))
+                self.log_once(f"{reason}: running CDCS")
 
     def on_state(self, msg):       # subscribed once ready (subscribe_states_when_matched)
         self.states += 1

@@ -39,11 +39,12 @@ from rosgraph_msgs.msg import Clock
 from phev_core import topics
 from phev_core.command import command_from_msg
 from phev_core.errors import InputError
+from phev_core.scenario import route_of_trip_bag
 from phev_core.node_support import declare_parameters, run_node, spin_slices
 from phev_core.trip import trip_segment, with_jam
 from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
-from phev_msgs.msg import PlantState, PowertrainCommand
+from phev_msgs.msg import PlantState, PowertrainCommand, TripInfo
 from phev_plant_sim import plant_core as core
 from phev_plant_sim.plant import FAULT_COMMAND_STALE, FAULT_COMMAND_TIMEOUT, Plant, PlantConfig
 
@@ -76,6 +77,8 @@ def state_to_msg(plant, stamp_ns, msg):
 # name, default, description, (low, high) or None, read-only
 PARAMETERS = (
     ('trip_bag', '', 'trip bag (rosbag2 MCAP directory) to replay', None, True),
+    ('route_id', '', "route of the trip, published on the trip topic ('' = the route_id of the scenario.yaml "
+     "in the trip bag's folder, when it lists the trip)", None, True),
     ('vehicle', '', "vehicle YAML ('' = phev_core's Table 1 vehicle)", None, True),
     ('mode', 'lockstep', 'lockstep (sim time, waits for each command) or realtime (100 Hz timer, ZOH)', None, True),
     ('initial_soc', 0.85, 'SoC at the start of the trip', (0.0, 1.0), True),
@@ -129,8 +132,15 @@ class PlantNode(Node):
         self.state_pub = self.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile(
             depth=topics.stream_depth(topics.STATE, lockstep=self.mode == 'lockstep')))
         self.create_subscription(PowertrainCommand, topics.COMMAND.name, self.on_command, topics.COMMAND.qos_profile())
+        # what the controller checks its plan against, latched before the first state
+        info = TripInfo(trip_name=trip.name, route_id=get('route_id') or route_of_trip_bag(get('trip_bag')),
+                        length_m=float(trip.length_m), duration_s=float(trip.duration_s), source=str(get('trip_bag')))
+        info.header.frame_id = 'base_link'
+        self.trip_pub = self.create_publisher(TripInfo, topics.TRIP.name, topics.TRIP.qos_profile())
+        self.trip_pub.publish(info)
         self.get_logger().info(
-            f"replaying {trip.name} ({trip.length_m / 1000:.2f} km, {trip.duration_s:.0f} s, "
+            f"replaying {trip.name} of route {info.route_id or '(unknown)'} ({trip.length_m / 1000:.2f} km, "
+            f"{trip.duration_s:.0f} s, "
             f"{self.plant.steps} steps) in {self.mode} mode from SoC {get('initial_soc'):.3f}")
         self.state_msg, self.clock_msg = PlantState(), Clock()   # re-used: message __init__ is costly
         self.state_msg.header.frame_id = 'base_link'
