@@ -322,3 +322,68 @@ def test_a_trip_bag_read_as_whole_arrays_equals_rosbags_message_by_message():
         assert fast is not None
         for a, b in zip(fast, slow):
             assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1 MB tmpfs (a full disk within reach); needs root to mount, as on the CI machine."""
+    import os
+
+    mount = tmp_path / 'disk'
+    mount.mkdir()
+    if os.geteuid() != 0 or subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=1m', 'tmpfs', str(mount)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip('mounting a small tmpfs needs root')
+    try:
+        yield mount
+    finally:
+        subprocess.run(['umount', '-l', str(mount)], capture_output=True)
+
+
+def test_a_full_disk_is_refused_before_the_runs_and_a_report_is_never_left_empty(small_disk):
+    # commute: refused up front, naming what it needs and what is free; nothing left behind
+    out = small_disk / 'out'
+    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'),
+                             '--out', str(out), '--trips', '1', '--max-duration', '40'], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-2000:]
+    assert 'needs about' in result.stderr and 'MB for 8 run bags, its disk has' in result.stderr
+    assert not out.exists()
+    # report: its run bags fill the disk; report.md cannot be written: one line, and the report of
+    # before stays whole (written to a temporary beside it and moved into place)
+    folder = small_disk / 'done'
+    tiny_run_bag(folder / 'runs' / 'trip_x_cdcs', 'hilly_cd', 'trip_x_cdcs')
+    (folder / 'report.md').write_text('the report of yesterday\n')
+    filler = small_disk / 'filler'
+    try:
+        with open(filler, 'wb', buffering=0) as stream:
+            while True:
+                stream.write(b'\0' * 4096)
+    except OSError:                 # full
+        pass
+    result = subprocess.run([executable('phev_bringup', 'report'), str(folder)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-2000:]
+    assert f"{folder / 'report.md'}: file" in result.stderr and 'cannot be written: No space left on device' in result.stderr
+    assert (folder / 'report.md').read_text() == 'the report of yesterday\n'
+    assert not [p for p in folder.iterdir() if '.writing-' in p.name]
+
+
+def test_a_run_bag_that_fills_the_disk_is_removed_and_named(small_disk):
+    """The library engine's bag writer on a disk that fills mid-bag: a WriteError naming the
+    bag, and no cut bag left for a reader to trip on."""
+    from phev_bringup.library_engine import drive, vehicle_model, write_run_bag
+    from phev_core.errors import WriteError
+    from phev_core.trip import trip_segment
+    from phev_ecms.equivalence import LAWS, LawSettings
+    from phev_plant_sim.plant import PlantConfig
+
+    model = vehicle_model()
+    trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 120.0)      # a 4.5 MB bag, 1 MB disk
+    run = drive(model, trip, LAWS['cdcs'].from_plan(None, LawSettings()), PlantConfig(initial_soc=0.4))
+    route = RouteModel('hilly_cd', np.array([0.0, 100.0]), np.array([10.0, 10.0]), np.array([0.0, 0.0]))
+    plan = Plan('hilly_cd', 'detailed', route, 0.4, 0.3, soc_reference=np.array([0.4, 0.3]), lambda0=-5.0)
+    with pytest.raises(WriteError) as caught:
+        write_run_bag(small_disk / 'run', run, plan, {})
+    assert str(small_disk / 'run') in str(caught.value) and 'No space left on device' in str(caught.value)
+    assert not (small_disk / 'run').exists()

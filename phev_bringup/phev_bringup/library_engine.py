@@ -24,6 +24,7 @@ MCAP records, phev_core.cdr_layout and phev_core.bag_writer.write_rows); ``run_a
 runs ``jobs`` of them at a time on threads (the compiled loop releases the GIL).
 """
 
+import shutil
 import threading
 import time
 from dataclasses import dataclass
@@ -32,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from phev_core import topics
-from phev_core.errors import InputError
+from phev_core.errors import InputError, WriteError
 
 ENGINE_NAME = 'library'
 ROWS_CHUNK_BYTES = 1 << 20
@@ -218,20 +219,37 @@ def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
         raise InputError(out_dir, 'out', str(out_dir), 'exists already: a run never overwrites a bag') from None
     except OSError as error:
         raise InputError(out_dir, 'out', str(out_dir), f"cannot create the bag: {error.strerror or error}") from None
-    with writer:
-        plan.stamp_ns = 0
-        writer.write(topics.PLAN.absolute, plan.serialize(), 0)
-        bounds = [first for first, _, _ in run.laws[1:]] + [run.steps]
-        begin = 0
-        for index, end in enumerate(bounds):
-            writer.write_rows([(topics.STATE.absolute, states[begin:end], stamps[begin:end]),
-                               (topics.COMMAND.absolute, commands[begin:end], stamps[begin:end])])
-            if end < run.steps:
-                replanned = run.laws[index + 1][2]
-                replanned.stamp_ns = int(stamps[end])
-                writer.write(topics.PLAN.absolute, replanned.serialize(), int(stamps[end]))
-            begin = end
+    try:
+        with writer:
+            plan.stamp_ns = 0
+            writer.write(topics.PLAN.absolute, plan.serialize(), 0)
+            bounds = [first for first, _, _ in run.laws[1:]] + [run.steps]
+            begin = 0
+            for index, end in enumerate(bounds):
+                writer.write_rows([(topics.STATE.absolute, states[begin:end], stamps[begin:end]),
+                                   (topics.COMMAND.absolute, commands[begin:end], stamps[begin:end])])
+                if end < run.steps:
+                    replanned = run.laws[index + 1][2]
+                    replanned.stamp_ns = int(stamps[end])
+                    writer.write(topics.PLAN.absolute, replanned.serialize(), int(stamps[end]))
+                begin = end
+    except OSError as error:             # a full disk: no cut bag is left for a reader to trip on
+        shutil.rmtree(out_dir, ignore_errors=True)
+        raise WriteError(out_dir, 'out', str(out_dir), f"the run bag cannot be written ({error.strerror or error}); "
+                                                       f"the partial bag is removed") from None
     return Path(out_dir)
+
+
+def run_bag_bytes(duration_s, dt=0.01):
+    """About what the run bag of a trip of ``duration_s`` takes on disk: per step one state
+    and one command, each with its MCAP message record head and index entry."""
+    from phev_core.bag_writer import MESSAGE_FIXED
+    from phev_core.cdr_layout import MessageLayout
+
+    per_step = sum(MessageLayout(topic.type, strings).size + 1 + 8 + MESSAGE_FIXED + 16
+                   for topic, strings in ((topics.STATE, {'header.frame_id': 'base_link'}),
+                                          (topics.COMMAND, {'header.frame_id': 'base_link', 'fallback_reason': ''})))
+    return int((duration_s / dt + 1) * per_step) + 1_000_000          # + the plan and the metadata
 
 
 def run_all(specs, jobs=2, log=print):

@@ -32,6 +32,7 @@ from phev_bringup.runner import BOUNDS_DIR, ORACLE_DIR, RUN_STRATEGIES
 from phev_core import topics
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_per_unit_soc, misses_target
 from phev_core.errors import InputError
+from phev_core.output import write_atomically
 from phev_core.plan import METHOD_BY_ID
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, energy_cost_eur
 
@@ -572,8 +573,15 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "plant's."]
     if failed:
         notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
-    (out_dir / 'report.md').write_text(text + '\n' + '\n'.join(details + notes) + '\n')
-    with open(out_dir / 'report.csv', 'w', newline='') as stream:
+    write_atomically(out_dir / 'report.md', lambda path: path.write_text(text + '\n' + '\n'.join(details + notes) + '\n'))
+    write_atomically(out_dir / 'report.csv', lambda path: write_csv(path, runs))
+    plot_figures(out_dir, runs)
+    return text
+
+
+def write_csv(path, runs):
+    """report.csv: one row per run (and per yardstick)."""
+    with open(path, 'w', newline='') as stream:
         writer = csv.writer(stream)
         writer.writerow(['run', 'strategy', 'trip', 'complete', 'distance_km', 'duration_s', 'ah_throughput',
                          'fuel_kg', 'final_soc', 'mean_c_rate', 'cost_eur', 'engine_starts', 'speed_rms_kmh',
@@ -589,8 +597,6 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
                              number(r.fuel_corrected_kg), r.misses_target, number(r.model_fuel_kg),
                              number(r.model_ah_throughput), number(r.model_soc_drop), number(r.plant_soc_drop),
                              number(r.plan_lambda0), number(r.lambda_star)])
-    plot_figures(out_dir, runs)
-    return text
 
 
 def plot_figures(out_dir, runs):
@@ -602,8 +608,10 @@ def plot_figures(out_dir, runs):
         ax.set(**labels)
         ax.legend(fontsize=legend_size)
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        try:
+            write_atomically(path, lambda temporary: fig.savefig(temporary, dpi=110, format='png'))
+        finally:
+            plt.close(fig)
 
     trips = sorted({r.trip for r in runs if r.trace})
     fig, ax = plt.subplots(figsize=(11, 4))

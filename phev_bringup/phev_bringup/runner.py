@@ -26,7 +26,8 @@ import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from phev_core.errors import InputError
+from phev_core.errors import InputError, WriteError
+from phev_core.output import write_atomically
 
 
 @dataclass(frozen=True)
@@ -412,15 +413,19 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     oracle = constant_lambda_oracle(lambda law: drive(model, trip, law, config, record=False).result, final_soc, name)
     oracle_path = Path(out_path).parent.parent / ORACLE_DIR / f"{name}.json"
     oracle_path.parent.mkdir(parents=True, exist_ok=True)
-    oracle_path.write_text(json.dumps(oracle.as_dict()))
+    write_atomically(oracle_path, lambda path: path.write_text(json.dumps(oracle.as_dict())))
     try:
         bound = hindsight_bound(model, trip, initial_soc, final_soc)
     except (ValueError, InputError) as error:
-        Path(out_path).with_suffix('.error').write_text(str(error) + '\n')
+        write_atomically(Path(out_path).with_suffix('.error'), lambda path: path.write_text(str(error) + '\n'))
         return None, str(error), oracle
     bound = replace(bound, trip=name)
-    bound.save(out_path)
-    write_bound_bag(Path(out_path).with_suffix(''), bound)
+    write_atomically(out_path, bound.save)
+    try:
+        write_bound_bag(Path(out_path).with_suffix(''), bound)
+    except OSError as error:
+        raise WriteError(Path(out_path).with_suffix(''), 'out', name, f"the bound's bag cannot be written "
+                                                                      f"({error.strerror or error})") from None
     return bound, '', oracle
 
 

@@ -23,6 +23,10 @@ class InputError(ValueError):
         return type(self), (self.source, self.field, value, self.problem)
 
 
+class WriteError(InputError):
+    """An output that could not be written (a full disk, permissions): the file, and why."""
+
+
 MAX_YAML_BYTES = 1 << 20
 
 

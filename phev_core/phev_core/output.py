@@ -9,7 +9,7 @@ from pathlib import Path
 
 import yaml
 
-from phev_core.errors import InputError
+from phev_core.errors import InputError, WriteError
 
 MARKER = '.phev_output'
 
@@ -86,3 +86,32 @@ class ReplacedOutput:
                 shutil.rmtree(self.path, ignore_errors=True)
             self._restore()
         return False
+
+
+def check_free_space(path, needed_bytes, what):
+    """Refuse (InputError) before any work when the disk holding ``path`` (or its nearest
+    existing parent) has less than ``needed_bytes`` free for ``what``."""
+    folder = Path(path)
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return                           # no figure to check against: the writers still report a full disk
+    if free < needed_bytes:
+        raise InputError(path, 'out', str(path), f"needs about {needed_bytes / 1e6:.1f} MB for {what}, its disk has "
+                                                 f"{free / 1e6:.1f} MB free")
+
+
+def write_atomically(path, write):
+    """Write the file ``path`` by ``write(temporary path)`` beside it, then move it into place:
+    a write that fails (a full disk) leaves the file as it was, or none, never empty or cut.
+    The failure is a WriteError naming the file."""
+    path = Path(path)
+    temporary = path.with_name(f'.{path.name}.writing-{os.getpid()}')
+    try:
+        write(temporary)
+        os.replace(temporary, path)
+    except OSError as error:
+        temporary.unlink(missing_ok=True)
+        raise WriteError(path, 'file', str(path), f"cannot be written: {error.strerror or error}") from None

@@ -18,8 +18,8 @@ from pathlib import Path
 from phev_bringup.report import report, write_manifest
 from phev_bringup.runner import (DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, Yardsticks,
                                  plan_scenario, run_all)
-from phev_core.errors import InputError, load_yaml_mapping
-from phev_core.output import ReplacedOutput
+from phev_core.errors import InputError, WriteError, load_yaml_mapping
+from phev_core.output import ReplacedOutput, check_free_space
 from phev_core.scenario import check_soc_window, load_scenario
 
 
@@ -74,12 +74,26 @@ def main(argv=None):
         return 2
 
 
+def run_bags_bytes(trips, strategies, max_duration_s):
+    """About what the run bags of ``trips`` x ``strategies`` take, with the plans' and
+    yardsticks' files (a few MB)."""
+    from phev_bringup.library_engine import run_bag_bytes
+    from phev_core.trip_bag import read_trip_bag
+
+    durations = [read_trip_bag(trip).duration_s for trip in trips]
+    if max_duration_s > 0:
+        durations = [min(d, max_duration_s) for d in durations]
+    return sum(run_bag_bytes(d) for d in durations) * len(strategies) + 10_000_000
+
+
 def _compare(args, out, strategies, disturbance, log, replaced):
     """Plans, runs and the report into ``out`` (a fresh, marked folder)."""
     started = time.monotonic()
     disturbance = disturbance or scenario_disturbance(args.scenario)
     scenario = load_scenario(args.scenario)
     trips = scenario.validation[:args.trips] if args.trips else scenario.validation
+    check_free_space(out, run_bags_bytes(trips, strategies, args.max_duration),
+                     f"{len(trips) * len(strategies)} run bags")
     # the yardsticks go first, in worker processes beside the plans and the library runs
     yardsticks = Yardsticks(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
                             jobs=args.jobs) if args.bound and not disturbance else None
@@ -111,7 +125,13 @@ def _compare(args, out, strategies, disturbance, log, replaced):
             outcome = library_engine.run_all(specs, jobs=args.jobs, log=log)
         else:
             outcome = run_all(specs, jobs=args.jobs, log=log)
-        text, runs, table = report(out, scenario=scenario.route_id, yardsticks_ready=yardsticks and yardsticks.wait)
+        try:
+            text, runs, table = report(out, scenario=scenario.route_id,
+                                       yardsticks_ready=yardsticks and yardsticks.wait)
+        except WriteError as error:       # the runs are done and kept: the report can be written later
+            print(f"commute: error: {error}; the run bags are kept in {out / 'runs'}: `report {out}` writes the "
+                  f"report once there is space", file=sys.stderr)
+            return 1
     except KeyboardInterrupt:
         if yardsticks:
             yardsticks.cancel()
