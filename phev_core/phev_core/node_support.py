@@ -183,4 +183,19 @@ def run_node(executable, docstring, table, node_class, args=None, finished=None)
             executor.shutdown()
             node.destroy_node()
             rclpy.try_shutdown()
+    if args is None:                     # the executable itself (argv): everything is closed, leave now
+        exit_now(0)
     return 0
+
+
+def exit_now(code):
+    """End the process with ``code`` once a node has shut down cleanly (its bag closed, its
+    node destroyed, rclpy shut down): the standard streams flushed, then without the
+    interpreter's teardown of numba's, cvxpy's and rclpy's modules, which took 0.3 s of the
+    time to stop on an idle machine and 2-3 s on a loaded one (README: within a second)."""
+    import os
+    import sys
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
