@@ -129,7 +129,7 @@ def test_a_killed_worker_s_task_is_retried(fleet):
     assert all((fleet / row['path'] / 'metadata.yaml').exists() for row in index if row['status'] == 'ok')
 
 
-def test_planner_node_serves_the_fleet_s_plan_store(fleet):
+def test_planner_node_serves_the_fleet_s_plan_store(fleet, tmp_path):
     """planner_node as its executable with fleet:=DIR: the latched topic carries the started
     commuter's stored plan; the service returns two other commuters' plans, one stored and
     one missing (computed, stored, and then the same bag on disk), and names a bad id."""
@@ -148,9 +148,10 @@ def test_planner_node_serves_the_fleet_s_plan_store(fleet):
     domain = 40 + os.getpid() % 50
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     executable = Path(get_package_prefix('phev_planner')) / 'lib' / 'phev_planner' / 'planner_node'
+    log = tmp_path / 'planner_node.log'
     server = subprocess.Popen([str(executable), '--ros-args', '-p', f'fleet:={fleet}', '-p', 'route_id:=c000001',
-                               '-p', 'method:=detailed'], env=env, text=True, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE)
+                               '-p', 'method:=detailed'], env=env, text=True, stdout=subprocess.DEVNULL,
+                              stderr=log.open('w'))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     try:
@@ -162,14 +163,20 @@ def test_planner_node_serves_the_fleet_s_plan_store(fleet):
         published = []
         node.create_subscription(DischargePlan, topics.PLAN.name, published.append, topics.PLAN.qos_profile())
         client = node.create_client(ComputePlan, topics.COMPUTE_PLAN_SERVICE)
-        assert client.wait_for_service(timeout_sec=60.0), server.stderr.read() if server.poll() is not None else ''
+        assert client.wait_for_service(timeout_sec=60.0), log.read_text()[-3000:]
 
         def call(route_id, method, soc=0.0, final_soc=0.0):
-            future = client.call_async(ComputePlan.Request(route_id=route_id, method=method, position_m=0.0,
-                                                           soc=soc, final_soc=final_soc))
-            executor.spin_until_future_complete(future, timeout_sec=120.0)
-            assert future.done()
-            return future.result()
+            request = ComputePlan.Request(route_id=route_id, method=method, position_m=0.0, soc=soc,
+                                          final_soc=final_soc)
+            # as a client would: a response can be lost while the server's writer is still
+            # matching this client's reader (seen once in a full-suite run), so ask again
+            for _ in range(3):
+                future = client.call_async(request)
+                executor.spin_until_future_complete(future, timeout_sec=40.0)
+                if future.done():
+                    return future.result()
+                client.remove_pending_request(future)
+            pytest.fail(f"no answer to {route_id} {method} in 3 tries; the server's log:\n{log.read_text()[-3000:]}")
 
         stored = call('c000000', DischargePlan.METHOD_CONVEX_DETAILED)
         assert stored.success and stored.message.startswith('stored detailed plan of c000000'), stored.message
@@ -204,7 +211,8 @@ def test_planner_node_serves_the_fleet_s_plan_store(fleet):
     finally:
         rclpy.shutdown(context=context)
         server.send_signal(signal.SIGINT)
-        out, err = server.communicate(timeout=10)
+        server.communicate(timeout=10)
+    err = log.read_text()
     assert server.returncode == 0 and 'Traceback' not in err, err[-2000:]
 
 
