@@ -6,6 +6,7 @@ SIGTERM; a killed runner's bags closed, a killed writer's bag recovered by `repo
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -213,6 +214,50 @@ def test_the_plant_waits_for_its_controller_to_listen_whatever_else_subscribes(i
     assert 'waiting for a controller' in plant_err
     _, topics, _ = read_bag(run_dir)
     assert '/phev/plant/state' not in topics and len(topics['/phev/plan']) == 1
+
+
+INCOMPATIBLE_LISTENER = '''
+import rclpy, sys
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from phev_msgs.msg import PlantState
+rclpy.init()
+node = rclpy.create_node('incompatible_listener')
+# transient_local asked of a volatile writer: never matched, but in the graph
+node.create_subscription(PlantState, '/phev/plant/state', lambda msg: None,
+                         QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                                    reliability=ReliabilityPolicy.RELIABLE))
+print('listening', flush=True)
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+'''
+
+
+def test_a_subscriber_that_never_matches_delays_the_start_by_at_most_two_seconds(inputs, tmp_path):
+    """A state subscriber with a QoS the plant's writer cannot serve is in the graph but never
+    matched: the plant waits START_MATCH_WAIT_S for it, says so, and drives the trip."""
+    root, bag, plan_bag, trip = inputs
+    short = trip_segment(trip, 10.0)
+    domain = 200 + os.getpid() % 30
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    listener = subprocess.Popen([sys.executable, '-c', INCOMPATIBLE_LISTENER], env=env, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert listener.stdout.readline().strip() == 'listening'
+    run_dir = tmp_path / 'incompatible'
+    try:
+        plant_err = run_stack((root, write_trip_bag(short, tmp_path / 'trip_10s'), plan_bag, short), 'lockstep',
+                              domain, run_dir)
+    finally:
+        listener.send_signal(signal.SIGINT)
+        try:
+            listener.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            listener.kill()
+    assert '1 of 3 state subscribers not matched after 2 s (incompatible QoS?): starting without them' in plant_err, \
+        plant_err[-3000:]                        # the ECMS, the recorder and the listener
+    assert 'limp-home' not in plant_err and '(0 stale commands, 0 timeouts)' in plant_err
+    check_run(run_dir, short, realtime=False)
 
 
 def test_a_plan_of_another_route_is_refused_and_every_command_flagged(inputs, tmp_path):
