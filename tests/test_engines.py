@@ -109,3 +109,38 @@ def test_the_fast_reader_gives_the_messages_of_the_careful_one(plans, tmp_path):
     rows, times = topic_rows(tmp_path / 'run', STATE)
     assert [t for t, _ in careful] == times.tolist()
     assert [raw for _, raw in careful] == [row.tobytes() for row in rows]
+
+
+def test_write_rows_takes_arrays_of_cdr_rows_and_encoded_rows_alike(tmp_path):
+    """BagWriter.write_rows with a numpy array of CDR rows (MessageLayout.encode) and with
+    the same messages as EncodedRows (MessageLayout.rows): both bags decode, with rosbags'
+    own deserializer, to the values given."""
+    from rosbags.rosbag2 import Reader
+
+    from phev_core import topics
+    from phev_core.bag_types import typestore
+    from phev_core.bag_writer import BagWriter
+    from phev_core.cdr_layout import MessageLayout
+
+    n = 2500                                     # several chunks of 100 kB: blocks encoded one by one
+    steps = np.arange(n, dtype=np.int64)
+    values = dict(header__stamp__sec=steps // 100, header__stamp__nanosec=(steps % 100) * 10_000_000, step=steps,
+                  engine_on=steps % 3 == 0, engine_torque_reference_nm=0.5 * steps, motor_torque_reference_nm=-1.25,
+                  equivalence_factor=-5.0 - 1e-3 * steps, strategy=4, fallback=False)
+    layout = MessageLayout(topics.COMMAND.type, {'header.frame_id': 'base_link', 'fallback_reason': ''})
+    store = typestore()
+    for name, payloads in (('array', layout.encode(n, **values)), ('encoded', layout.rows(n, **values))):
+        bag = tmp_path / name
+        with BagWriter(bag, {topics.COMMAND.absolute: (topics.COMMAND.type, topics.COMMAND.bag_qos())},
+                       chunk_bytes=100_000) as writer:
+            writer.write_rows([(topics.COMMAND.absolute, payloads, steps * 10_000_000)])
+        with Reader(bag) as reader:
+            messages = [store.deserialize_cdr(raw, c.msgtype) for c, _, raw in reader.messages()]
+        assert [m.step for m in messages] == steps.tolist()
+        assert [m.engine_on for m in messages] == (steps % 3 == 0).tolist()
+        assert [m.engine_torque_reference_nm for m in messages] == (0.5 * steps).tolist()
+        assert {m.motor_torque_reference_nm for m in messages} == {-1.25}
+        assert [m.equivalence_factor for m in messages] == (-5.0 - 1e-3 * steps).tolist()
+        assert {(m.strategy, m.fallback, m.fallback_reason, m.header.frame_id) for m in messages} == \
+            {(4, False, '', 'base_link')}
+        assert [m.header.stamp.nanosec for m in messages[:3]] == [0, 10_000_000, 20_000_000]

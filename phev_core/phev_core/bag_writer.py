@@ -145,7 +145,9 @@ class BagWriter:
             self.stream.write(self._chunk)
             self._chunk = bytearray()
         rows = len(columns[0][1])
-        sizes = [payloads.size if hasattr(payloads, 'fill') else payloads.shape[1] for _, payloads, _ in columns]
+        # a numpy array of CDR rows, or EncodedRows (an ndarray has a .fill too: its type decides)
+        encoded = [not isinstance(payloads, np.ndarray) for _, payloads, _ in columns]
+        sizes = [payloads.size if lazy else payloads.shape[1] for lazy, (_, payloads, _) in zip(encoded, columns)]
         dtype = _message_records_dtype(sizes)
         offsets = [dtype.fields[f'op{i}'][1] for i in range(len(columns))]
         per_chunk = max(1, self.chunk_bytes // dtype.itemsize)
@@ -164,7 +166,7 @@ class BagWriter:
                 part[f'seq{i}'] = (self.counts[topic] + np.arange(end - begin)) & 0xFFFFFFFF
                 part[f'log{i}'] = times
                 part[f'pub{i}'] = times
-                if hasattr(payloads, 'fill'):
+                if encoded[i]:
                     payloads.fill(part[f'data{i}'], begin, end)
                 else:
                     part[f'data{i}'] = payloads[begin:end]
