@@ -439,14 +439,14 @@ def write_bound_bag(bag_dir, bound):
     from phev_planner.hindsight import TRAJECTORY_EVERY_S
 
     store = typestore()
-
-    Float64 = store.types[topics.HINDSIGHT_SOC.type]
+    topic = topics.HINDSIGHT_SOC
+    Float64 = store.types[topic.type]
     custom = {'phev.trip_name': bound.trip, 'phev.bound_fuel_kg': f'{bound.fuel_kg:.6f}',
               topics.TIME_BASE_KEY: topics.TIME_BASE_SIM}
-    with BagWriter(bag_dir, {topics.HINDSIGHT_SOC.absolute: (topics.HINDSIGHT_SOC.type, topics.HINDSIGHT_SOC.bag_qos())},
-                   custom, library='phev_bringup hindsight bound') as writer:
+    with BagWriter(bag_dir, {topic.absolute: (topic.type, topic.bag_qos())}, custom,
+                   library='phev_bringup hindsight bound') as writer:
         for index, soc in enumerate(bound.soc):
-            writer.write(topics.HINDSIGHT_SOC.absolute, store.serialize_cdr(Float64(data=float(soc)), Float64.__msgtype__),
+            writer.write(topic.absolute, store.serialize_cdr(Float64(data=float(soc)), topic.type),
                          int(round(index * TRAJECTORY_EVERY_S * 1e9)))
     return bag_dir
 

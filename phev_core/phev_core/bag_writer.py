@@ -57,11 +57,11 @@ def _message_records_dtype(sizes):
     return np.dtype(fields)
 
 
-
 def _yaml_text(data):
     """YAML as rosbag2 writes it; libyaml's emitter where PyYAML has it (the same text, 5x faster:
     a bag's metadata is rewritten on every flush)."""
     return yaml.dump(data, Dumper=getattr(yaml, 'CSafeDumper', yaml.SafeDumper), default_flow_style=False)
+
 
 class BagWriter:
     """Writes serialized (CDR) messages of known types into a rosbag2 MCAP directory."""

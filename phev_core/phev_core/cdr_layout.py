@@ -1,8 +1,8 @@
 """CDR of whole arrays of flat messages at once: the library engine's run bags.
 
 A message whose fields are primitives, fixed arrays of primitives, nested messages of
-those, and strings whose text is the same in every message (the header's frame_id, an empty fallback_reason) has
-one fixed byte layout. ``MessageLayout`` computes it from the type's definition (the
+those, and strings whose text is the same in every message (the header's frame_id, an
+empty fallback_reason) has one fixed byte layout. ``MessageLayout`` computes it from the type's definition (the
 rosbags typestore of phev_core.bag_types, i.e. the installed .msg files) by the rules of
 little-endian XCDR1, as ROS 2's rmw_fastrtps writes it: a 4-byte encapsulation header,
 then each primitive aligned to its size counted from the end of that header, strings as
@@ -53,6 +53,13 @@ class MessageLayout:
         self.template[:4] = np.frombuffer(ENCAPSULATION_CDR_LE, np.uint8)
         for offset, data in self.constants:
             self.template[offset:offset + len(data)] = np.frombuffer(data, np.uint8)
+        # the byte ranges [begin, end) no field covers: the encapsulation header, the strings
+        # and the padding, the same in every message (those of ``template``)
+        covered = np.zeros(self.size, bool)
+        for _, dtype, offset in self.fields:
+            covered[offset:offset + dtype.itemsize] = True
+        edges = np.flatnonzero(np.diff(np.concatenate(([True], covered, [True])).astype(np.int8)))
+        self.constant_ranges = list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
     @classmethod
     def of_message(cls, msgtype, raw, store=None):
@@ -126,15 +133,6 @@ class MessageLayout:
                              'missing' if missing else 'not fields of the message')
         return EncodedRows(self, n, given)
 
-    def constant_ranges(self):
-        """The byte ranges [begin, end) no field covers: the encapsulation header, the strings
-        and the padding, the same in every message (``template``)."""
-        covered = np.zeros(self.size, bool)
-        for _, dtype, offset in self.fields:
-            covered[offset:offset + dtype.itemsize] = True
-        edges = np.flatnonzero(np.diff(np.concatenate(([True], covered, [True])).astype(np.int8)))
-        return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
-
 
 class EncodedRows:
     """``n`` messages of one layout, their fields as arrays (or scalars), encoded block by
@@ -143,7 +141,6 @@ class EncodedRows:
     def __init__(self, layout, n, values, start=0):
         self.layout, self.n, self.values, self.start = layout, n, values, start
         self.size = layout.size
-        self._constants = layout.constant_ranges()
 
     def __len__(self):
         return self.n
@@ -159,7 +156,7 @@ class EncodedRows:
         be strided (a column of a writer's record buffer); returns ``out``."""
         template = self.layout.template
         first_row = self.start + begin
-        for first, last in self._constants:
+        for first, last in self.layout.constant_ranges:
             out[:, first:last] = template[first:last]
         for name, dtype, offset in self.layout.fields:
             value = self.values[name]
