@@ -144,3 +144,25 @@ def test_write_rows_takes_arrays_of_cdr_rows_and_encoded_rows_alike(tmp_path):
         assert {(m.strategy, m.fallback, m.fallback_reason, m.header.frame_id) for m in messages} == \
             {(4, False, '', 'base_link')}
         assert [m.header.stamp.nanosec for m in messages[:3]] == [0, 10_000_000, 20_000_000]
+
+
+def test_the_library_engine_refuses_a_plan_of_another_route(plans, tmp_path):
+    """As the ECMS node refuses it: the hilly_cd plan labelled expressway_ab, on a hilly_cd
+    trip (its route from the scenario.yaml of its folder), is refused in one line naming
+    both routes, and no bag is written."""
+    from dataclasses import replace
+
+    from phev_core.errors import InputError
+    from phev_core.plan import load_plan
+
+    root, scenario, paths = plans
+    other = replace(load_plan(paths['detailed'], (0.0, 1.0)), route_id='expressway_ab')
+    other.stamp_ns = 1
+    spec = RunSpec(name='trip_024_soc_ref_detailed', strategy='soc_ref_detailed',
+                   trip_bag=str(BAGS / 'hilly_cd' / 'trip_024'), plan_bag=str(other.save(tmp_path / 'plan')),
+                   out_dir=str(tmp_path / 'run'), initial_soc=scenario.initial_soc, max_duration_s=SECONDS,
+                   final_soc=scenario.final_soc)
+    with pytest.raises(InputError) as caught:
+        run_library(spec, shared_parameters())
+    assert "plan for route 'expressway_ab', but the plant replays a trip of route 'hilly_cd'" in str(caught.value)
+    assert not (tmp_path / 'run').exists()

@@ -110,7 +110,7 @@ def run_library(spec, shared, progress=None):
     from phev_core.trip import trip_segment, with_jam
     from phev_core.trip_bag import read_trip_bag
     from phev_ecms.ecms_node import PARAMETERS as ECMS_PARAMETERS
-    from phev_ecms.equivalence import LAWS, LawSettings, plan_refusal
+    from phev_ecms.equivalence import LAWS, LawSettings, plan_refusal, route_refusal
     from phev_plant_sim.plant import PlantConfig
     from phev_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
     from phev_bringup.runner import RUN_STRATEGIES, jam_custom_data, run_custom_data
@@ -130,10 +130,9 @@ def run_library(spec, shared, progress=None):
     refusal = plan_refusal(law_class, plan)
     if refusal is not None:
         raise InputError(spec.plan_bag, 'plan', plan.method, refusal)
-    trip_route = route_of_trip_bag(spec.trip_bag)
-    if trip_route and plan.route_id != trip_route:         # as the ECMS node refuses it (its TripInfo check)
-        raise InputError(spec.plan_bag, 'route_id', plan.route_id,
-                         f"the trip {spec.trip_bag} is of route {trip_route!r}: a plan of another route")
+    refusal = route_refusal(plan, route_of_trip_bag(spec.trip_bag))      # as the ECMS node refuses it
+    if refusal is not None:
+        raise InputError(spec.plan_bag, 'route_id', plan.route_id, f"{refusal} ({spec.trip_bag})")
     settings = LawSettings(kp=ecms_values['kp'], ki=ecms_values['ki'], lambda0=ecms_values['cdcs_lambda0'],
                            final_soc=ecms_values['final_soc'])
     trip = trip_segment(read_trip_bag(spec.trip_bag), float(spec.max_duration_s))

@@ -33,7 +33,7 @@ from phev_core.quasi_static import fit_quasi_static_model
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.controller import EcmsController
 from phev_ecms.ecms import ECMS
-from phev_ecms.equivalence import FALLBACK_LAW, LAWS, LawSettings, plan_refusal
+from phev_ecms.equivalence import FALLBACK_LAW, LAWS, LawSettings, plan_refusal, route_refusal
 from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand, TripInfo
 
 PARAMETERS = (
@@ -159,10 +159,7 @@ class EcmsNode(Node):
         trip the plant replays (its TripInfo); None when it is not (or a route is unknown)."""
         if self.route_id and plan.route_id != self.route_id:
             return f"plan for route {plan.route_id!r}, not {self.route_id!r} (route_id parameter)"
-        if self.trip_route and plan.route_id != self.trip_route:
-            return (f"plan for route {plan.route_id!r}, but the plant replays a trip of route {self.trip_route!r}: "
-                    f"a plan of another route")
-        return None
+        return route_refusal(plan, self.trip_route)
 
     def on_trip(self, msg):
         self.trip_route = msg.route_id

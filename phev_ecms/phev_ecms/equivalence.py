@@ -227,6 +227,15 @@ LAWS = {law.name: law for law in (SoCReferenceLaw, CostToGoLaw, CDCSLaw, CostToG
 FALLBACK_LAW = CDCSLaw          # what runs, flagged, while a law has no usable plan
 
 
+def route_refusal(plan, trip_route):
+    """Why ``plan`` cannot drive a trip of ``trip_route`` (None if it can, or if the trip's
+    route is unknown, ''): a plan of another route."""
+    if trip_route and plan.route_id != trip_route:
+        return (f"plan for route {plan.route_id!r}, but the plant replays a trip of route {trip_route!r}: "
+                f"a plan of another route")
+    return None
+
+
 def plan_refusal(law, plan):
     """Why ``law`` cannot follow ``plan`` (None if it can)."""
     if law.plan_methods and plan.method not in law.plan_methods:
