@@ -86,10 +86,17 @@ def mcap_log_times_in_file_order(path):
     return times
 
 
-def run_stack(inputs, mode, domain, run_dir, passive_listener=False):
-    """The four executables as separate processes. ``passive_listener``: the recorder is
-    started first and the plant is not told of it (state_subscribers 1), as a user's own
-    `ros2 bag record` or Foxglove would be."""
+def kill_left(processes):
+    for process in processes:
+        if process.poll() is None:
+            process.kill()
+
+
+def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=()):
+    """The four executables as separate processes; returns the plant's and the ECMS's
+    stderr. ``passive_listener``: the recorder is started first and the plant is not told
+    of it (state_subscribers 1), as a user's own `ros2 bag record` or Foxglove would be.
+    ``plant_args``: more of the plant's parameters."""
     root, bag, plan_bag, trip = inputs
     sim_time = 'true' if mode == 'lockstep' else 'false'
     recorder_args = ('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', f'use_sim_time:={sim_time}')
@@ -97,7 +104,7 @@ def run_stack(inputs, mode, domain, run_dir, passive_listener=False):
         recorder = start(*recorder_args)
         time.sleep(2.0)                               # subscribed and discovered long before the nodes
     plant = start('phev_plant_sim', 'plant_node', domain, '-p', f'trip_bag:={bag}', '-p', f'mode:={mode}',
-                  '-p', 'initial_soc:=0.40', '-p', f'state_subscribers:={1 if passive_listener else 2}')
+                  '-p', 'initial_soc:=0.40', '-p', f'state_subscribers:={1 if passive_listener else 2}', *plant_args)
     if not passive_listener:
         recorder = start(*recorder_args)
     ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', f'use_sim_time:={sim_time}',
@@ -110,13 +117,11 @@ def run_stack(inputs, mode, domain, run_dir, passive_listener=False):
         assert plant.returncode == 0, plant_err[-3000:]
         recorder.communicate(timeout=20)              # stops after the last state, bag closed
         assert recorder.returncode == 0
-        stop(ecms, signal.SIGINT)
+        _, ecms_err = stop(ecms, signal.SIGINT)
         stop(planner, signal.SIGTERM)
     finally:
-        for process in (plant, recorder, ecms, planner):
-            if process.poll() is None:
-                process.kill()
-    return plant_err
+        kill_left((plant, recorder, ecms, planner))
+    return plant_err, ecms_err
 
 
 def check_run(run_dir, trip, realtime):
@@ -174,8 +179,8 @@ def test_a_passive_listener_started_first_does_not_start_the_trip_before_the_con
     root, bag, plan_bag, trip = inputs
     short = trip_segment(trip, 20.0)
     run_dir = tmp_path / 'listened_run'
-    plant_err = run_stack((root, write_trip_bag(short, tmp_path / 'trip_20s'), plan_bag, short), 'lockstep',
-                          100 + os.getpid() % 40, run_dir, passive_listener=True)
+    plant_err, _ = run_stack((root, write_trip_bag(short, tmp_path / 'trip_20s'), plan_bag, short), 'lockstep',
+                             100 + os.getpid() % 40, run_dir, passive_listener=True)
     assert 'limp-home' not in plant_err and '(0 stale commands, 0 timeouts)' in plant_err, plant_err[-3000:]
     _, topics, _ = read_bag(run_dir)
     states, commands = topics['/phev/plant/state'], topics['/phev/ecms/command']
@@ -206,9 +211,7 @@ def test_the_plant_waits_for_its_controller_to_listen_whatever_else_subscribes(i
         stop(recorder, signal.SIGINT)
         stop(planner, signal.SIGTERM)
     finally:
-        for process in (plant, recorder, ecms, planner):
-            if process.poll() is None:
-                process.kill()
+        kill_left((plant, recorder, ecms, planner))
     assert 'using detailed plan' in ecms_err, ecms_err[-2000:]
     assert 'limp-home' not in plant_err and 'controller ready' not in plant_err, plant_err[-2000:]
     assert 'waiting for a controller' in plant_err
@@ -246,8 +249,8 @@ def test_a_subscriber_that_never_matches_delays_the_start_by_at_most_two_seconds
     assert listener.stdout.readline().strip() == 'listening'
     run_dir = tmp_path / 'incompatible'
     try:
-        plant_err = run_stack((root, write_trip_bag(short, tmp_path / 'trip_10s'), plan_bag, short), 'lockstep',
-                              domain, run_dir)
+        plant_err, _ = run_stack((root, write_trip_bag(short, tmp_path / 'trip_10s'), plan_bag, short), 'lockstep',
+                                 domain, run_dir)
     finally:
         listener.send_signal(signal.SIGINT)
         try:
@@ -273,25 +276,9 @@ def test_a_plan_of_another_route_is_refused_and_every_command_flagged(inputs, tm
     other = replace(load_plan(plan_bag, (0.0, 1.0)), route_id='expressway_ab')
     other.stamp_ns = 1
     other_bag = other.save(tmp_path / 'plan_of_expressway_ab')
-    domain = 20 + os.getpid() % 40
     run_dir = tmp_path / 'wrong_route'
-    sim = ('-p', 'use_sim_time:=true')
-    recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', *sim)
-    plant = start('phev_plant_sim', 'plant_node', domain, '-p', f"trip_bag:={BAGS / 'hilly_cd' / 'trip_024'}",
-                  '-p', 'max_duration_s:=10', '-p', 'initial_soc:=0.40', '-p', 'state_subscribers:=2')
-    ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', 'command_subscribers:=2',
-                 *sim)
-    planner = start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={other_bag}', *sim)
-    try:
-        _, plant_err = plant.communicate(timeout=150)
-        assert plant.returncode == 0, plant_err[-3000:]
-        recorder.communicate(timeout=20)
-        _, ecms_err = stop(ecms, signal.SIGINT)
-        stop(planner, signal.SIGTERM)
-    finally:
-        for process in (plant, recorder, ecms, planner):
-            if process.poll() is None:
-                process.kill()
+    plant_err, ecms_err = run_stack((root, BAGS / 'hilly_cd' / 'trip_024', other_bag, trip), 'lockstep',
+                                    20 + os.getpid() % 40, run_dir, plant_args=('-p', 'max_duration_s:=10'))
     assert 'replaying trip_024 of route hilly_cd' in plant_err
     assert "plan for route 'expressway_ab', but the plant replays a trip of route 'hilly_cd'" in ecms_err, ecms_err
     _, topics, _ = read_bag(run_dir)
@@ -305,8 +292,8 @@ def test_separate_processes_in_realtime(inputs, tmp_path):
     root, bag, plan_bag, trip = inputs
     short = write_trip_bag(trip_segment(trip, 15.0), tmp_path / 'trip_15s')
     run_dir = tmp_path / 'realtime_run'
-    plant_err = run_stack((root, short, plan_bag, trip_segment(trip, 15.0)), 'realtime', 180 + os.getpid() % 40,
-                          run_dir)
+    plant_err, _ = run_stack((root, short, plan_bag, trip_segment(trip, 15.0)), 'realtime', 180 + os.getpid() % 40,
+                             run_dir)
     states, _ = check_run(run_dir, trip_segment(trip, 15.0), realtime=True)
     # the plant's own account of its deadlines, printed at the end of the trip
     summary = [line for line in plant_err.splitlines() if 'realtime:' in line]
