@@ -115,7 +115,15 @@ def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=
     try:
         plant_out, plant_err = plant.communicate(timeout=150)
         assert plant.returncode == 0, plant_err[-3000:]
-        recorder.communicate(timeout=20)              # stops after the last state, bag closed
+        try:
+            recorder.communicate(timeout=20)          # stops after the last state, bag closed
+        except subprocess.TimeoutExpired:
+            recorder.send_signal(signal.SIGINT)
+            _, recorder_err = recorder.communicate(timeout=10)
+            states = read_bag(run_dir)[1].get('/phev/plant/state', [])
+            pytest.fail(f"recorder still running 20 s after the plant's end, its bag has {len(states)} states, "
+                        f"the last step {states[-1].step if states else None}\n--- recorder:\n{recorder_err[-3000:]}"
+                        f"\n--- plant:\n{plant_err[-3000:]}")
         assert recorder.returncode == 0
         _, ecms_err = stop(ecms, signal.SIGINT)
         stop(planner, signal.SIGTERM)

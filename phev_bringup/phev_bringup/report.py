@@ -244,9 +244,13 @@ def _read_states_fast(bag_dir, fields, store):
         layout = MessageLayout.of_message(topics.STATE.type, payloads[0].tobytes(), store)
         states = layout.decode(payloads)
         last = store.deserialize_cdr(payloads[-1].tobytes(), topics.STATE.type)
-        with Reader(bag_dir) as reader:
-            connections = [c for c in reader.connections if topics.PLAN.matches(c.topic)]
-            raws = [raw for _, _, raw in reader.messages(connections=connections)] if connections else []
+        plans = topic_rows(bag_dir, topics.PLAN)         # one plan, or several of one size
+        if plans is not None:
+            raws = [plans[0][-1].tobytes()]
+        else:                                            # none, or re-planned to another size
+            with Reader(bag_dir) as reader:
+                connections = [c for c in reader.connections if topics.PLAN.matches(c.topic)]
+                raws = [raw for _, _, raw in reader.messages(connections=connections)] if connections else []
     except Exception:                   # anything unexpected: the careful path decides
         return None, None, None
     plan = (store.deserialize_cdr(raws[-1], topics.PLAN.type), len(raws[-1])) if raws else None

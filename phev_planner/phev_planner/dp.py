@@ -54,7 +54,7 @@ def engine_starts(engine_on):
 @dataclass
 class DPSolution:
     soc_grid: np.ndarray          # M
-    cost_to_go: np.ndarray        # (N+1) x M float32
+    cost_to_go: np.ndarray        # (N+1) x M float32 (None: solved with store False)
     soc: np.ndarray               # N+1, optimal trajectory from the initial SoC
     engine_on: np.ndarray         # N
     gear: np.ndarray              # N
@@ -207,7 +207,10 @@ class DPProblem:
     def _start_costs(self, engine_was_on):
         return 0.0 if engine_was_on else np.where(self.engine_on_columns, self.start_cost, 0.0)
 
-    def solve(self):
+    def solve(self, store=True):
+        """The cost-to-go and the optimal trajectory; ``store`` False: without the float32
+        cost-to-go a plan serves (DPSolution.cost_to_go None), for a DP whose trajectory is
+        all that is wanted (the hindsight bound)."""
         start = time.perf_counter()
         n, grid = self.inputs.count, self.grid
         final = np.where(grid >= self.final_soc - 1e-12, self.recharge_cost(grid), UNREACHABLE)
@@ -222,7 +225,7 @@ class DPProblem:
                          float(v.cells_in_series), v.cell_resistance, v.cell_current_min,
                          v.cell_current_max, v.cell_capacity_c, self.start_cost, UNREACHABLE)
         elapsed = time.perf_counter() - start
-        return self._finish(cost_to_go, elapsed)
+        return self._finish(cost_to_go, elapsed, store)
 
     def _undominated(self):
         """The feasible controls no other control of the same engine state beats in both fuel
@@ -293,7 +296,7 @@ class DPProblem:
         total += float(self.recharge_cost(soc[-1]))
         return soc, chosen, entering, total
 
-    def _finish(self, cost_to_go, elapsed):
+    def _finish(self, cost_to_go, elapsed, store=True):
         n = self.inputs.count
         if self.interpolate(cost_to_go[0, 0], np.array(self.initial_soc)) >= REACHABLE_LIMIT:
             raise ValueError(f'final SoC {self.final_soc} cannot be reached from {self.initial_soc} on this route '
@@ -305,7 +308,7 @@ class DPProblem:
         starts = engine_starts(engine_on)
         fuel = float(np.sum(self.inputs.time * pick('fuel_rate'))) + starts * self.model.start_fuel_kg
         # per stage, the layer of the engine state the optimal trajectory enters it with
-        stored = self._store(cost_to_go[np.arange(n + 1), entering])
+        stored = self._store(cost_to_go[np.arange(n + 1), entering]) if store else None
         return DPSolution(
             soc_grid=self.grid.astype(np.float32), cost_to_go=stored, soc=soc, engine_on=engine_on,
             gear=pick('gear'), engine_torque=pick('engine_torque'), motor_torque=pick('motor_torque'),

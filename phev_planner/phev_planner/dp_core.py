@@ -9,6 +9,13 @@ or off-grid transitions at UNREACHABLE) except that the two divisions of the inn
 cost-to-go moves by a few ulp, the bound's fuel and trajectory (from the forward pass's
 array code) did not change on the shipped trips, and a bound takes 25-35 % less time.
 The controls are looped per engine layer, so the state loop has no branch on it.
+
+Each layer's controls are tried in order of fuel, and a state stops at the first control
+whose fuel plus the least continuation it could reach already exceeds the best found:
+the most a stage can charge bounds the next SoC from above, and no continuation is below
+the least of J_k+1 + Gamma up to that SoC. The controls skipped cannot be the minimum, so
+the cost-to-go is the same to the bit (checked on two whole trips against the kernel
+without the test; tests/test_compiled_core.py checks every stage against the array form).
 """
 
 import math
@@ -28,48 +35,74 @@ def backward(cost_to_go, grid, grid_penalty, battery_power, feasible, fuel_cost,
     controls = battery_power.shape[1]
     scale = 1.0 / (grid[1] - grid[0])
     values = np.empty((2, m))
+    least_up_to = np.empty((2, m))          # least of values[layer, 0..j]
     # per stage, the feasible controls of each engine layer (off: 0, on: 1) and their terms
     power_term = np.empty((2, controls))
     fuel = np.empty((2, controls))
     for k in range(n - 1, -1, -1):
         for layer in range(2):
+            least = math.inf
             for i in range(m):
                 values[layer, i] = cost_to_go[k + 1, layer, i] + grid_penalty[i]
+                least = min(least, values[layer, i])
+                least_up_to[layer, i] = least
         # an infeasible control costs its fuel + UNREACHABLE from every state: its minimum
         # per engine layer once per stage, the state loop runs over the feasible ones only
         infeasible = np.array([math.inf, math.inf])
         count = np.zeros(2, dtype=np.int64)
+        charging = np.array([math.inf, math.inf])          # the least power term of each layer
         for c in range(controls):
             layer = 1 if engine_on_columns[c] else 0
             if feasible[k, c]:
                 power_term[layer, count[layer]] = 4.0 * resistance * battery_power[k, c] / cells
                 fuel[layer, count[layer]] = fuel_cost[k, c]
+                charging[layer] = min(charging[layer], power_term[layer, count[layer]])
                 count[layer] += 1
             else:
                 infeasible[layer] = min(infeasible[layer], fuel_cost[k, c] + unreachable)
+        for layer in range(2):                              # in order of fuel
+            order = np.argsort(fuel[layer, :count[layer]])
+            fuel[layer, :count[layer]] = fuel[layer, order]
+            power_term[layer, :count[layer]] = power_term[layer, order]
         duration = stage_time[k]
         for i in range(first[k]):
             cost_to_go[k, 0, i] = unreachable
             cost_to_go[k, 1, i] = unreachable
         for i in prange(first[k], m):
-            best_off = _best_of_layer(values[0], power_term[0], fuel[0], count[0], infeasible[0],
-                                      grid[i], ocv_grid[i], grid[0], scale, duration, resistance, current_min,
-                                      current_max, capacity_c, unreachable)
-            best_on = _best_of_layer(values[1], power_term[1], fuel[1], count[1], infeasible[1],
-                                     grid[i], ocv_grid[i], grid[0], scale, duration, resistance, current_min,
-                                     current_max, capacity_c, unreachable)
+            best_off = _best_of_layer(values[0], least_up_to[0], power_term[0], fuel[0], count[0], infeasible[0],
+                                      charging[0], grid[i], ocv_grid[i], grid[0], scale, duration, resistance,
+                                      current_min, current_max, capacity_c, unreachable)
+            best_on = _best_of_layer(values[1], least_up_to[1], power_term[1], fuel[1], count[1], infeasible[1],
+                                     charging[1], grid[i], ocv_grid[i], grid[0], scale, duration, resistance,
+                                     current_min, current_max, capacity_c, unreachable)
             cost_to_go[k, 1, i] = min(best_off, best_on)                 # running: no start to pay
             cost_to_go[k, 0, i] = min(best_off, best_on + start_cost)
 
 
+# A continuation is an interpolation between two values, so never below the lesser but
+# for rounding (1e-16 of costs of order 1 EUR): the skip test keeps this much in hand.
+SKIP_SLACK_EUR = 1e-9
+
+
 @njit(cache=True, nogil=True, inline='always')
-def _best_of_layer(values, power_term, fuel, count, best, soc, ocv, grid0, scale, duration, resistance,
-                   current_min, current_max, capacity_c, unreachable):
-    """The least fuel + continuation over one engine layer's feasible controls from one state."""
+def _best_of_layer(values, least_up_to, power_term, fuel, count, best, charging, soc, ocv, grid0, scale, duration,
+                   resistance, current_min, current_max, capacity_c, unreachable):
+    """The least fuel + continuation over one engine layer's feasible controls (in order
+    of fuel) from one state; ``charging`` the least power term of the layer."""
     m = values.size
     half_conductance = 1.0 / (2.0 * resistance)
     duration_per_capacity = duration / capacity_c
+    # the highest next SoC any control reaches: at the least power (the most charge), the
+    # current being monotone in the power; every continuation is at least this least value
+    floor = unreachable
+    disc = ocv * ocv - charging
+    if disc >= 0.0:
+        highest = (soc - (ocv - math.sqrt(disc)) * half_conductance * duration_per_capacity - grid0) * scale
+        if highest >= 0.0:
+            floor = min(unreachable, least_up_to[min(int(highest) + 2, m - 1)])
     for u in range(count):
+        if fuel[u] + floor - SKIP_SLACK_EUR > best:
+            break                                   # this and every control after it cost more
         future = unreachable
         disc = ocv * ocv - power_term[u]
         if disc >= 0.0:

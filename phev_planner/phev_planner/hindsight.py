@@ -107,7 +107,7 @@ def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP
     problem = DPProblem(model, route, initial_soc, final_soc, soc_points=int((high - low) / soc_step) + 1,
                         margin=0.0, soc_range=(low, high), inputs=segment_inputs(route, model, tolerance=np.inf),
                         physics=stage_physics, reachable_band=shortcuts, prune_dominated=shortcuts)
-    solution = problem.solve()
+    solution = problem.solve(store=False)
     elapsed = time.perf_counter() - start
     current = problem.physics.cell_current(solution.battery_power, solution.soc[:-1])
     ah = float(np.sum(np.abs(current) * problem.inputs.time) / 3600.0)
