@@ -322,15 +322,31 @@ def best_split(data, demand, motor_speed, gear, soc, lam, engine_on):
 @compiled
 def ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam):
     """The command for one step: (engine_on, engine torque, motor torque), the engine
-    decision taken every decision period (ecms.py's docstring)."""
+    decision taken every decision period (ecms.py's docstring). Between decisions only the
+    split of the engine state kept is needed unless it is impossible (the motor alone
+    cannot meet the demand, or the engine cannot run in the reported gear), so the other
+    is computed only then: the same commands as computing both every step."""
+    decision_due = time_s >= state[E_NEXT_DECISION]
+    if not decision_due and state[E_ENGINE_ON] == 0.0:
+        off_on, off_engine, off_motor, off_cost, off_feasible = best_split(data, demand, motor_speed, gear, soc, lam,
+                                                                           False)
+        if off_feasible:
+            return off_on, off_engine, off_motor
+        on_on, on_engine, on_motor, on_cost, on_feasible = best_split(data, demand, motor_speed, gear, soc, lam, True)
+        if not math.isfinite(on_cost):
+            return off_on, off_engine, off_motor
+        state[E_ENGINE_ON] = 1.0                   # the motor alone cannot meet the demand
+        return on_on, on_engine, on_motor
+    on_on, on_engine, on_motor, on_cost, on_feasible = best_split(data, demand, motor_speed, gear, soc, lam, True)
+    if not decision_due and math.isfinite(on_cost):
+        return on_on, on_engine, on_motor          # the engine runs on until the next decision
     off_on, off_engine, off_motor, off_cost, off_feasible = best_split(data, demand, motor_speed, gear, soc, lam,
                                                                        False)
-    on_on, on_engine, on_motor, on_cost, on_feasible = best_split(data, demand, motor_speed, gear, soc, lam, True)
     if not math.isfinite(on_cost):                 # the engine cannot run in the reported gear
         state[E_ENGINE_ON] = 0.0
     elif not off_feasible:
         state[E_ENGINE_ON] = 1.0                   # the motor alone cannot meet the demand
-    elif time_s >= state[E_NEXT_DECISION]:
+    else:
         steps = data[E_DECISION_PERIOD] / data[E_STEP]
         start = 0.0 if state[E_ENGINE_ON] != 0.0 else data[E_START_PENALTY]
         state[E_ENGINE_ON] = 1.0 if (on_feasible and on_cost * steps + start < off_cost * steps) else 0.0
