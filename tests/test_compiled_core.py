@@ -153,3 +153,53 @@ def test_the_bounds_band_and_pruning_change_no_result(vehicle_and_model):
     assert fast.forward_cost_eur == pytest.approx(plain.forward_cost_eur, rel=1e-12)
     assert np.array_equal(fast.soc, plain.soc) and fast.fuel_kg == pytest.approx(plain.fuel_kg, rel=1e-12)
     assert plain.fuel_kg > 0.02 and plain.soc[-1] <= 0.345          # both sources used, x_f binds
+
+
+def test_the_dp_over_demand_scenarios_is_the_mean_of_each_scenarios_least_cost(vehicle_and_model):
+    """The expected-cost recursion (DPProblem scenario_inputs, the paper's Sec. 6) against
+    the array form of each scenario alone: at every 7th stage and every state, J_k is the
+    mean over two real trips' demands of each one's least cost continuing in the expected
+    J_k+1 (DPProblem.stage_costs of a problem on that trip's inputs); and two equal
+    scenarios give the plain DP to the bit."""
+    from phev_planner.dp import DPProblem
+    from phev_planner.hindsight import driven_route
+    from phev_planner.segments import segment_inputs
+
+    _, model = vehicle_and_model
+    first = driven_route(trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 300.0))
+    # the other trip's speeds and grades on the first one's stages (same positions)
+    other_trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_059'), 300.0)
+    other = driven_route(other_trip)
+    stages = min(first.segments, other.segments)
+    cut = lambda route: type(route)(route.route_id, first.boundaries_m[:stages + 1], route.speed[:stages],
+                                    route.acceleration[:stages], route.grade[:stages], route.travel_time[:stages])
+    first, other = cut(first), cut(other)
+    inputs = [segment_inputs(route, model, tolerance=np.inf) for route in (first, other)]
+    options = dict(soc_points=300, margin=0.0, soc_range=(0.28, 0.36))
+    single = [DPProblem(model, first, 0.34, 0.30, inputs=one, **options) for one in inputs]
+    expected = DPProblem(model, first, 0.34, 0.30, inputs=inputs[0], scenario_inputs=inputs, **options)
+    layers = expected.solve().cost_to_go_by_engine_state
+    column = expected.grid[:, None]
+    on = expected.engine_on_columns
+    for k in range(0, stages, 7):
+        for entering in (0, 1):
+            least = []
+            for problem in single:
+                costs, _ = problem.stage_costs(k, column, layers[k + 1], entering)
+                least.append(np.minimum(costs[:, ~on].min(axis=1), costs[:, on].min(axis=1)))
+            np.testing.assert_allclose(layers[k, entering], 0.5 * (least[0] + least[1]), rtol=1e-11, atol=1e-12,
+                                       err_msg=str((k, entering)))
+    assert not np.allclose(*(np.asarray([p.inputs.wheel_torque for p in single])))    # two different demands
+    assert (layers[0, 0] < 1e6).sum() > 50
+    twice = DPProblem(model, first, 0.34, 0.30, inputs=inputs[0], scenario_inputs=inputs[:1] * 2, **options).solve()
+    plain = single[0].solve()
+    assert np.array_equal(twice.cost_to_go_by_engine_state, plain.cost_to_go_by_engine_state)
+    with pytest.raises(ValueError, match="route's segments"):
+        DPProblem(model, first, 0.34, 0.30, inputs=inputs[0], scenario_inputs=[inputs[0], cut_short(inputs[1])],
+                  **options)
+
+
+def cut_short(inputs):
+    from dataclasses import replace
+
+    return replace(inputs, positions_m=inputs.positions_m[:-1])

@@ -21,6 +21,11 @@ current is kept). J_k+1 is interpolated linearly between grid points.
   on a grid that extends ``margin`` beyond [x_l, x_h]; beyond the grid a state is infeasible.
 - Final cost: the price to recharge to the initial SoC, c_e (W(x_0) - W(x)) with
   W(x) = n Q (a0 x^2 / 2 + a1 x) (a credit above x_0); hard x_N >= x_f (infinite below).
+- Demand scenarios (optional, the paper's Sec. 6 robustness): with ``scenario_inputs``
+  (the segment demands of each training trip on the same segments) J_k is the mean over
+  the scenarios of each one's least cost, the controller seeing the segment's demand
+  before it chooses, instead of the cost on the mean route; the forward pass (the plan's
+  SoC trajectory) still follows the mean route.
 - Result: J as float32, (N+1) x M. States from which x_f cannot be reached (low SoC
   late on the route) are stored as a linear ramp of ``unreachable_slope`` (50 EUR per
   unit SoC) below the lowest reachable state, so the array stays finite and its SoC
@@ -134,7 +139,7 @@ class ModelPhysics:
 class DPProblem:
     def __init__(self, model, route, initial_soc, final_soc, soc_points=400, torque_levels=32, margin=0.02,
                  kappa=1e4, infeasible_cost=100.0, unreachable_slope=50.0, inputs=None, soc_range=None,
-                 physics=None, reachable_band=False, prune_dominated=False):
+                 physics=None, reachable_band=False, prune_dominated=False, scenario_inputs=None):
         self.model, self.route = model, route
         self.initial_soc, self.final_soc = initial_soc, final_soc
         v = model.vehicle
@@ -152,6 +157,14 @@ class DPProblem:
         self.engine_on_columns = self.controls['on'][0] > 0      # control c runs the engine (same every stage)
         if prune_dominated:
             self.controls['feasible'] = self._undominated()
+        self.scenario_inputs = list(scenario_inputs) if scenario_inputs is not None else None
+        if self.scenario_inputs is not None:
+            if reachable_band or prune_dominated:
+                raise ValueError('demand scenarios: the reachable band and the pruning hold for one demand only')
+            for inputs in self.scenario_inputs:
+                if not np.array_equal(inputs.positions_m, self.inputs.positions_m):
+                    raise ValueError('demand scenarios must have the route\'s segments')
+            self.scenario_controls = [self.physics.controls(inputs, torque_levels) for inputs in self.scenario_inputs]
 
     @property
     def controls_per_stage(self):
@@ -216,11 +229,14 @@ class DPProblem:
         final = np.where(grid >= self.final_soc - 1e-12, self.recharge_cost(grid), UNREACHABLE)
         cost_to_go = np.empty((n + 1, 2, len(grid)))          # stage, engine state (off, on), SoC
         cost_to_go[n] = final
-        v, model, controls = self.vehicle, self.model, self.controls
+        v = self.vehicle
+        scenarios = [self.controls] if self.scenario_inputs is None else self.scenario_controls
+        times = [self.inputs] if self.scenario_inputs is None else self.scenario_inputs
+        stacked = lambda name: np.ascontiguousarray([controls[name] for controls in scenarios])
         # the recursion itself is compiled (dp_core.backward); stage_costs is its array form
-        dp_core.backward(cost_to_go, grid, self.grid_penalty, np.ascontiguousarray(controls['battery_power']),
-                         np.ascontiguousarray(controls['feasible']), np.ascontiguousarray(controls['fuel_cost']),
-                         np.ascontiguousarray(self.inputs.time, dtype=float), self.engine_on_columns,
+        dp_core.backward(cost_to_go, grid, self.grid_penalty, stacked('battery_power'), stacked('feasible'),
+                         stacked('fuel_cost'), np.ascontiguousarray([inputs.time for inputs in times], dtype=float),
+                         self.engine_on_columns,
                          np.ascontiguousarray(self.physics.ocv(grid), dtype=float), self._first_states(),
                          float(v.cells_in_series), v.cell_resistance, v.cell_current_min,
                          v.cell_current_max, v.cell_capacity_c, self.start_cost, UNREACHABLE)

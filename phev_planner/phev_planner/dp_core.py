@@ -29,16 +29,22 @@ def backward(cost_to_go, grid, grid_penalty, battery_power, feasible, fuel_cost,
              ocv_grid, first, cells, resistance, current_min, current_max, capacity_c, start_cost, unreachable):
     """Fill cost_to_go[k] (k = N-1 .. 0; (N+1) x 2 x M, engine off/on layers) from
     cost_to_go[N] (the final cost, set by the caller): the grid points from first[k] up
-    (those below UNREACHABLE); ``ocv_grid`` the cell OCV at each grid point."""
-    n = stage_time.size
+    (those below UNREACHABLE); ``ocv_grid`` the cell OCV at each grid point.
+
+    The controls' arrays are per demand scenario, S x N x C (``stage_time`` S x N): J_k is
+    the mean over the scenarios of the least cost in each, the controller seeing the
+    segment's demand before it chooses (one scenario: the plain recursion, to the bit)."""
+    scenarios, n, controls = battery_power.shape
     m = grid.size
-    controls = battery_power.shape[1]
     scale = 1.0 / (grid[1] - grid[0])
     values = np.empty((2, m))
     least_up_to = np.empty((2, m))          # least of values[layer, 0..j]
-    # per stage, the feasible controls of each engine layer (off: 0, on: 1) and their terms
-    power_term = np.empty((2, controls))
-    fuel = np.empty((2, controls))
+    # per stage and scenario, the feasible controls of each engine layer (off: 0, on: 1) and their terms
+    power_term = np.empty((scenarios, 2, controls))
+    fuel = np.empty((scenarios, 2, controls))
+    infeasible = np.empty((scenarios, 2))
+    charging = np.empty((scenarios, 2))     # the least power term of each layer
+    count = np.zeros((scenarios, 2), dtype=np.int64)
     for k in range(n - 1, -1, -1):
         for layer in range(2):
             least = math.inf
@@ -46,37 +52,46 @@ def backward(cost_to_go, grid, grid_penalty, battery_power, feasible, fuel_cost,
                 values[layer, i] = cost_to_go[k + 1, layer, i] + grid_penalty[i]
                 least = min(least, values[layer, i])
                 least_up_to[layer, i] = least
-        # an infeasible control costs its fuel + UNREACHABLE from every state: its minimum
-        # per engine layer once per stage, the state loop runs over the feasible ones only
-        infeasible = np.array([math.inf, math.inf])
-        count = np.zeros(2, dtype=np.int64)
-        charging = np.array([math.inf, math.inf])          # the least power term of each layer
-        for c in range(controls):
-            layer = 1 if engine_on_columns[c] else 0
-            if feasible[k, c]:
-                power_term[layer, count[layer]] = 4.0 * resistance * battery_power[k, c] / cells
-                fuel[layer, count[layer]] = fuel_cost[k, c]
-                charging[layer] = min(charging[layer], power_term[layer, count[layer]])
-                count[layer] += 1
-            else:
-                infeasible[layer] = min(infeasible[layer], fuel_cost[k, c] + unreachable)
-        for layer in range(2):                              # in order of fuel
-            order = np.argsort(fuel[layer, :count[layer]])
-            fuel[layer, :count[layer]] = fuel[layer, order]
-            power_term[layer, :count[layer]] = power_term[layer, order]
-        duration = stage_time[k]
+        for s in range(scenarios):
+            # an infeasible control costs its fuel + UNREACHABLE from every state: its minimum
+            # per engine layer once per stage, the state loop runs over the feasible ones only
+            for layer in range(2):
+                infeasible[s, layer] = math.inf
+                charging[s, layer] = math.inf
+                count[s, layer] = 0
+            for c in range(controls):
+                layer = 1 if engine_on_columns[c] else 0
+                if feasible[s, k, c]:
+                    j = count[s, layer]
+                    power_term[s, layer, j] = 4.0 * resistance * battery_power[s, k, c] / cells
+                    fuel[s, layer, j] = fuel_cost[s, k, c]
+                    charging[s, layer] = min(charging[s, layer], power_term[s, layer, j])
+                    count[s, layer] += 1
+                else:
+                    infeasible[s, layer] = min(infeasible[s, layer], fuel_cost[s, k, c] + unreachable)
+            for layer in range(2):                              # in order of fuel
+                used = count[s, layer]
+                order = np.argsort(fuel[s, layer, :used])
+                fuel[s, layer, :used] = fuel[s, layer, order]
+                power_term[s, layer, :used] = power_term[s, layer, order]
         for i in range(first[k]):
             cost_to_go[k, 0, i] = unreachable
             cost_to_go[k, 1, i] = unreachable
         for i in prange(first[k], m):
-            best_off = _best_of_layer(values[0], least_up_to[0], power_term[0], fuel[0], count[0], infeasible[0],
-                                      charging[0], grid[i], ocv_grid[i], grid[0], scale, duration, resistance,
-                                      current_min, current_max, capacity_c, unreachable)
-            best_on = _best_of_layer(values[1], least_up_to[1], power_term[1], fuel[1], count[1], infeasible[1],
-                                     charging[1], grid[i], ocv_grid[i], grid[0], scale, duration, resistance,
-                                     current_min, current_max, capacity_c, unreachable)
-            cost_to_go[k, 1, i] = min(best_off, best_on)                 # running: no start to pay
-            cost_to_go[k, 0, i] = min(best_off, best_on + start_cost)
+            running, stopped = 0.0, 0.0
+            for s in range(scenarios):
+                best_off = _best_of_layer(values[0], least_up_to[0], power_term[s, 0], fuel[s, 0], count[s, 0],
+                                          infeasible[s, 0], charging[s, 0], grid[i], ocv_grid[i], grid[0], scale,
+                                          stage_time[s, k], resistance, current_min, current_max, capacity_c,
+                                          unreachable)
+                best_on = _best_of_layer(values[1], least_up_to[1], power_term[s, 1], fuel[s, 1], count[s, 1],
+                                         infeasible[s, 1], charging[s, 1], grid[i], ocv_grid[i], grid[0], scale,
+                                         stage_time[s, k], resistance, current_min, current_max, capacity_c,
+                                         unreachable)
+                running += min(best_off, best_on)                  # running: no start to pay
+                stopped += min(best_off, best_on + start_cost)
+            cost_to_go[k, 1, i] = running / scenarios
+            cost_to_go[k, 0, i] = stopped / scenarios
 
 
 # A continuation is an interpolation between two values, so never below the lesser but
