@@ -34,3 +34,12 @@ def segment_csv(tmp_path):
     t0 = float(rows[0][0])
     rows = [[f"{float(row[0]) - t0:g}"] + row[1:] for row in rows]
     return write_csv(tmp_path / 'segment.csv', rows)
+
+
+def ros_domain():
+    """A ROS domain no other run on this machine is using (phev_bringup.runner.claim_domain,
+    the lock held until the test session ends): runs of the suite side by side, or a
+    commute beside it, never hear each other's nodes."""
+    from phev_bringup.runner import claim_domain
+
+    return claim_domain()

@@ -20,6 +20,8 @@ from phev_core.trip_bag import read_trip_bag
 pytest.importorskip('ray')
 pytest.importorskip('pyarrow')
 
+from conftest import ros_domain  # noqa: E402
+from phev_bringup.runner import die_with_parent  # noqa: E402
 from phev_fleet import store  # noqa: E402
 
 
@@ -145,13 +147,13 @@ def test_planner_node_serves_the_fleet_s_plan_store(fleet, tmp_path):
     index = {(row['commuter_id'], row['method']): row for row in store.read_table(fleet / store.PLAN_INDEX)}
     missing = store.plan_dir(fleet, 'c000002', 'dp')
     shutil.rmtree(missing)
-    domain = 40 + os.getpid() % 50
+    domain = ros_domain()
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     executable = Path(get_package_prefix('phev_planner')) / 'lib' / 'phev_planner' / 'planner_node'
     log = tmp_path / 'planner_node.log'
     server = subprocess.Popen([str(executable), '--ros-args', '-p', f'fleet:={fleet}', '-p', 'route_id:=c000001',
                                '-p', 'method:=detailed'], env=env, text=True, stdout=subprocess.DEVNULL,
-                              stderr=log.open('w'))
+                              stderr=log.open('w'), preexec_fn=die_with_parent)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     try:

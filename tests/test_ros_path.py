@@ -15,7 +15,7 @@ import pytest
 import yaml
 from ament_index_python.packages import get_package_prefix
 
-from conftest import BAGS
+from conftest import BAGS, ros_domain
 from phev_core.bag_reader import BagMessages
 from phev_core.bag_types import typestore
 from phev_core.quasi_static import fit_quasi_static_model
@@ -25,6 +25,7 @@ from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import PowertrainCommand
 from phev_planner.methods import compute_plan
 from phev_planner.scenario_route import fit_scenario_route
+from phev_bringup.runner import die_with_parent
 
 
 def executable(package, name):
@@ -47,7 +48,7 @@ def inputs(tmp_path_factory):
 def start(package, name, domain, *ros_args):
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     return subprocess.Popen([executable(package, name), '--ros-args', *ros_args], env=env, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=die_with_parent)
 
 
 def stop(process, signum):
@@ -175,7 +176,7 @@ def check_run(run_dir, trip, realtime):
 
 def test_separate_processes_in_lockstep(inputs, tmp_path):
     run_dir = tmp_path / 'lockstep_run'
-    run_stack(inputs, 'lockstep', 140 + os.getpid() % 40, run_dir)
+    run_stack(inputs, 'lockstep', ros_domain(), run_dir)
     check_run(run_dir, inputs[3], realtime=False)
 
 
@@ -188,7 +189,7 @@ def test_a_passive_listener_started_first_does_not_start_the_trip_before_the_con
     short = trip_segment(trip, 20.0)
     run_dir = tmp_path / 'listened_run'
     plant_err, _ = run_stack((root, write_trip_bag(short, tmp_path / 'trip_20s'), plan_bag, short), 'lockstep',
-                             100 + os.getpid() % 40, run_dir, passive_listener=True)
+                             ros_domain(), run_dir, passive_listener=True)
     assert 'limp-home' not in plant_err and '(0 stale commands, 0 timeouts)' in plant_err, plant_err[-3000:]
     _, topics, _ = read_bag(run_dir)
     states, commands = topics['/phev/plant/state'], topics['/phev/ecms/command']
@@ -204,7 +205,7 @@ def test_the_plant_waits_for_its_controller_to_listen_whatever_else_subscribes(i
     no state is published, nothing goes limp-home (it used to start on the recorder's count
     and run step 0 limp-home after 1 s)."""
     root, bag, plan_bag, trip = inputs
-    domain = 60 + os.getpid() % 40
+    domain = ros_domain()
     run_dir = tmp_path / 'never_started'
     recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', 'use_sim_time:=true')
     time.sleep(2.0)
@@ -250,10 +251,10 @@ def test_a_subscriber_that_never_matches_delays_the_start_by_at_most_two_seconds
     matched: the plant waits START_MATCH_WAIT_S for it, says so, and drives the trip."""
     root, bag, plan_bag, trip = inputs
     short = trip_segment(trip, 10.0)
-    domain = 200 + os.getpid() % 30
+    domain = ros_domain()
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     listener = subprocess.Popen([sys.executable, '-c', INCOMPATIBLE_LISTENER], env=env, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=die_with_parent)
     assert listener.stdout.readline().strip() == 'listening'
     run_dir = tmp_path / 'incompatible'
     try:
@@ -286,7 +287,7 @@ def test_a_plan_of_another_route_is_refused_and_every_command_flagged(inputs, tm
     other_bag = other.save(tmp_path / 'plan_of_expressway_ab')
     run_dir = tmp_path / 'wrong_route'
     plant_err, ecms_err = run_stack((root, BAGS / 'hilly_cd' / 'trip_024', other_bag, trip), 'lockstep',
-                                    20 + os.getpid() % 40, run_dir, plant_args=('-p', 'max_duration_s:=10'))
+                                    ros_domain(), run_dir, plant_args=('-p', 'max_duration_s:=10'))
     assert 'replaying trip_024 of route hilly_cd' in plant_err
     assert "plan for route 'expressway_ab', but the plant replays a trip of route 'hilly_cd'" in ecms_err, ecms_err
     _, topics, _ = read_bag(run_dir)
@@ -300,7 +301,7 @@ def test_separate_processes_in_realtime(inputs, tmp_path):
     root, bag, plan_bag, trip = inputs
     short = write_trip_bag(trip_segment(trip, 15.0), tmp_path / 'trip_15s')
     run_dir = tmp_path / 'realtime_run'
-    plant_err, _ = run_stack((root, short, plan_bag, trip_segment(trip, 15.0)), 'realtime', 180 + os.getpid() % 40,
+    plant_err, _ = run_stack((root, short, plan_bag, trip_segment(trip, 15.0)), 'realtime', ros_domain(),
                              run_dir)
     states, _ = check_run(run_dir, trip_segment(trip, 15.0), realtime=True)
     # the plant's own account of its deadlines, printed at the end of the trip

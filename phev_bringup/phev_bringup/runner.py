@@ -251,9 +251,10 @@ def make_replanner(context, after_s, final_soc, log=None):
     return node
 
 
-def _die_with_parent():
-    """Linux: SIGTERM this worker when the commute process dies, even by SIGKILL (the
-    worker then closes its bag like on any SIGTERM)."""
+def die_with_parent():
+    """Linux: SIGTERM this process when its parent dies, even by SIGKILL (a commute's
+    worker then closes its bag like on any SIGTERM; a node a test started does not outlive
+    the test run to answer the next run's plant on the same domain)."""
     import ctypes
     import signal
 
@@ -264,7 +265,7 @@ def _die_with_parent():
 
 
 def _worker(spec, queue):
-    _die_with_parent()
+    die_with_parent()
     try:
         result, wall = run_one(spec, progress=lambda text: queue.put(('progress', text)))
         queue.put(('done', spec.name, f"fuel {result.fuel_kg:.3f} kg, final SoC {result.final_soc:.3f}, "
