@@ -272,6 +272,28 @@ def test_a_subscriber_that_never_matches_delays_the_start_by_at_most_two_seconds
     check_run(run_dir, short, realtime=False)
 
 
+def test_a_second_controller_on_the_domain_is_named_by_the_plant(inputs, tmp_path):
+    """Another node publishing commands on the same ROS domain (another stack, or a node left
+    running) is named in one warning line during the trip (checked every second): its
+    commands would mix with the controller's (the flake of the separate-process tests was
+    one of these). The stray has its command publisher but never listens (it waits for 3
+    command subscribers), so the stack's own ECMS starts the trip and the warning comes at
+    the start, whatever the timing."""
+    root, bag, plan_bag, trip = inputs
+    domain = ros_domain()
+    other = start('phev_ecms', 'ecms_node', domain, '-r', '__node:=stray_ecms', '-p', 'strategy:=cdcs',
+                  '-p', 'use_sim_time:=true', '-p', 'command_subscribers:=3')
+    try:
+        time.sleep(2.0)
+        plant_err, _ = run_stack(inputs, 'lockstep', domain, tmp_path / 'two_controllers')
+    finally:
+        stop(other, signal.SIGINT)
+    warning = [line for line in plant_err.splitlines() if 'nodes publish on /phev/ecms/command' in line]
+    assert len(warning) == 1, plant_err[-3000:]
+    assert '2 nodes publish' in warning[0] and '/stray_ecms' in warning[0] and '/ecms' in warning[0]
+    assert f'ROS domain {domain}?' in warning[0]
+
+
 def test_a_plan_of_another_route_is_refused_and_every_command_flagged(inputs, tmp_path):
     """The ECMS started without route_id (as README shows) and a plan of another route: the
     plant names its trip's route on its latched trip topic (here from the scenario.yaml of

@@ -252,6 +252,9 @@ class PlantNode(Node):
                                                    clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
                     self.on_realtime_tick()
                 self.get_logger().info(f"controller ready on {self.command_topic}: driving the trip")
+                self.warned_publishers = set()
+                self.warn_of_other_controllers()
+                self.create_timer(1.0, self.warn_of_other_controllers, clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
             else:
                 self.get_logger().info('waiting for a controller on ' + self.command_topic, throttle_duration_sec=5.0)
             return
@@ -265,6 +268,18 @@ class PlantNode(Node):
             self.integrate(None, FAULT_COMMAND_TIMEOUT)
             self.waiting_since = time.monotonic()
             self.publish_state()
+
+    def warn_of_other_controllers(self):
+        """One line (per set of nodes, checked every second of the trip) when more than one
+        node publishes commands: another stack, or a node left running, on this ROS domain,
+        whose commands would mix with the controller's."""
+        publishers = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                             for i in self.get_publishers_info_by_topic(self.command_topic)})
+        if len(publishers) > 1 and not set(publishers) <= self.warned_publishers:
+            self.warned_publishers |= set(publishers)
+            self.get_logger().warn(f"{len(publishers)} nodes publish on {self.command_topic} ({', '.join(publishers)}): "
+                                   f"another stack on ROS domain {self.context.get_domain_id()}? their commands mix "
+                                   f"with this trip's")
 
     def controller_listening(self):
         """True once the controller listens: a node that publishes on the command topic also
