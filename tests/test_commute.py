@@ -75,6 +75,27 @@ def test_all_eight_strategies_run_and_are_recorded(commute_run):
             assert {c.strategy for c in commands} == {4 if 'soc_ref' in name else 5}
 
 
+def test_the_dp_over_the_trips_demands_on_request_and_only_the_plans_the_strategies_follow(tmp_path):
+    """--strategies cost_to_go_expected_cal,cdcs: the 'dp_expected' plan (the DP over the
+    training trips' demands) is computed and calibrated, the detailed plan CDCS reads is
+    computed but not calibrated (no calibrated law follows it), the others not at all; the
+    run follows plan method 3 with the calibrated DP law, and the report names the row."""
+    out = tmp_path / 'out'
+    result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out), '--trips', '1',
+                             '--max-duration', '40', '--no-bound', '--strategies', 'cost_to_go_expected_cal,cdcs'],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert sorted(p.name for p in (out / 'plans').iterdir()) == ['detailed', 'dp_expected',
+                                                                 'dp_expected_calibration.csv']
+    assert 'calibrated dp_expected on 3 training trips: price scale' in result.stdout
+    assert 'calibrated detailed' not in result.stdout
+    _, topics = decoded(out / 'runs' / 'trip_024_cost_to_go_expected_cal')
+    assert [p.method for p in topics['/phev/plan']] == [3] and topics['/phev/plan'][0].calibration_trips == 3
+    assert {c.strategy for c in topics['/phev/ecms/command']} == {5} and \
+        not any(c.fallback for c in topics['/phev/ecms/command'])
+    assert '| DP expected cost-to-go, calibrated |' in (out / 'report.md').read_text()
+
+
 def test_report_numbers_match_the_bags(commute_run):
     out, stdout = commute_run
     text = (out / 'report.md').read_text()

@@ -22,7 +22,8 @@ SECONDS = 30.0
 @pytest.fixture(scope='module')
 def plans(tmp_path_factory):
     root = tmp_path_factory.mktemp('engines')
-    scenario, paths = plan_scenario(BAGS / 'hilly_cd' / 'scenario.yaml', root, log=lambda text: None)
+    scenario, paths = plan_scenario(BAGS / 'hilly_cd' / 'scenario.yaml', root, log=lambda text: None,
+                                    methods={RUN_STRATEGIES[s].plan_method for s in TABLE3_STRATEGIES})
     return root, scenario, paths
 
 

@@ -211,3 +211,52 @@ def test_the_hindsight_bound_is_a_bound_on_a_real_trip_segment(model):
                                  c['engine_torque'][rows, conventional], c['motor_torque'][rows, conventional])
     assert math.isfinite(cost) and bound.cost_eur <= cost
     assert bound.fuel_kg < 0.8 * float(np.sum(problem.inputs.time * c['fuel_rate'][rows, conventional]))
+
+
+def test_the_route_fit_keeps_each_trips_own_fit_closer_to_that_trip(hilly):
+    """RouteModel.trip_speeds (for the DP over the trips' demands): one Eq. 18 fit per
+    training trip on the route's segments, each nearer its own trip's speed samples (RMS on
+    the 10 m grid, the fit read as the piecewise-linear profile it is) than the joint fit;
+    and the route's remainder keeps them, cut at the same boundary."""
+    scenario, fit = hilly
+    model = fit.model
+    assert model.trip_speeds.shape == (len(scenario.training), model.segments + 1)
+    joint = np.interp(fit.grid_m, model.boundaries_m, model.boundary_speed)
+    for samples, own in zip(fit.speed_samples, model.trip_speeds):
+        mine = np.interp(fit.grid_m, model.boundaries_m, own)
+        assert np.sqrt(np.mean((samples - mine) ** 2)) < 0.8 * np.sqrt(np.mean((samples - joint) ** 2))
+    rest = model.remaining(5000.0)
+    start = model.segments + 1 - len(rest.boundaries_m)
+    assert np.array_equal(rest.trip_speeds, model.trip_speeds[:, start:])
+    assert [r.boundary_speed.tolist() for r in rest.trip_routes()] == model.trip_speeds[:, start:].tolist()
+
+
+def test_the_dp_over_the_trips_demands_plans_from_a_fitted_route_only(model, hilly):
+    """'dp_expected': from one trip the DP over its demand is the plain DP (the same J to the
+    bit); from the route's three trips a different, followable cost-to-go with message id 3
+    that round-trips through DischargePlan; a route with no trips' speeds (a plan's own,
+    read from its message) is refused naming the method."""
+    from phev_ecms.equivalence import LAWS, plan_refusal
+    from phev_planner.route_model import fit_route as fit
+
+    scenario, route_fit = hilly
+    one = fit([read_trip_bag(scenario.training[0])], scenario.route_id).model
+    plain, expected = (compute_plan(model, one, scenario.initial_soc, scenario.final_soc, m) for m in ('dp', 'dp_expected'))
+    assert np.array_equal(plain.cost_to_go, expected.cost_to_go) and np.array_equal(plain.soc_reference,
+                                                                                   expected.soc_reference)
+    three = compute_plan(model, route_fit.model, scenario.initial_soc, scenario.final_soc, 'dp_expected')
+    mean_route = compute_plan(model, route_fit.model, scenario.initial_soc, scenario.final_soc, 'dp')
+    assert three.method == 'dp_expected' and three.cost_to_go.shape == mean_route.cost_to_go.shape
+    assert np.max(np.abs(three.cost_to_go - mean_route.cost_to_go)) > 1e-3           # the spread priced
+    assert abs(three.lambda0 / mean_route.lambda0 - 1.0) < 0.1                       # the same price, near enough
+    from phev_msgs.msg import DischargePlan
+
+    msg = three.to_msg(DischargePlan)
+    assert msg.method == DischargePlan.METHOD_DP_EXPECTED == 3
+    back = plan_from_msg(msg, (0.0, 1.0))
+    assert back.method == 'dp_expected' and np.array_equal(back.cost_to_go, three.cost_to_go)
+    for law in ('cost_to_go', 'cost_to_go_pi'):
+        assert plan_refusal(LAWS[law], back) is None
+    assert 'calibrat' in plan_refusal(LAWS['cost_to_go_calibrated'], back)          # until calibrated
+    with pytest.raises(InputError, match="dp_expected.*needs the training trips' speeds"):
+        compute_plan(model, back.route, scenario.initial_soc, scenario.final_soc, 'dp_expected')

@@ -32,9 +32,10 @@ from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_pe
 from phev_core.plan import PlanCalibration
 
 # the law the paper gives each plan method, and the calibrated law that replaces it
-PAPER_LAW = {'detailed': 'soc_reference', 'simplified': 'soc_reference', 'dp': 'cost_to_go'}
+PAPER_LAW = {'detailed': 'soc_reference', 'simplified': 'soc_reference', 'dp': 'cost_to_go',
+             'dp_expected': 'cost_to_go'}
 CALIBRATED_LAW = {'detailed': 'soc_reference_calibrated', 'simplified': 'soc_reference_calibrated',
-                  'dp': 'cost_to_go_calibrated'}
+                  'dp': 'cost_to_go_calibrated', 'dp_expected': 'cost_to_go_calibrated'}
 LANDING_PENALTY_KG_PER_SOC = 5.0      # 0.05 kg for a trip 0.01 outside the band: far more than any saving
 LANDING_BAND = SOC_TARGET_TOLERANCE   # 0.005
 

@@ -426,7 +426,7 @@ def format_table(table, scenario='', synthetic=False, flagged=()):
 
 
 PRECOMPUTED = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'soc_ref_detailed_cal',
-               'soc_ref_simplified_cal', 'cost_to_go_cal')
+               'soc_ref_simplified_cal', 'cost_to_go_cal', 'cost_to_go_expected_cal')
 
 
 def targets_text(runs, table, trips):

@@ -12,6 +12,8 @@ Strategies (the paper's Table 3 rows):
   cost_to_go          dJ/dx from the DP cost-to-go (Eq. 22)
   cost_to_go_pi       dJ/dx plus a PI on the DP's own optimal SoC trajectory
   cdcs                charge depleting / charge sustaining (Eq. 23), lambda0 of the detailed plan
+and the laws of the plans calibrated on the training trips (``*_cal``; cost_to_go_expected_cal
+follows the DP over the training trips' demands, on request only).
 
 Each is a RunStrategy (law from phev_ecms's LAWS, plan method from phev_core's
 PLAN_METHODS); tests/test_registries.py holds the table against both registries.
@@ -54,6 +56,9 @@ RUN_STRATEGIES = {s.name: s for s in (
     RunStrategy('soc_ref_detailed_cal', 'soc_reference_calibrated', 'detailed', 'SoC-ref detailed, calibrated'),
     RunStrategy('soc_ref_simplified_cal', 'soc_reference_calibrated', 'simplified', 'SoC-ref simplified, calibrated'),
     RunStrategy('cost_to_go_cal', 'cost_to_go_calibrated', 'dp', 'DP cost-to-go, calibrated'),
+    # the same law on the DP over the training trips' demands (Sec. 6; not in the default set)
+    RunStrategy('cost_to_go_expected_cal', 'cost_to_go_calibrated', 'dp_expected',
+                'DP expected cost-to-go, calibrated'),
     RunStrategy('cdcs', 'cdcs', 'detailed', 'CDCS'),     # lambda0 and x_f of the detailed plan
 )}
 TABLE3_STRATEGIES = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'soc_ref_detailed_cal',
@@ -349,11 +354,12 @@ def _run_queue(pending, running, outcome, slots, jobs, domain_base, context, que
             f"{elapsed:.0f} s elapsed, about {elapsed / done * (total - done):.0f} s to go]")
 
 
-def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True, jobs=2):
-    """A plan of every planner method for a scenario into out_dir/plans/<method>, each
-    calibrated in closed loop on the scenario's training trips (phev_bringup.calibration;
-    its grid and scores in plans/<method>_calibration.csv); returns the scenario and the
-    paths."""
+def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True, jobs=2, methods=None):
+    """A plan of every planner method (or of ``methods``) for a scenario into
+    out_dir/plans/<method>, calibrated in closed loop on the scenario's training trips
+    (phev_bringup.calibration; its grid and scores in plans/<method>_calibration.csv):
+    every plan, or the methods in ``calibrate`` when it is a set, none when False; returns
+    the scenario and the paths."""
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.trip_bag import read_trip_bag
     from phev_core.vehicle import default_vehicle_path, load_vehicle
@@ -366,14 +372,16 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
     scenario, fit = fit_scenario_route(scenario_path)
     log(f"route {scenario.route_id}: {fit.model.segments} segments from {len(fit.trip_names)} training trips "
         f"(speed fit RMS {fit.speed_rms:.2f} m/s)")
-    settings = CalibrationSettings.from_config() if calibrate else None
-    training = [read_trip_bag(bag) for bag in scenario.training] if calibrate else []
+    methods = [m for m in PLANNER_METHODS if methods is None or m in methods]
+    calibrated = set(methods) if calibrate is True else set(calibrate or ())
+    settings = CalibrationSettings.from_config() if calibrated else None
+    training = [read_trip_bag(bag) for bag in scenario.training] if calibrated else []
     paths = {}
-    for method in PLANNER_METHODS:
+    for method in methods:
         plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method)
         log(f"plan {method}: predicted cost {plan.predicted_cost_eur:.3f} EUR, {plan.solve_time_s:.2f} s, "
             f"{plan.size_bytes} bytes")
-        if calibrate:
+        if method in calibrated:
             started = time.monotonic()
             plan, trials = calibrate_plan(model, plan, training, scenario.initial_soc, settings, jobs=jobs)
             log(f"  {calibration_line(plan)} ({len(trials) * len(training)} closed-loop runs, "

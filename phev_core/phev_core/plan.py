@@ -34,6 +34,7 @@ PLAN_METHODS = {m.name: m for m in (
     PlanMethod('detailed', 0, 'METHOD_CONVEX_DETAILED', cost_to_go=False),       # SOCP, Eqs. 14-15
     PlanMethod('simplified', 1, 'METHOD_CONVEX_SIMPLIFIED', cost_to_go=False),   # QCLP, Eq. 16
     PlanMethod('dp', 2, 'METHOD_DYNAMIC_PROGRAMMING', cost_to_go=True),          # DP, Eq. 17
+    PlanMethod('dp_expected', 3, 'METHOD_DP_EXPECTED', cost_to_go=True),        # DP over the trips' demands, Sec. 6
 )}
 METHOD_BY_ID = {m.msg_id: m.name for m in PLAN_METHODS.values()}
 # How far a SoC reference may sit outside the vehicle's SoC window (DP grids extend 0.02 beyond it)

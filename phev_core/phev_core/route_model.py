@@ -24,6 +24,9 @@ class RouteModel:
     boundary_speed: np.ndarray    # N+1, m/s
     boundary_altitude: np.ndarray  # N+1, m
     stop_speed: float = 2.0
+    # Q x (N+1): each training trip's speed fitted alone (Eq. 18 on one trip), for the DP
+    # over the trips' demands ('dp_expected'); None for a model not fitted from trips
+    trip_speeds: np.ndarray = None
 
     @property
     def segments(self):
@@ -53,4 +56,12 @@ class RouteModel:
         """The route from the boundary at or just before ``position_m`` to the end."""
         start = int(np.clip(np.searchsorted(self.boundaries_m, position_m, side='right') - 1, 0, self.segments - 1))
         return RouteModel(self.route_id, self.boundaries_m[start:], self.boundary_speed[start:],
-                                 self.boundary_altitude[start:], self.stop_speed)
+                          self.boundary_altitude[start:], self.stop_speed,
+                          None if self.trip_speeds is None else self.trip_speeds[:, start:])
+
+    def trip_routes(self):
+        """The route as each training trip drove it (its own speeds, the route's altitude)."""
+        if self.trip_speeds is None:
+            return []
+        return [RouteModel(self.route_id, self.boundaries_m, speeds, self.boundary_altitude, self.stop_speed)
+                for speeds in self.trip_speeds]

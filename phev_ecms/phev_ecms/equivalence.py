@@ -124,7 +124,7 @@ class CDCSLaw(CompiledLaw):
 class CostToGoLaw(CompiledLaw):
     name = 'cost_to_go'
     strategy_id = 1                # PowertrainCommand.STRATEGY_COST_TO_GO
-    plan_methods = ('dp',)
+    plan_methods = ('dp', 'dp_expected')
 
     @classmethod
     def from_plan(cls, plan, settings):
@@ -150,7 +150,7 @@ class CostToGoLaw(CompiledLaw):
 class CostToGoPILaw(CostToGoLaw):
     name = 'cost_to_go_pi'
     strategy_id = 3                # PowertrainCommand.STRATEGY_COST_TO_GO_PI
-    plan_methods = ('dp',)
+    plan_methods = ('dp', 'dp_expected')
 
     @classmethod
     def from_plan(cls, plan, settings):
@@ -200,7 +200,7 @@ class CostToGoCalibratedLaw(CostToGoLaw):
 
     name = 'cost_to_go_calibrated'
     strategy_id = 5                # PowertrainCommand.STRATEGY_COST_TO_GO_CALIBRATED
-    plan_methods = ('dp',)
+    plan_methods = ('dp', 'dp_expected')
     needs_calibration = True
 
     @classmethod

@@ -8,6 +8,7 @@ string route_id
 uint8 METHOD_CONVEX_DETAILED = 0    # SoC reference, detailed convex model (Eqs. 14-15, SOCP)
 uint8 METHOD_CONVEX_SIMPLIFIED = 1  # SoC reference, simplified convex model (Eq. 16, QCLP)
 uint8 METHOD_DYNAMIC_PROGRAMMING = 2  # cost-to-go J(z, x) by dynamic programming (Eq. 17)
+uint8 METHOD_DP_EXPECTED = 3  # the same, J the expected cost over the training trips' demands (Sec. 6)
 uint8 method
 
 # Route model (Sec. 4)

@@ -3,7 +3,9 @@
 ``PLANNER_METHODS`` is the registry: method name -> a class whose ``compute`` turns a
 route model and a SoC window into a Plan. 'detailed' and 'simplified' are Approach A
 (the convex programs of Sec. 3.1 with the threshold iteration), 'dp' is Approach B
-(Sec. 3.2). Adding a method is one class here, one line in the registry, its
+(Sec. 3.2) and 'dp_expected' the same DP with J the expected cost over the training
+trips' own demands (the robustness of Sec. 6; phev_planner.dp ``scenario_inputs``), the
+trajectory on the mean route: it needs a route model fitted from trips. Adding a method is one class here, one line in the registry, its
 PlanMethod line in phev_core.plan and its METHOD_* constant in DischargePlan.msg
 (tests/test_registries.py holds the three together).
 """
@@ -40,20 +42,31 @@ class ConvexMethod:
 
 
 class DynamicProgrammingMethod:
-    """Approach B: the cost-to-go J(z, x) on a SoC grid (Eq. 17)."""
+    """Approach B: the cost-to-go J(z, x) on a SoC grid (Eq. 17); ``expected``: J the mean
+    over the demands of the trips the route was fitted to (RouteModel.trip_speeds)."""
 
-    name = 'dp'
+    def __init__(self, name, expected=False):
+        self.name, self.expected = name, expected
 
     def compute(self, model, route, initial_soc, final_soc, log, soc_points):
         from phev_planner.dp import DPProblem
+        from phev_planner.segments import segment_inputs
 
-        log(f"dp: {route.segments} segments x {soc_points} SoC points")
-        problem = DPProblem(model, route, initial_soc, final_soc, soc_points=soc_points)
+        scenarios = None
+        if self.expected:
+            if route.trip_speeds is None:
+                raise InputError('plan request', 'method', self.name, "needs the training trips' speeds: a route "
+                                 "model fitted from trips (the plan's own route carries none)")
+            # a trip's own peaks beyond the powertrain are clipped to it, as the car falls behind there
+            scenarios = [segment_inputs(trip, model, tolerance=np.inf) for trip in route.trip_routes()]
+        log(f"{self.name}: {route.segments} segments x {soc_points} SoC points"
+            + (f", the demands of {len(scenarios)} trips" if scenarios else ''))
+        problem = DPProblem(model, route, initial_soc, final_soc, soc_points=soc_points, scenario_inputs=scenarios)
         _log_clipped(problem.inputs, log)
         try:
             solution = problem.solve()
         except ValueError as error:
-            raise InputError('plan request', 'initial_soc', initial_soc, f"dp: {error}") from None
+            raise InputError('plan request', 'initial_soc', initial_soc, f"{self.name}: {error}") from None
         return Plan(route.route_id, self.name, route, initial_soc, final_soc, soc_reference=solution.soc,
                     lambda0=float(np.interp(initial_soc, solution.soc_grid, np.gradient(
                         solution.cost_to_go[0].astype(float), solution.soc_grid.astype(float)))),
@@ -66,7 +79,8 @@ class DynamicProgrammingMethod:
 PLANNER_METHODS = {method.name: method for method in (
     ConvexMethod('detailed'),
     ConvexMethod('simplified'),
-    DynamicProgrammingMethod(),
+    DynamicProgrammingMethod('dp'),
+    DynamicProgrammingMethod('dp_expected', expected=True),
 )}
 assert set(PLANNER_METHODS) == set(PLAN_METHODS), 'every plan method needs a planner method'
 

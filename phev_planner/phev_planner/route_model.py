@@ -111,9 +111,13 @@ def fit_route(trips, route_id='route', grid_step_m=10.0, segment_m=100.0, eps_sp
     grid, p, n, speeds, altitudes = align(trips, grid_step_m, segment_m)
     speed_values, speed_fit = fit_pwl(grid, p, n, speeds, eps_speed)
     altitude_values, altitude_fit = fit_pwl(grid, p, n, altitudes, eps_altitude)
+    # each trip alone, for the DP over the trips' demands (one trip: the fit above)
+    trip_speeds = np.array([fit_pwl(grid, p, n, speeds[q:q + 1], eps_speed)[0] for q in range(len(trips))]) \
+        if len(trips) > 1 else speed_values[None, :]
     elapsed = time.perf_counter() - start
     boundaries = grid[::p]
-    model = RouteModel(route_id, boundaries, np.maximum(speed_values, 0.0), altitude_values, stop_speed)
+    model = RouteModel(route_id, boundaries, np.maximum(speed_values, 0.0), altitude_values, stop_speed,
+                       np.maximum(trip_speeds, 0.0))
     return RouteFit(
         model=model, grid_m=grid, speed_samples=speeds, altitude_samples=altitudes,
         speed_fit=speed_fit, altitude_fit=altitude_fit,

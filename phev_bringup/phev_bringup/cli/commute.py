@@ -100,10 +100,12 @@ def _compare(args, out, strategies, disturbance, log, replaced):
     try:
         from phev_ecms.equivalence import LAWS
 
-        # calibrated in closed loop on the training trips when a strategy follows a calibrated plan
-        calibrate = any(LAWS[RUN_STRATEGIES[s].law].needs_calibration for s in strategies)
+        # the plans the strategies follow (CDCS: the detailed plan's lambda0 and x_f), each
+        # calibrated in closed loop on the training trips when a strategy follows it calibrated
+        methods = {RUN_STRATEGIES[s].plan_method for s in strategies}
+        calibrate = {RUN_STRATEGIES[s].plan_method for s in strategies if LAWS[RUN_STRATEGIES[s].law].needs_calibration}
         scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle, calibrate=calibrate,
-                                        jobs=args.jobs)
+                                        jobs=args.jobs, methods=methods)
         if disturbance:
             log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
                 f"{disturbance[2]:.0f} W extra aux load")
