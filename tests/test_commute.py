@@ -246,13 +246,17 @@ def test_standstill_is_inserted_at_the_slowest_nearby_point():
 
 def test_ctrl_c_of_the_library_engine_ends_with_130_and_no_worker_left(tmp_path):
     """Ctrl-C reaches the whole process group (commute and its yardstick workers): commute
-    says it was interrupted and exits 130; no worker prints a traceback or outlives it."""
+    says it was interrupted and exits 130; no worker prints a traceback or outlives it. The
+    default scenario's first trip (its plans are calibrated on 5 training trips, its bound
+    takes seconds): 3 s after its first plan the commute is surely at work (hilly_cd's
+    whole commute now ends within seconds of it)."""
     import os
     import signal
 
     out = tmp_path / 'out'
-    process = subprocess.Popen([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out)], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    process = subprocess.Popen([str(COMMUTE), '--scenario', str(BAGS / 'gothenburg_commute' / 'scenario.yaml'),
+                                '--out', str(out), '--trips', '1'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, start_new_session=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (out / 'plans').is_dir():
         time.sleep(0.2)
