@@ -256,7 +256,7 @@ def test_ctrl_c_of_the_library_engine_ends_with_130_and_no_worker_left(tmp_path)
     out = tmp_path / 'out'
     process = subprocess.Popen([str(COMMUTE), '--scenario', str(BAGS / 'gothenburg_commute' / 'scenario.yaml'),
                                 '--out', str(out), '--trips', '1'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, start_new_session=True)
+                               text=True, start_new_session=True, preexec_fn=interruptible)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (out / 'plans').is_dir():
         time.sleep(0.2)
@@ -275,6 +275,15 @@ def test_ctrl_c_of_the_library_engine_ends_with_130_and_no_worker_left(tmp_path)
     else:
         left = subprocess.run(['ps', '-o', 'pid,stat,cmd', '-g', str(process.pid)], capture_output=True, text=True)
         pytest.fail(f"processes of commute's group left 10 s after Ctrl-C:\n{left.stdout}")
+
+
+def interruptible():
+    """In a child before exec: SIGINT to its default, so that Python installs its Ctrl-C
+    handler even where the test runs with SIGINT ignored (a background job of a shell
+    without job control, as a CI script may start it: the commute then ran to its end)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def layout_paths(layout):
