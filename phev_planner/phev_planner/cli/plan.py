@@ -19,7 +19,8 @@ def build_parser():
     parser = argparse.ArgumentParser(prog='plan', description=__doc__.split('\n\n')[0].replace('\n', ' '))
     parser.add_argument('--scenario', required=True, help='scenario YAML')
     parser.add_argument('--methods', default='detailed,simplified,dp',
-                        help='comma-separated, of: detailed, simplified, dp (default %(default)s)')
+                        help='comma-separated, of: detailed, simplified, dp, dp_expected (the DP over the '
+                             'training trips\' demands) (default %(default)s)')
     parser.add_argument('--out', required=True, help='output directory (one plan bag per method)')
     parser.add_argument('--force', action='store_true', help='replace existing plan bags')
     parser.add_argument('--vehicle', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
