@@ -264,7 +264,7 @@ def test_ctrl_c_of_the_library_engine_ends_with_130_and_no_worker_left(tmp_path)
     os.killpg(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err[-3000:]
-    assert 'Traceback' not in err and 'commute: interrupted' in err
+    assert 'Traceback' not in err and 'commute: interrupted' in err, err[-4000:]
     deadline = time.monotonic() + 10.0             # nothing of the group is left (a terminated
     while time.monotonic() < deadline:             # worker may show as a zombie until init reaps it)
         try:

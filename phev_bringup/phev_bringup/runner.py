@@ -518,10 +518,16 @@ class Yardsticks:
         """Stop at once (interrupted or failed): the pending trips are dropped and the worker
         processes ended, so that the interpreter's exit does not wait for a running DP."""
         processes = list((getattr(self.pool, '_processes', None) or {}).values())
+        manager = getattr(self.pool, '_executor_manager_thread', None)
         self.pool.shutdown(wait=False, cancel_futures=True)
         for process in processes:
             if process.is_alive():
                 process.terminate()
+        # let the pool's manager thread see its workers gone and close its wake-up pipe now:
+        # at the interpreter's exit, CPython 3.11 writes to that pipe without a lock and can
+        # find it closed half-way ('Bad file descriptor' traceback after 'commute: interrupted')
+        if manager is not None:
+            manager.join(timeout=5.0)
 
 
 def _ignore_sigint():
