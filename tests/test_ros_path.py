@@ -120,10 +120,20 @@ def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=
             recorder.communicate(timeout=20)          # stops after the last state, bag closed
         except subprocess.TimeoutExpired:
             recorder.send_signal(signal.SIGINT)
-            _, recorder_err = recorder.communicate(timeout=10)
-            states = read_bag(run_dir)[1].get('/phev/plant/state', [])
-            pytest.fail(f"recorder still running 20 s after the plant's end, its bag has {len(states)} states, "
-                        f"the last step {states[-1].step if states else None}\n--- recorder:\n{recorder_err[-3000:]}"
+            try:
+                _, recorder_err = recorder.communicate(timeout=10)
+                reaction = 'it closed its bag on SIGINT'
+            except subprocess.TimeoutExpired:          # not even SIGINT: a stalled executor?
+                recorder.kill()
+                _, recorder_err = recorder.communicate()
+                reaction = 'it ignored SIGINT for 10 s and was killed'
+            store, states = typestore(), []
+            for topic, msgtype, _, raw in BagMessages(run_dir):
+                if topic == '/phev/plant/state':
+                    states.append(store.deserialize_cdr(raw, msgtype))
+            pytest.fail(f"recorder still running 20 s after the plant's end ({reaction}); its bag has {len(states)} "
+                        f"states, the last step {states[-1].step if states else None}\n--- recorder:\n"
+                        f"{recorder_err[-3000:]}"
                         f"\n--- plant:\n{plant_err[-3000:]}")
         assert recorder.returncode == 0
         _, ecms_err = stop(ecms, signal.SIGINT)
