@@ -93,9 +93,9 @@ def kill_left(processes):
             process.kill()
 
 
-def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=()):
+def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=(), logs=None):
     """The four executables as separate processes; returns the plant's and the ECMS's
-    stderr. ``passive_listener``: the recorder is started first and the plant is not told
+    stderr (``logs``, a dict, gets every node's). ``passive_listener``: the recorder is started first and the plant is not told
     of it (state_subscribers 1), as a user's own `ros2 bag record` or Foxglove would be.
     ``plant_args``: more of the plant's parameters."""
     root, bag, plan_bag, trip = inputs
@@ -117,7 +117,7 @@ def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=
         plant_out, plant_err = plant.communicate(timeout=150)
         assert plant.returncode == 0, plant_err[-3000:]
         try:
-            recorder.communicate(timeout=20)          # stops after the last state, bag closed
+            _, recorder.stderr_text = recorder.communicate(timeout=20)   # stops after the last state, bag closed
         except subprocess.TimeoutExpired:
             recorder.send_signal(signal.SIGINT)
             try:
@@ -137,7 +137,9 @@ def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=
                         f"\n--- plant:\n{plant_err[-3000:]}")
         assert recorder.returncode == 0
         _, ecms_err = stop(ecms, signal.SIGINT)
-        stop(planner, signal.SIGTERM)
+        _, planner_err = stop(planner, signal.SIGTERM)
+        if logs is not None:
+            logs.update(plant=plant_err, recorder=recorder.stderr_text, ecms=ecms_err, planner=planner_err)
     finally:
         kill_left((plant, recorder, ecms, planner))
     return plant_err, ecms_err
@@ -333,9 +335,13 @@ def test_separate_processes_in_realtime(inputs, tmp_path):
     root, bag, plan_bag, trip = inputs
     short = write_trip_bag(trip_segment(trip, 15.0), tmp_path / 'trip_15s')
     run_dir = tmp_path / 'realtime_run'
+    logs = {}
     plant_err, _ = run_stack((root, short, plan_bag, trip_segment(trip, 15.0)), 'realtime', ros_domain(),
-                             run_dir)
-    states, _ = check_run(run_dir, trip_segment(trip, 15.0), realtime=True)
+                             run_dir, logs=logs)
+    try:
+        states, _ = check_run(run_dir, trip_segment(trip, 15.0), realtime=True)
+    except AssertionError as error:      # which node fell behind: their own accounts
+        pytest.fail(f"{error}\n" + '\n'.join(f"--- {name}:\n{text[-2500:]}" for name, text in logs.items()))
     # the plant's own account of its deadlines, printed at the end of the trip
     summary = [line for line in plant_err.splitlines() if 'realtime:' in line]
     assert summary and f'realtime: {len(states)} steps, mean period' in summary[0], plant_err[-3000:]

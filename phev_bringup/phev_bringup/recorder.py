@@ -24,6 +24,7 @@ flushed as they fill) are recovered by `report`.
 """
 
 import sys
+import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -85,6 +86,8 @@ class RecorderNode(Node):
         self.final_step = None          # step of the trip-finished state, once seen
         self.last_command = None        # raw CDR of the latest command, parsed only at the end
         self.waiting_since = None
+        self.last_receipt = None        # monotonic time of the last state received
+        self.longest_gap = 0.0          # the longest wait between two states, s
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         waits_for_command = COMMAND in recorded
         self.subscriptions_by_topic = {}
@@ -125,6 +128,10 @@ class RecorderNode(Node):
         finished_at = {}
 
         def on_state(raw):
+            received = time.monotonic()
+            if self.last_receipt is not None and received - self.last_receipt > self.longest_gap:
+                self.longest_gap = received - self.last_receipt
+            self.last_receipt = received
             self.bag.write(name, raw, self.clock.now().nanoseconds)
             if self.stop_on_finish and raw[trip_finished_offset(raw, finished_at)] and self.final_step is None:
                 if not waits_for_command:
@@ -163,7 +170,8 @@ class RecorderNode(Node):
     def close(self):
         if not self.bag.closed:
             self.bag.close()
-            self.get_logger().info(f"closed {self.bag.path}: {sum(self.bag.counts.values())} messages")
+            self.get_logger().info(f"closed {self.bag.path}: {sum(self.bag.counts.values())} messages; the longest "
+                                   f"wait between two states was {self.longest_gap * 1e3:.1f} ms")
 
 
 def main(args=None):

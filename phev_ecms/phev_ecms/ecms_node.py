@@ -21,6 +21,7 @@ demand within its limits) and flagged. It never stops answering states.
 
 import math
 import sys
+import time
 
 from rclpy.clock import Clock as SteadyClock, ClockType
 from rclpy.node import Node
@@ -89,6 +90,8 @@ class EcmsNode(Node):
         self.last_stamp = None
         self.last_command = None
         self.states = 0
+        self.last_receipt = None            # monotonic time of the last state received
+        self.longest_gap = (0.0, None)      # the longest wait between two states, and the step after it
         # The command publisher is created when the node is ready (its plan received, or
         # plan_wait_s passed): a plant starts its trip only when it sees a publisher, so the
         # first state is answered with the plan, whatever the start order of the nodes.
@@ -176,6 +179,10 @@ class EcmsNode(Node):
 
     def on_state(self, msg):       # subscribed once ready (subscribe_states_when_matched)
         self.states += 1
+        received = time.monotonic()
+        if self.last_receipt is not None and received - self.last_receipt > self.longest_gap[0]:
+            self.longest_gap = (received - self.last_receipt, msg.step)
+        self.last_receipt = received
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         problem = state_problem(msg, self.gears)
         if problem is None and self.last_stamp is not None and stamp < self.last_stamp:
@@ -210,6 +217,12 @@ class EcmsNode(Node):
         out.motor_torque_reference_nm = float(motor)
         out.equivalence_factor = float(lam)
         self.command_pub.publish(out)
+
+    def close(self):
+        gap, step = self.longest_gap
+        if self.states:
+            self.get_logger().info(f"answered {self.states} states; the longest wait between two was "
+                                   f"{gap * 1e3:.1f} ms (before step {step})")
 
     def safe_command(self, msg):
         """The last valid command, or the engine alone meeting the demand."""
