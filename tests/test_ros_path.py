@@ -153,8 +153,19 @@ def check_run(run_dir, trip, realtime):
     steps = [s.step for s in states]
     assert steps == list(range(len(steps))) and states[-1].trip_finished
     assert len(steps) == int(round(trip.duration_s / 0.01)) + 1
-    answered = {c.step for c in commands}
-    assert set(steps[:-1]) <= answered, sorted(set(steps[:-1]) - answered)[:20]   # every state answered (the last may end the run)
+    answered = [c.step for c in commands]
+    assert len(answered) == len(set(answered)) and set(answered) <= set(steps)    # each state answered once at most
+    unanswered = sorted(set(steps[:-1]) - set(answered))      # (the last state may end the run)
+    if realtime:
+        # On the wall clock the ECMS answers the newest state (KEEP_LAST 10 on its state
+        # subscription): when the machine stalls (a 330 ms stall of all four processes was
+        # seen on this VM, the plant then catching up 32 steps at once) the states it could
+        # not take in time stay unanswered and the plant holds the last command (ZOH), as a
+        # real controller's would be. A few such states are allowed; a silence of
+        # command_timeout_s (limp-home) is not (below).
+        assert len(unanswered) <= 0.05 * len(steps), (len(unanswered), unanswered[:20])
+    else:
+        assert not unanswered, unanswered[:20]                # lockstep: every state answered
     # the plan from the first step: no command ran the CDCS fallback, every one the SoC reference
     assert commands[0].step == 0 and not any(c.fallback for c in commands)
     assert all(c.strategy == PowertrainCommand.STRATEGY_SOC_REFERENCE for c in commands)
@@ -350,6 +361,47 @@ def test_separate_processes_in_realtime(inputs, tmp_path):
     # the publish times' own mean period: within 0.2 % of 10 ms (deadlines kept, none stretched)
     period = float(summary.split('mean period ', 1)[1].split(' ms', 1)[0])
     assert period == pytest.approx(10.0, rel=0.002), summary
+
+
+def test_a_recorder_whose_plant_goes_away_mid_trip_closes_its_bag(tmp_path):
+    """A plant gone before its trip-finished state (crashed, stopped, or its last state
+    lost while the recorder was held up) must not leave the recorder waiting for ever: it
+    closes the bag with what it got and says so."""
+    import rclpy
+    from rclpy.node import Node
+    from phev_core import topics
+    from phev_msgs.msg import PlantState
+
+    domain = ros_domain()
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        node = Node('plant_stand_in', context=context)
+        commands = node.create_publisher(PowertrainCommand, topics.COMMAND.name, topics.COMMAND.qos_profile())
+        states = node.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
+        recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={tmp_path / "bag"}')
+        try:
+            deadline = time.monotonic() + 30
+            while not states.get_subscription_count() and time.monotonic() < deadline:
+                time.sleep(0.01)          # the recorder subscribes to states once it sees a controller
+            assert states.get_subscription_count(), 'the recorder never subscribed to the states'
+            commands.publish(PowertrainCommand(step=0))
+            for step in range(20):
+                states.publish(PlantState(step=step))
+                time.sleep(0.01)
+            assert states.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
+            node.destroy_publisher(states)                # the plant goes away, no trip-finished state
+            gone = time.monotonic()
+            _, err = recorder.communicate(timeout=10)
+        finally:
+            kill_left((recorder,))
+        assert recorder.returncode == 0 and 'Traceback' not in err, err[-2000:]
+        assert time.monotonic() - gone < 5.0
+        assert 'no node publishes /phev/plant/state any more' in err and 'the run is incomplete' in err, err[-2000:]
+        _, topics_read, _ = read_bag(tmp_path / 'bag')     # closed: summary and metadata complete
+        assert [s.step for s in topics_read['/phev/plant/state']] == list(range(20))
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 def test_recorder_refuses_an_existing_bag_in_one_line(tmp_path):

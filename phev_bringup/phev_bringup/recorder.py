@@ -19,7 +19,10 @@ after the callback in progress, so no write is cut half-way) and, with
 ``stop_on_trip_finished``, after the state that ends the trip and the command answering
 the state before it: with separate processes that command can arrive after the final
 state, so the bag waits for it (at most ``FINAL_COMMAND_WAIT_S`` on the steady clock,
-since sim time stops with the plant). After SIGKILL the bag's complete chunks (64 KiB,
+since sim time stops with the plant). A plant that goes away before its trip-finished
+state reached the bag (it crashed, was stopped, or exited while this process was held
+up) does not leave the recorder waiting: once states were recorded and no node publishes
+them any more, the bag closes with a warning. After SIGKILL the bag's complete chunks (64 KiB,
 flushed as they fill) are recovered by `report`.
 """
 
@@ -43,6 +46,8 @@ QUEUE_DEPTH = 1000
 # on sim time (lockstep, as fast as the stack runs): a recorder behind by seconds still drops nothing
 LOCKSTEP_QUEUE_DEPTH = 20000
 FINAL_COMMAND_WAIT_S = 1.0
+# how often the recorder checks that the states' publisher (the plant) is still there
+PUBLISHER_CHECK_S = 0.5
 
 
 def trip_finished_offset(raw, cache):
@@ -111,6 +116,8 @@ class RecorderNode(Node):
             self.match_timer = self.create_timer(0.01, subscribe_state_when_matched, clock=self.steady)
         elif state_callback is not None:
             subscribe(STATE, state_callback)
+        if state_callback is not None and self.stop_on_finish:
+            self.publisher_timer = self.create_timer(PUBLISHER_CHECK_S, self._finish_if_plant_gone, clock=self.steady)
         self.get_logger().info(f"recording {', '.join(names.values())} into {out}")
 
     def _callback(self, name):
@@ -146,6 +153,15 @@ class RecorderNode(Node):
                 self.create_timer(0.05, self._finish_if_answered, clock=self.steady)
                 self._finish_if_answered()
         return on_state
+
+    def _finish_if_plant_gone(self):
+        subscription = self.subscriptions_by_topic.get(STATE)
+        if (self.finished.done() or self.final_step is not None or self.last_receipt is None
+                or subscription.get_publisher_count()):
+            return
+        self.get_logger().warning(f"no node publishes {subscription.topic_name} any more and the trip-finished state "
+                                  f"never came: closing the bag (the run is incomplete)")
+        self.finished.set_result(True)
 
     def _finish_if_answered(self):
         """Finish once the command for the step before the final state is in the bag (or
