@@ -260,3 +260,9 @@ def test_the_dp_over_the_trips_demands_plans_from_a_fitted_route_only(model, hil
     assert 'calibrat' in plan_refusal(LAWS['cost_to_go_calibrated'], back)          # until calibrated
     with pytest.raises(InputError, match="dp_expected.*needs the training trips' speeds"):
         compute_plan(model, back.route, scenario.initial_soc, scenario.final_soc, 'dp_expected')
+    # a fit without the per-trip fits (what commute and fleet_plan make when no dp_expected
+    # plan is asked for) is the same joint fit, and is refused the same way
+    lean = fit([read_trip_bag(bag) for bag in scenario.training], scenario.route_id, per_trip=False).model
+    assert lean.trip_speeds is None and np.array_equal(lean.boundary_speed, route_fit.model.boundary_speed)
+    with pytest.raises(InputError, match="dp_expected.*needs the training trips' speeds"):
+        compute_plan(model, lean, scenario.initial_soc, scenario.final_soc, 'dp_expected')

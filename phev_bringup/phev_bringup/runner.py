@@ -369,10 +369,10 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
                                           write_calibration_scores)
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
-    scenario, fit = fit_scenario_route(scenario_path)
+    methods = [m for m in PLANNER_METHODS if methods is None or m in methods]
+    scenario, fit = fit_scenario_route(scenario_path, per_trip='dp_expected' in methods)
     log(f"route {scenario.route_id}: {fit.model.segments} segments from {len(fit.trip_names)} training trips "
         f"(speed fit RMS {fit.speed_rms:.2f} m/s)")
-    methods = [m for m in PLANNER_METHODS if methods is None or m in methods]
     calibrated = set(methods) if calibrate is True else set(calibrate or ())
     settings = CalibrationSettings.from_config() if calibrated else None
     training = [read_trip_bag(bag) for bag in scenario.training] if calibrated else []

@@ -52,7 +52,7 @@ def stored_or_computed_plan(fleet, commuter_id, method, model, soc_points=400, l
             shutil.rmtree(path)                    # not a valid plan: planned again
     if not scenario_path.exists():
         raise InputError(scenario_path, 'route_id', commuter_id, f"no such commuter in the fleet {fleet}")
-    scenario, fit = fit_scenario_route(scenario_path)
+    scenario, fit = fit_scenario_route(scenario_path, per_trip=method == 'dp_expected')
     plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method, soc_points=soc_points,
                         log=log)
     if refine is not None:

@@ -104,20 +104,25 @@ def fit_pwl(grid, points_per_segment, segments, samples, eps):
 
 
 def fit_route(trips, route_id='route', grid_step_m=10.0, segment_m=100.0, eps_speed=0.03, eps_altitude=0.03,
-              stop_speed=2.0):
-    """Fit the PWL route model of Eq. 18 to training trips (phev_core Trip objects)."""
+              stop_speed=2.0, per_trip=True):
+    """Fit the PWL route model of Eq. 18 to training trips (phev_core Trip objects).
+    ``per_trip``: also fit each trip alone (RouteModel.trip_speeds, which only the DP over
+    the trips' demands reads: one more convex program per trip); off, trip_speeds is None."""
     check_same_route(trips)
     start = time.perf_counter()
     grid, p, n, speeds, altitudes = align(trips, grid_step_m, segment_m)
     speed_values, speed_fit = fit_pwl(grid, p, n, speeds, eps_speed)
     altitude_values, altitude_fit = fit_pwl(grid, p, n, altitudes, eps_altitude)
     # each trip alone, for the DP over the trips' demands (one trip: the fit above)
-    trip_speeds = np.array([fit_pwl(grid, p, n, speeds[q:q + 1], eps_speed)[0] for q in range(len(trips))]) \
-        if len(trips) > 1 else speed_values[None, :]
+    if not per_trip:
+        trip_speeds = None
+    elif len(trips) > 1:
+        trip_speeds = np.maximum([fit_pwl(grid, p, n, speeds[q:q + 1], eps_speed)[0] for q in range(len(trips))], 0.0)
+    else:
+        trip_speeds = np.maximum(speed_values[None, :], 0.0)
     elapsed = time.perf_counter() - start
     boundaries = grid[::p]
-    model = RouteModel(route_id, boundaries, np.maximum(speed_values, 0.0), altitude_values, stop_speed,
-                       np.maximum(trip_speeds, 0.0))
+    model = RouteModel(route_id, boundaries, np.maximum(speed_values, 0.0), altitude_values, stop_speed, trip_speeds)
     return RouteFit(
         model=model, grid_m=grid, speed_samples=speeds, altitude_samples=altitudes,
         speed_fit=speed_fit, altitude_fit=altitude_fit,

@@ -47,7 +47,7 @@ def main(argv=None):
         vehicle = load_vehicle(args.vehicle or default_vehicle_path())
         check_soc_window(load_scenario(args.scenario), vehicle, args.vehicle or '')
         model = fit_quasi_static_model(vehicle)
-        scenario, fit = fit_scenario_route(args.scenario, args.segment_m)
+        scenario, fit = fit_scenario_route(args.scenario, args.segment_m, per_trip='dp_expected' in methods)
         log(f"route {scenario.route_id}: {fit.model.segments} segments, speed fit RMS {fit.speed_rms:.2f} m/s")
         rows = []
         for method in methods:
