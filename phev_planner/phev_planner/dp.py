@@ -230,12 +230,13 @@ class DPProblem:
         cost_to_go = np.empty((n + 1, 2, len(grid)))          # stage, engine state (off, on), SoC
         cost_to_go[n] = final
         v = self.vehicle
-        scenarios = [self.controls] if self.scenario_inputs is None else self.scenario_controls
-        times = [self.inputs] if self.scenario_inputs is None else self.scenario_inputs
-        stacked = lambda name: np.ascontiguousarray([controls[name] for controls in scenarios])
+        # (segment inputs, their controls) of each demand scenario: the route's own, or the trips'
+        scenarios = ([(self.inputs, self.controls)] if self.scenario_inputs is None
+                     else list(zip(self.scenario_inputs, self.scenario_controls)))
+        stacked = lambda name: np.ascontiguousarray([controls[name] for _, controls in scenarios])
         # the recursion itself is compiled (dp_core.backward); stage_costs is its array form
         dp_core.backward(cost_to_go, grid, self.grid_penalty, stacked('battery_power'), stacked('feasible'),
-                         stacked('fuel_cost'), np.ascontiguousarray([inputs.time for inputs in times], dtype=float),
+                         stacked('fuel_cost'), np.ascontiguousarray([inputs.time for inputs, _ in scenarios], dtype=float),
                          self.engine_on_columns,
                          np.ascontiguousarray(self.physics.ocv(grid), dtype=float), self._first_states(),
                          float(v.cells_in_series), v.cell_resistance, v.cell_current_min,
