@@ -13,7 +13,7 @@ from phev_core.trip_bag import read_trip_bag
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.controller import EcmsController
 from phev_ecms.ecms import ECMS
-from phev_ecms.equivalence import CDCSLaw, CostToGoLaw, CostToGoPILaw, SoCReferenceLaw
+from phev_ecms.equivalence import CDCSLaw, CostToGoCalibratedLaw, CostToGoLaw, CostToGoPILaw, SoCReferenceLaw
 from phev_planner.methods import compute_plan
 from phev_planner.route_model import fit_route
 from phev_plant_sim.plant import PlantConfig, simulate
@@ -123,6 +123,36 @@ def test_soc_reference_law_tracks_its_reference(model, short_route):
     result = closed_loop(model, trip, law, x0)
     assert distance_from_reference(result, law) < 0.02        # band: 2 % SoC
     assert abs(result.final_soc - xf) < 0.015
+
+
+def test_the_calibrated_dp_law_does_not_smooth_the_final_ramp_into_the_soc_above_x_f(model, short_route):
+    """A cost-to-go by hand: at every stage J = 0.05 - (x - x_c) above the grid point x_c
+    (charge worth 1 EUR per unit SoC) and a ramp of 50 EUR per unit SoC below it. Central
+    differences give -1 everywhere but at x_c, where they give (-1 - 50) / 2 = -25.5. The
+    5-point average two grid points above x_c takes in that point: the paper's law (clip at
+    -50 after smoothing) prices (-25.5 - 4) / 5 = -5.9 there; the calibrated law clips at
+    its floor f = 1.5 lambda0 first, (f - 4) / 5, then its price scale; from three points
+    above x_c both are -1 (times the scale)."""
+    from phev_core.plan import PlanCalibration
+
+    route, _, x0, xf = short_route
+    plan = compute_plan(model, route, x0, xf, 'dp')
+    grid = np.asarray(plan.soc_grid, float)
+    c = int(np.searchsorted(grid, xf))
+    above, below = -(grid - grid[c]), -50.0 * (grid - grid[c])
+    plan.cost_to_go = np.tile(0.05 + np.where(grid >= grid[c], above, below), (len(plan.cost_to_go), 1))
+    approx = lambda value: pytest.approx(value, rel=1e-4)     # J as the plan keeps it: float32
+    paper = CostToGoLaw(plan)
+    assert paper.slope[-1, c + 2] == approx((-25.5 - 4.0) / 5.0)
+    assert paper.slope[-1, c + 3] == approx(-1.0)
+    scale = 1.2
+    calibrated = CostToGoCalibratedLaw(plan, PlanCalibration(2, scale, 5.0, 1000.0, 0.0, 0.0, 0.0, 0.0))
+    floor = 1.5 * plan.lambda0
+    assert -7.5 < floor < -6.5           # the paper's route: lambda0 about -4.7
+    assert calibrated.slope[-1, c + 2] == approx((floor - 4.0) / 5.0)
+    assert calibrated.slope[-1, c + 3] == approx(-1.0)
+    positions, _, _, priced = calibrated._data(plan)['slope']
+    assert priced[-1, c + 2] == approx(scale * (floor - 4.0) / 5.0)
 
 
 def test_cost_to_go_law_ends_near_the_final_soc(model, short_route):

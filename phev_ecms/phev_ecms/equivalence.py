@@ -130,10 +130,12 @@ class CostToGoLaw(CompiledLaw):
     def from_plan(cls, plan, settings):
         return cls(plan)
 
-    def __init__(self, plan, smoothing_points=5, lambda_floor=-50.0):
+    def __init__(self, plan, smoothing_points=5, lambda_floor=-50.0, clip_before_smoothing=False):
         grid = np.asarray(plan.soc_grid, float)
         cost = np.asarray(plan.cost_to_go, float)
         slope = np.gradient(cost, grid, axis=1)
+        if clip_before_smoothing:
+            slope = np.clip(slope, lambda_floor, 0.0)
         if smoothing_points > 1:
             kernel = np.ones(smoothing_points) / smoothing_points
             pad = smoothing_points // 2
@@ -194,7 +196,13 @@ class CostToGoCalibratedLaw(CostToGoLaw):
     DP's reachable band, J rises as a steep ramp whose slope would make the ECMS charge the
     battery above x_f; the landing pull does that job instead. Chosen on training trips:
     the best calibrated fuel at x_f against CDCS went -6.60 -> -7.10 % (hilly_dc),
-    -4.71 -> -4.95 % (expressway_ab), -5.36 -> -6.98 % (hilly_cd) with 1.5 instead of -50."""
+    -4.71 -> -4.95 % (expressway_ab), -5.36 -> -6.98 % (hilly_cd) with 1.5 instead of -50.
+
+    The clip comes before the smoothing here: near the route's end the ramp's slope (about
+    -50 below x_f against about -1 above) otherwise enters the moving average of the grid
+    points just above x_f, so the law priced charge at the floor up to 2 grid points (0.35 %
+    SoC) above x_f and charged the battery past x_f on the trips that run beyond the route
+    model's end (hilly_dc trip_101 ended at 0.3097)."""
 
     PRICE_FLOOR_FACTOR = 1.5
 
@@ -211,6 +219,7 @@ class CostToGoCalibratedLaw(CostToGoLaw):
         self.calibration = calibration
         if plan.lambda0 < 0:
             cost_to_go.setdefault('lambda_floor', self.PRICE_FLOOR_FACTOR * float(plan.lambda0))
+        cost_to_go.setdefault('clip_before_smoothing', True)
         super().__init__(plan, **cost_to_go)
 
     def _data(self, plan):
