@@ -3,6 +3,7 @@
 plans (idempotent rerun, failure recorded with its reason, index against the plan bags),
 evaluation with the library plant and the report."""
 
+import math
 import os
 import shutil
 import signal
@@ -274,3 +275,18 @@ def test_planner_node_names_a_bad_commuter_in_one_line(fleet):
                                 capture_output=True, text=True, timeout=120)
         assert result.returncode != 0 and 'Traceback' not in result.stderr
         assert expected in result.stderr.strip().splitlines()[-1]
+
+
+def test_the_fleet_target_line_takes_the_strategy_with_the_best_median_and_gives_verdicts():
+    """By hand: SoC-ref calibrated saves 5, 3, 6, -1 % (median 4.0, helps 3 of 4 = 75 %), the DP
+    calibrated 2, 3, 4 % (median 3.0, helps all); commuters with no percentage (electric) are
+    not counted; the oracle is not a precomputed strategy."""
+    from phev_fleet.cli.fleet_report import target_line
+
+    rows = ([{'strategy': 'soc_reference_calibrated', 'saving_vs_cdcs_pct': v} for v in (5.0, 3.0, 6.0, -1.0, math.nan)]
+            + [{'strategy': 'cost_to_go_calibrated', 'saving_vs_cdcs_pct': v} for v in (2.0, 3.0, 4.0)]
+            + [{'strategy': 'constant_lambda_oracle', 'saving_vs_cdcs_pct': 9.0}])
+    line = target_line(rows)
+    assert 'SoC-ref detailed, calibrated, median +4.0 % (met), helps 75 % of 4 (missed by 5.0 points)' in line
+    assert target_line(rows, median_target=4.5).count('median +4.0 % (missed by 0.5 points)') == 1
+    assert target_line([{'strategy': 'cdcs', 'saving_vs_cdcs_pct': math.nan}]) is None

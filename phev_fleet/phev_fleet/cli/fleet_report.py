@@ -39,6 +39,29 @@ def summary_line(values):
             "with a like-for-like trip")
 
 
+PRECOMPUTED = ('soc_reference', 'cost_to_go_pi', 'soc_reference_calibrated', 'cost_to_go_calibrated')
+
+
+def target_line(rows, median_target=4.0, helped_target=80.0):
+    """The plans issue's fleet target: the precomputed strategy with the best median saving
+    (one strategy for the whole fleet, not the best per commuter), its median and share of
+    commuters helped, among those whose CDCS run burns fuel, each with its verdict."""
+    candidates = []
+    for strategy in PRECOMPUTED:
+        values = finite(r['saving_vs_cdcs_pct'] for r in rows if r['strategy'] == strategy)
+        if values:
+            candidates.append((statistics.median(values), sum(v > 0 for v in values) / len(values) * 100.0,
+                               strategy, len(values)))
+    if not candidates:
+        return None
+    median, helped, strategy, count = max(candidates)
+    verdict = lambda value, target, unit: 'met' if value >= target else f"missed by {target - value:.1f} {unit}"
+    return (f"- Target (median saving >= {median_target:g} % and >= {helped_target:g} % of the commuters helped, the "
+            f"best precomputed strategy): {LABELS[strategy]}, median {median:+.1f} % "
+            f"({verdict(median, median_target, 'points')}), helps {helped:.0f} % of {count} "
+            f"({verdict(helped, helped_target, 'points')})")
+
+
 def plot(rows, strategies, out):
     import matplotlib
     matplotlib.use('Agg')
@@ -102,6 +125,9 @@ def main(argv=None):
         lines.append(f"- {LABELS[strategy]}: " + summary_line(r['saving_vs_cdcs_pct'] for r in rows
                                                                  if r['strategy'] == strategy)
                      + (f"; median {statistics.median(grams):+.0f} g of fuel per trip" if grams else ''))
+    target = target_line(rows)
+    if target:
+        lines.append(target)
     if electric:
         lines.append(f"- {len(electric)} commuters' like-for-like trips stay electric under CDCS (no fuel to save; "
                      "not in these figures)")
