@@ -131,9 +131,13 @@ def main(argv=None):
     if electric:
         lines.append(f"- {len(electric)} commuters' like-for-like trips stay electric under CDCS (no fuel to save; "
                      "not in these figures)")
-    shares = {s: finite(r['share_of_bound_pct'] for r in rows if r['strategy'] == s) for s in strategies}
-    oracle_shares = {s: finite(r.get('share_of_oracle_pct', math.nan) for r in rows if r['strategy'] == s)
-                     for s in strategies}
+    # shares over the same commuters as the savings: on a trip that stays electric the bound's
+    # and the oracle's "savings" are grams of charge correction, and a share of them is noise
+    burns_fuel = lambda r: math.isfinite(r['saving_vs_cdcs_pct'])
+    shares = {s: finite(r['share_of_bound_pct'] for r in rows if r['strategy'] == s and burns_fuel(r))
+              for s in strategies}
+    oracle_shares = {s: finite(r.get('share_of_oracle_pct', math.nan) for r in rows if r['strategy'] == s
+                               and burns_fuel(r)) for s in strategies}
     for strategy in strategies[:-1] if 'hindsight_bound' in strategies else []:
         if shares[strategy]:
             lines.append(f"- {LABELS[strategy]}: median share of the bound's saving {statistics.median(shares[strategy]):.0f} %"
