@@ -142,3 +142,29 @@ def test_calibrate_rewrites_plans_of_plan_with_their_calibration(tmp_path):
                             str(plan_bag)], capture_output=True, text=True, timeout=120)
     assert other.returncode == 2 and "route_id = 'hilly_cd': the scenario is of route 'hilly_dc'" in other.stderr
     assert 'Traceback' not in other.stderr
+
+
+@pytest.mark.parametrize('optimum, expected, extension', [
+    (1.03, 1.05, []),                       # inside the grid: grid and refinement only
+    (2.0, 2.0, [1.6, 1.8, 2.0, 2.2]),      # beyond its top: one coarse step at a time, then refined
+    (0.13, 0.15, [0.4, 0.2]),              # below its bottom, never to 0
+])
+def test_the_scale_search_goes_past_the_grid_when_its_best_is_at_an_edge(optimum, expected, extension):
+    """search_scales on a hand-made objective (fuel rising as |scale - optimum|, its minimum
+    known): the coarse grid 0.6..1.4, steps of 0.2 outward while the best is the edge, then
+    +- 0.1 and +- 0.05 around the best."""
+    from phev_bringup.calibration import TrialScore, search_scales
+
+    tried = []
+
+    def trial(scale):
+        if scale <= 0 or any(abs(t.price_scale - scale) < 1e-9 for t in tried):
+            return
+        tried.append(TrialScore(scale, abs(scale - optimum), abs(scale - optimum), ()))
+
+    search_scales(trial, lambda: tried, CalibrationSettings())
+    scales = [t.price_scale for t in tried]
+    assert scales[:5] == [0.6, 0.8, 1.0, 1.2, 1.4]
+    assert scales[5:5 + len(extension)] == pytest.approx(extension)
+    assert len(scales) == 5 + len(extension) + 4                      # two refine steps, two scales each
+    assert min(tried, key=lambda t: t.objective_kg).price_scale == pytest.approx(expected)

@@ -11,7 +11,8 @@ times a scale and pull to the plan's trajectory with a gain that grows as the re
 distance shrinks (ecms_core.landing_gain): the price decides mid-route, the pull lands
 the trip on x_f.
 
-The calibration chooses the scale from a coarse grid refined around its best, each candidate driven on every training
+The calibration chooses the scale from a coarse grid (extended while its best is at an edge) refined around
+its best (search_scales), each candidate driven on every training
 trip through the closed loop the runs use (phev_bringup.library_engine.drive); the gain
 and its least distance are the project's (config/calibration.yaml, tuned on the shipped
 routes' training trips with tools/tune_landing.py). Objective, the honest one: the mean
@@ -101,6 +102,35 @@ def score_runs(results, final_soc, kg_per_soc, price_scale=1.0):
                       tuple(round(float(r.final_soc), 4) for r in results))
 
 
+MAX_PRICE_SCALE = 4.0
+
+
+def search_scales(trial, tried, settings):
+    """The price scales to try, in order: the coarse grid; while its best is the grid's
+    largest or smallest scale, one coarse step further out (a plan that prices charge far
+    off its commuter's trips has its best beyond the grid: on one fleet commuter the best of
+    the grid was its edge, and the refinement stopped 0.15 beyond it), within
+    (0, MAX_PRICE_SCALE]; then the best +- each refine step. ``trial(scale)`` scores a scale
+    (once), ``tried()`` gives every TrialScore so far."""
+    for scale in settings.price_scales:
+        trial(scale)
+    grid = sorted(settings.price_scales)
+    coarse = min(np.diff(grid)) if len(grid) > 1 else 0.2
+    while True:
+        best = min(tried(), key=lambda t: t.objective_kg).price_scale
+        scales = [t.price_scale for t in tried()]
+        if best >= max(scales) - 1e-9 and best + coarse <= MAX_PRICE_SCALE + 1e-9:
+            trial(round(best + coarse, 6))
+        elif best <= min(scales) + 1e-9 and best - coarse > 1e-9:
+            trial(round(best - coarse, 6))
+        else:
+            break
+    for step in settings.refine_steps:
+        centre = min(tried(), key=lambda t: t.objective_kg).price_scale
+        trial(round(centre - step, 6))
+        trial(round(centre + step, 6))
+
+
 def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings(), paper_settings=None,
                    jobs=2, decision_period_s=2.0, log=None):
     """The plan with its calibration (``Plan.calibration``) on ``trips`` (the training
@@ -136,12 +166,7 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
                 log(f"    price scale {scale:.3f}: fuel at x_f {trials[-1].fuel_at_target_kg:.4f} kg, objective "
                     f"{trials[-1].objective_kg:.4f} kg, final SoC {', '.join(f'{x:.3f}' for x in trials[-1].final_socs)}")
 
-        for scale in settings.price_scales:
-            trial(scale)
-        for step in settings.refine_steps:
-            centre = min(trials, key=lambda t: t.objective_kg).price_scale
-            trial(round(centre - step, 6))
-            trial(round(centre + step, 6))
+        search_scales(trial, lambda: trials, settings)
     best = min(trials, key=lambda t: t.objective_kg)
     calibration = PlanCalibration(
         trips=len(trips), price_scale=best.price_scale, kp=settings.kp, landing_min_m=settings.landing_min_m,
