@@ -135,9 +135,17 @@ def test_calibrate_rewrites_plans_of_plan_with_their_calibration(tmp_path):
                            str(plan_bag)], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     calibration = load_plan(plan_bag).calibration
-    assert calibration is not None and calibration.trips == 3 and calibration.price_scale in (1.0, 1.15)
+    assert calibration is not None and calibration.trips == 3
     assert 'calibrated detailed on 3 training trips: price scale' in done.stdout
-    assert (plan_bag.parent / f'{plan_bag.name}_calibration.csv').read_text().count('\n') == 1 + 1 + 2
+    # the paper's law, the grid, then (a grid of two always has its best at an edge) a step
+    # of 0.15 outward at a time while the best is the outermost: the kept scale is the least objective
+    rows = [line.split(',') for line in
+            (plan_bag.parent / f'{plan_bag.name}_calibration.csv').read_text().splitlines()[1:]]
+    scales = [float(row[0]) for row in rows]
+    assert scales[:3] == [0.0, 1.0, 1.15] and len(scales) >= 4 and scales[3] in (0.85, 1.3)
+    best = min(rows[1:], key=lambda row: float(row[2]))
+    assert calibration.price_scale == pytest.approx(float(best[0]))
+    assert float(best[0]) not in (min(scales[1:]), max(scales[1:]))     # the search stopped past its best
     other = subprocess.run([prefix('phev_bringup', 'calibrate'), '--scenario', str(BAGS / 'hilly_dc' / 'scenario.yaml'),
                             str(plan_bag)], capture_output=True, text=True, timeout=120)
     assert other.returncode == 2 and "route_id = 'hilly_cd': the scenario is of route 'hilly_dc'" in other.stderr
