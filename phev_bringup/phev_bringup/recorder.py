@@ -27,7 +27,6 @@ flushed as they fill) are recovered by `report`.
 """
 
 import sys
-import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -35,7 +34,7 @@ from rclpy.task import Future
 
 from phev_core.bag_writer import BagWriter
 from phev_core.errors import InputError
-from phev_core.node_support import declare_parameters, run_node
+from phev_core.node_support import ArrivalGaps, declare_parameters, run_node
 from phev_core.topics import COMMAND, RUN_TOPICS, STATE, TIME_BASE_KEY, TIME_BASE_SIM, TIME_BASE_WALL
 
 PARAMETERS = (
@@ -91,8 +90,7 @@ class RecorderNode(Node):
         self.final_step = None          # step of the trip-finished state, once seen
         self.last_command = None        # raw CDR of the latest command, parsed only at the end
         self.waiting_since = None
-        self.last_receipt = None        # monotonic time of the last state received
-        self.longest_gap = 0.0          # the longest wait between two states, s
+        self.state_gaps = ArrivalGaps()   # the states' arrivals: the longest wait, and whether any came
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         waits_for_command = COMMAND in recorded
         self.subscriptions_by_topic = {}
@@ -135,10 +133,7 @@ class RecorderNode(Node):
         finished_at = {}
 
         def on_state(raw):
-            received = time.monotonic()
-            if self.last_receipt is not None and received - self.last_receipt > self.longest_gap:
-                self.longest_gap = received - self.last_receipt
-            self.last_receipt = received
+            self.state_gaps.arrived()
             self.bag.write(name, raw, self.clock.now().nanoseconds)
             if self.stop_on_finish and raw[trip_finished_offset(raw, finished_at)] and self.final_step is None:
                 if not waits_for_command:
@@ -156,7 +151,7 @@ class RecorderNode(Node):
 
     def _finish_if_plant_gone(self):
         subscription = self.subscriptions_by_topic.get(STATE)
-        if (self.finished.done() or self.final_step is not None or self.last_receipt is None
+        if (self.finished.done() or self.final_step is not None or not self.state_gaps.count
                 or subscription.get_publisher_count()):
             return
         self.get_logger().warning(f"no node publishes {subscription.topic_name} any more and the trip-finished state "
@@ -187,7 +182,7 @@ class RecorderNode(Node):
         if not self.bag.closed:
             self.bag.close()
             self.get_logger().info(f"closed {self.bag.path}: {sum(self.bag.counts.values())} messages; the longest "
-                                   f"wait between two states was {self.longest_gap * 1e3:.1f} ms")
+                                   f"wait between two states was {self.state_gaps.longest_s * 1e3:.1f} ms")
 
 
 def main(args=None):

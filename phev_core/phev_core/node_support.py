@@ -5,6 +5,8 @@ Imported by node modules only; rcl_interfaces is imported lazily so that phev_co
 itself stays free of ROS graph dependencies.
 """
 
+import time
+
 
 def declare_parameters(node, table):
     """Declare a node's parameters from its table (name, default, description, limits,
@@ -103,6 +105,25 @@ class StopSignals:
 
         for signum, handler in self._previous.items():
             signal.signal(signum, handler)
+
+
+class ArrivalGaps:
+    """The longest wait between two arrivals of a stream (a node's 100 Hz states), on the
+    monotonic clock, and the label (a step) of the arrival that ended it: what a node
+    reports at its end, so that a stall of the machine or of the node shows in its log."""
+
+    def __init__(self):
+        self.count = 0
+        self.last = None
+        self.longest_s = 0.0
+        self.longest_label = None
+
+    def arrived(self, label=None):
+        now = time.monotonic()
+        if self.last is not None and now - self.last > self.longest_s:
+            self.longest_s, self.longest_label = now - self.last, label
+        self.last = now
+        self.count += 1
 
 
 def spin_slices(executor, context=None, until=None, done=None, stop=None):

@@ -21,14 +21,13 @@ demand within its limits) and flagged. It never stops answering states.
 
 import math
 import sys
-import time
 
 from rclpy.clock import Clock as SteadyClock, ClockType
 from rclpy.node import Node
 
 from phev_core import topics
 from phev_core.errors import InputError
-from phev_core.node_support import declare_parameters, run_node
+from phev_core.node_support import ArrivalGaps, declare_parameters, run_node
 from phev_core.plan import plan_from_msg
 from phev_core.quasi_static import fit_quasi_static_model
 from phev_core.vehicle import default_vehicle_path, load_vehicle
@@ -90,8 +89,7 @@ class EcmsNode(Node):
         self.last_stamp = None
         self.last_command = None
         self.states = 0
-        self.last_receipt = None            # monotonic time of the last state received
-        self.longest_gap = (0.0, None)      # the longest wait between two states, and the step after it
+        self.state_gaps = ArrivalGaps()     # the longest wait between two states, for the log at the end
         # The command publisher is created when the node is ready (its plan received, or
         # plan_wait_s passed): a plant starts its trip only when it sees a publisher, so the
         # first state is answered with the plan, whatever the start order of the nodes.
@@ -179,10 +177,7 @@ class EcmsNode(Node):
 
     def on_state(self, msg):       # subscribed once ready (subscribe_states_when_matched)
         self.states += 1
-        received = time.monotonic()
-        if self.last_receipt is not None and received - self.last_receipt > self.longest_gap[0]:
-            self.longest_gap = (received - self.last_receipt, msg.step)
-        self.last_receipt = received
+        self.state_gaps.arrived(msg.step)
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         problem = state_problem(msg, self.gears)
         if problem is None and self.last_stamp is not None and stamp < self.last_stamp:
@@ -219,10 +214,10 @@ class EcmsNode(Node):
         self.command_pub.publish(out)
 
     def close(self):
-        gap, step = self.longest_gap
+        gaps = self.state_gaps
         if self.states:
             self.get_logger().info(f"answered {self.states} states; the longest wait between two was "
-                                   f"{gap * 1e3:.1f} ms (before step {step})")
+                                   f"{gaps.longest_s * 1e3:.1f} ms (before step {gaps.longest_label})")
 
     def safe_command(self, msg):
         """The last valid command, or the engine alone meeting the demand."""

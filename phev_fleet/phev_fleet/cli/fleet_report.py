@@ -28,11 +28,16 @@ def finite(values):
     return [v for v in values if v is not None and math.isfinite(v)]
 
 
+def helped_pct(values):
+    """The share of the commuters a strategy saved fuel for, per cent (``values``: finite savings)."""
+    return sum(v > 0 for v in values) / len(values) * 100.0
+
+
 def summary_line(values):
     values = finite(values)
     if not values:
         return 'no commuter with a like-for-like trip'
-    helped = sum(v > 0 for v in values) / len(values) * 100.0
+    helped = helped_pct(values)
     # no mean: a commuter whose trips stay nearly electric has a CDCS fuel of grams, and its
     # percentage would swamp it (the grams per trip are given beside it)
     return (f"median {statistics.median(values):+.1f} %, helps {helped:.0f} % of {len(values)} commuters "
@@ -50,8 +55,7 @@ def target_line(rows, median_target=4.0, helped_target=80.0):
     for strategy in PRECOMPUTED:
         values = finite(r['saving_vs_cdcs_pct'] for r in rows if r['strategy'] == strategy)
         if values:
-            candidates.append((statistics.median(values), sum(v > 0 for v in values) / len(values) * 100.0,
-                               strategy, len(values)))
+            candidates.append((statistics.median(values), helped_pct(values), strategy, len(values)))
     if not candidates:
         return None
     median, helped, strategy, count = max(candidates)
