@@ -29,11 +29,12 @@ def compiled_with(signature):
 
 _ARRAY = types.float64[::1]
 # A controller the plant's compiled loop calls once per step:
-#   (controller state, controller data, law state, law data, time s, position m,
-#    wheel torque demand N m, motor speed rad/s, gear, SoC) -> (engine on, engine torque, motor torque)
+#   (controller state, controller data, law state, law data, time s, position m (odometer),
+#    latitude, longitude (degrees, the GPS fix), wheel torque demand N m, motor speed rad/s, gear, SoC)
+#   -> (engine on, engine torque, motor torque)
 CONTROLLER_SIGNATURE = types.Tuple((types.boolean, types.float64, types.float64))(
-    _ARRAY, _ARRAY, _ARRAY, _ARRAY, types.float64, types.float64, types.float64, types.float64, types.int64,
-    types.float64)
+    _ARRAY, _ARRAY, _ARRAY, _ARRAY, types.float64, types.float64, types.float64, types.float64, types.float64,
+    types.float64, types.int64, types.float64)
 
 
 @compiled

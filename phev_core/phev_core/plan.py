@@ -90,6 +90,9 @@ class Plan:
             boundary_speed_mps=np.asarray(route.boundary_speed, float),
             segment_speed_mps=np.asarray(route.speed, float), segment_grade_rad=np.asarray(route.grade, float),
             segment_time_s=np.asarray(route.travel_time, float),
+            geometry_points=len(route.boundaries_m) if route.has_geometry else 0,
+            boundary_lat_lon_deg=(np.column_stack((route.boundary_latitude, route.boundary_longitude)).ravel()
+                                  if route.has_geometry else np.zeros(0)),
             initial_soc=float(self.initial_soc), final_soc=float(self.final_soc),
             soc_reference=np.asarray(self.soc_reference, float), lambda0=float(self.lambda0),
             soc_grid=np.asarray(self.soc_grid, np.float32), cost_to_go=np.asarray(self.cost_to_go, np.float32).ravel(),
@@ -180,6 +183,17 @@ def validate_plan(plan, soc_window=None):
         if len(values) != n + 1:
             _problem(name, len(values), f"expected {n + 1} values, one per segment boundary")
         _finite(name, values)
+    if route.boundary_latitude is not None and len(route.boundary_latitude):
+        if len(route.boundary_latitude) != n + 1 or len(route.boundary_longitude) != n + 1:
+            _problem('geometry_points', len(route.boundary_latitude),
+                     f"expected {n + 1}, one GPS position per segment boundary (or 0: no geometry)")
+        for name, values, limit in (('latitude', route.boundary_latitude, 90.0),
+                                    ('longitude', route.boundary_longitude, 180.0)):
+            values = np.asarray(values, float)
+            _finite(f'boundary_lat_lon_deg ({name})', values)
+            if np.max(np.abs(values)) > limit:
+                _problem(f'boundary_lat_lon_deg ({name})', float(values[np.argmax(np.abs(values))]),
+                         f"outside [-{limit:g}, {limit:g}] degrees")
     if np.any(np.asarray(route.boundary_speed) < 0.0):
         _problem('boundary_speed_mps', float(np.min(route.boundary_speed)), 'negative speed')
     for name in ('initial_soc', 'final_soc'):
@@ -236,7 +250,12 @@ def plan_from_msg(msg, soc_window=None):
     method = METHOD_BY_ID.get(int(msg.method))
     if method is None:
         raise InputError('plan', 'method', int(msg.method), f"unknown method; expected one of {sorted(METHOD_BY_ID)}")
-    route = RouteModel(msg.route_id, boundaries, arrays('boundary_speed_mps'), arrays('boundary_altitude_m'))
+    points, pairs = int(msg.geometry_points), arrays('boundary_lat_lon_deg')
+    if pairs.size != 2 * points:
+        raise InputError('plan', 'boundary_lat_lon_deg', pairs.size,
+                         f"expected 2 x geometry_points = {2 * points} values (latitude, longitude per boundary)")
+    route = RouteModel(msg.route_id, boundaries, arrays('boundary_speed_mps'), arrays('boundary_altitude_m'),
+                       boundary_latitude=pairs[0::2], boundary_longitude=pairs[1::2])
     plan = Plan(route_id=msg.route_id, method=method, route=route, initial_soc=msg.initial_soc,
                 final_soc=msg.final_soc, soc_reference=arrays('soc_reference'), lambda0=msg.lambda0, soc_grid=grid,
                 cost_to_go=cost, predicted_fuel_kg=msg.predicted_fuel_kg, predicted_cost_eur=msg.predicted_cost_eur,

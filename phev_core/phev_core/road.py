@@ -40,6 +40,9 @@ class GradeProfile:
         self.grid_m = grid_m
         self.altitude = smooth.tolist()
         self.grade = np.arctan(np.gradient(smooth, grid_m)).tolist()
+        # the GPS track on the same grid (unsmoothed): where the car is, for the ECMS's route position
+        self.latitude = np.interp(grid, distance, trip.latitude_deg[first]).tolist()
+        self.longitude = np.interp(grid, distance, trip.longitude_deg[first]).tolist()
         self.last = len(self.grade) - 1
 
     def at(self, position):

@@ -27,7 +27,8 @@ class EcmsController:
             raise ValueError(f"gear {gear} outside 1..{self.gears}")
         on, engine, motor = ecms_core.ecms_controller(
             self.ecms.state, self.ecms.data, self.law.law_state, self.law.law_data, float(t), float(state.position_m),
-            float(state.wheel_torque_demand_nm), float(state.motor_speed_radps), gear, float(state.soc))
+            float(state.latitude_deg), float(state.longitude_deg), float(state.wheel_torque_demand_nm),
+            float(state.motor_speed_radps), gear, float(state.soc))
         return Command(on, engine, motor)
 
     def compiled(self):

@@ -5,7 +5,8 @@ phev_ecms.equivalence document.
 
 Arrays: ``data`` (ECMS constants at E_* slots and the quasi-static model's tables,
 built by ``ecms_data``), ``state`` (E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA), a law's
-``law_data`` (W_* slots, ``law_data``) and ``law_state`` (its PI integrator).
+``law_data`` (W_* slots, ``law_data``) and ``law_state`` (its PI integrator and its last
+match of the GPS fix on the plan's route, ``route_position``).
 ``ecms_controller`` has phev_core.compiled.CONTROLLER_SIGNATURE: the plant's compiled
 loop calls it once per step.
 """
@@ -33,10 +34,25 @@ LAW_SOC_REFERENCE, LAW_COST_TO_GO, LAW_CDCS, LAW_COST_TO_GO_PI = 0, 1, 2, 3
 # the same arithmetic with a plan's closed-loop calibration (price scale, landing gain)
 LAW_SOC_REFERENCE_CALIBRATED, LAW_COST_TO_GO_CALIBRATED = 4, 5
 (W_KIND, W_KP, W_KI, W_INTEGRAL_LIMIT, W_LAMBDA0, W_FINAL_SOC, W_SWITCH_SOC, W_REFERENCE, W_SLOPE,
- W_LANDING_LENGTH, W_LANDING_MIN) = range(11)
-W_SLOTS = 11
-I_INTEGRAL, I_LAST_TIME, I_HAS_LAST_TIME = range(3)
-LAW_STATE_SLOTS = 3
+ W_LANDING_LENGTH, W_LANDING_MIN, W_GEOMETRY) = range(12)
+W_SLOTS = 12
+# route position: the last match and the odometer then, whether there was one, and the
+# position of the last call (for the node's log and the tests)
+I_INTEGRAL, I_LAST_TIME, I_HAS_LAST_TIME, I_ROUTE_POSITION, I_MATCH_ODOMETER, I_HAS_MATCH, I_POSITION = range(7)
+LAW_STATE_SLOTS = 7
+
+# route position from the GPS fix (``route_position``): a fix farther than OFF_ROUTE_M from
+# the route's polyline is off the route (a consumer GPS is within ~10 m; the polyline's
+# chords over 100 m segments cut curves of 200 m radius by 6 m); the match may step back by
+# MATCH_BACK_M (GPS noise) and ahead by what the odometer ran since the last match plus
+# MATCH_AHEAD_M. Off the route for more than OFF_ROUTE_GIVE_UP x the route's length
+# (the GPS track and the route disagree), the position is dead-reckoned from the last match.
+OFF_ROUTE_M = 100.0
+MATCH_BACK_M = 50.0
+MATCH_AHEAD_M = 50.0
+OFF_ROUTE_GIVE_UP = 0.5
+ALONG_WEIGHT = 0.01
+METRES_PER_DEGREE = 6371000.0 * math.pi / 180.0
 
 
 def pack_fuel_rows(speeds, rows, kinks):
@@ -358,12 +374,24 @@ def ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam):
 
 # --- equivalence-factor laws (Eqs. 20-23) ---------------------------------------------------
 def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0.0, switch_soc=0.0,
-             reference=None, slope=None, landing=None):
+             reference=None, slope=None, landing=None, geometry=None):
     """A law's constants; ``reference`` (positions, SoC) the SoC reference, ``slope``
     (positions, grid0, grid step, rows) dJ/dx on the plan's (z, x) grid; ``landing``
     (route length, least remaining distance) in m: the proportional gain grows as
-    length / remaining distance (``landing_gain``), None: a constant gain."""
+    length / remaining distance (``landing_gain``), None: a constant gain; ``geometry``
+    (positions m, latitudes, longitudes in degrees) the route's polyline, for the route
+    position from the GPS fix (``route_position``), None: the odometer."""
     flat = FlatData(W_SLOTS)
+    if geometry is None:
+        flat.set(W_GEOMETRY, -1.0)
+    else:
+        positions, latitude, longitude = (np.asarray(values, float) for values in geometry)
+        # a local flat frame about the route's start (routes are tens of km: the error of
+        # the equirectangular projection is far below the GPS's)
+        lat0, lon0 = float(latitude[0]), float(longitude[0])
+        kx = METRES_PER_DEGREE * math.cos(math.radians(lat0))
+        flat.table(W_GEOMETRY, np.concatenate(([positions.size, lat0, lon0, kx], positions, (longitude - lon0) * kx,
+                                               (latitude - lat0) * METRES_PER_DEGREE)))
     length, least = (0.0, 0.0) if landing is None else landing
     for slot, value in ((W_KIND, kind), (W_KP, kp), (W_KI, ki), (W_INTEGRAL_LIMIT, integral_limit),
                         (W_LAMBDA0, lambda0), (W_FINAL_SOC, final_soc), (W_SWITCH_SOC, switch_soc),
@@ -381,6 +409,67 @@ def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0
         flat.table(W_SLOPE, np.concatenate(([len(positions), rows.shape[1], grid0, grid_step],
                                             np.asarray(positions, float), rows.ravel())))
     return flat.array()
+
+
+@compiled
+def route_position(law_state, law_data, odometer, latitude, longitude):
+    """Where on the route the car is [m]: the GPS fix's projection on the route's polyline
+    (the law's ``geometry``), searched near the last match; the odometer without geometry.
+    Off the route (a trip that starts before the route does, or a detour) the position
+    holds where the car left it (0 before it first joins), so the plan's price and its
+    landing schedule wait for the car; without a fix it is dead-reckoned from the last
+    match by the odometer (a NaN or impossible fix is none)."""
+    position = _matched_position(law_state, law_data, odometer, latitude, longitude)
+    law_state[I_POSITION] = position
+    return position
+
+
+@compiled
+def _matched_position(law_state, law_data, odometer, latitude, longitude):
+    base = int(law_data[W_GEOMETRY])
+    if base < 0:
+        return odometer
+    n = int(law_data[base])
+    lat0, lon0, kx = law_data[base + 1], law_data[base + 2], law_data[base + 3]
+    positions, xs, ys = base + 4, base + 4 + n, base + 4 + 2 * n
+    length = law_data[positions + n - 1]
+    matched = law_state[I_HAS_MATCH] != 0.0
+    last = law_state[I_ROUTE_POSITION]
+    advance = max(odometer - law_state[I_MATCH_ODOMETER], 0.0)
+    if not (abs(latitude) <= 90.0 and abs(longitude) <= 180.0) or advance > OFF_ROUTE_GIVE_UP * length:
+        return min(last + advance, length)
+    x, y = (longitude - lon0) * kx, (latitude - lat0) * METRES_PER_DEGREE
+    low, high = last - MATCH_BACK_M, last + advance + MATCH_AHEAD_M
+    # between two points of the window about as near (a road driven both ways, a loop), the
+    # one nearer where the odometer puts the car: 10 m along the route weigh as 1 m across
+    predicted, along_weight = last + advance, ALONG_WEIGHT
+    if not matched:
+        low, along_weight = -1.0, 0.0
+    best, best_position = math.inf, -1.0
+    for i in range(n - 1):
+        s0, s1 = law_data[positions + i], law_data[positions + i + 1]
+        if s1 < low:
+            continue
+        if s0 > high:
+            break
+        x0, y0 = law_data[xs + i], law_data[ys + i]
+        dx, dy = law_data[xs + i + 1] - x0, law_data[ys + i + 1] - y0
+        span = dx * dx + dy * dy
+        t = 0.0 if span <= 0.0 else ((x - x0) * dx + (y - y0) * dy) / span
+        # the part of the segment inside the window only (a road driven both ways)
+        t = min(max(t, max((low - s0) / (s1 - s0), 0.0)), min((high - s0) / (s1 - s0), 1.0))
+        ex, ey = x - x0 - t * dx, y - y0 - t * dy
+        distance2 = ex * ex + ey * ey
+        along = s0 + t * (s1 - s0)
+        score = distance2 + along_weight * (along - predicted) * (along - predicted)
+        if distance2 <= OFF_ROUTE_M * OFF_ROUTE_M and score < best:
+            best, best_position = score, along
+    if best_position < 0.0:
+        return last                              # off the route: hold
+    law_state[I_ROUTE_POSITION] = best_position
+    law_state[I_MATCH_ODOMETER] = odometer
+    law_state[I_HAS_MATCH] = 1.0
+    return best_position
 
 
 @compiled
@@ -426,8 +515,10 @@ def _cost_to_go_slope(law_data, position, soc):
 
 
 @compiled
-def law_value(law_state, law_data, time_s, position, soc):
-    """lambda [EUR per unit SoC] of the law in ``law_data`` (equivalence.py's docstring)."""
+def law_value(law_state, law_data, time_s, odometer, latitude, longitude, soc):
+    """lambda [EUR per unit SoC] of the law in ``law_data`` (equivalence.py's docstring), at
+    the car's route position (``route_position``)."""
+    position = route_position(law_state, law_data, odometer, latitude, longitude)
     kind = int(law_data[W_KIND])
     if kind == LAW_CDCS:
         if soc > law_data[W_SWITCH_SOC]:
@@ -446,8 +537,9 @@ def law_value(law_state, law_data, time_s, position, soc):
 
 
 @compiled_with(CONTROLLER_SIGNATURE)
-def ecms_controller(state, data, law_state, law_data, time_s, position, demand, motor_speed, gear, soc):
+def ecms_controller(state, data, law_state, law_data, time_s, position, latitude, longitude, demand, motor_speed,
+                    gear, soc):
     """Law + split for one step (the compiled EcmsController)."""
-    lam = law_value(law_state, law_data, time_s, position, soc)
+    lam = law_value(law_state, law_data, time_s, position, latitude, longitude, soc)
     state[E_LAST_LAMBDA] = lam
     return ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam)

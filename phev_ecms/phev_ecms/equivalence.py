@@ -25,6 +25,9 @@ tuned on the training trips, see config/ecms.yaml.)
   soc_min mid-route; the PI on the DP trajectory adds that pull.
 - CDCSLaw (Eq. 23): 0 above x_s = x_f + 0.025, else the PI on x_f.
 
+Every law built from a plan reads it at the car's route position: the GPS fix matched to
+the plan's geometry (``ecms_core.route_position``; the odometer when the plan has none).
+
 The integrators have anti-windup: the integral is clamped to +-``integral_limit``
 (in units of SoC x s).
 
@@ -39,6 +42,7 @@ its data (``law_data``) and keeps its integrator state (``law_state``), so the E
 the library loop and the plant's compiled loop run the same arithmetic.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,12 +56,23 @@ class CompiledLaw:
 
     needs_calibration = False      # follows a plan's closed-loop calibration (refused without one)
 
-    def __call__(self, time_s, position, soc):
-        return core.law_value(self.law_state, self.law_data, float(time_s), float(position), float(soc))
+    def __call__(self, time_s, position, soc, latitude=math.nan, longitude=math.nan):
+        """lambda at odometer ``position``; with a GPS fix, at its route position."""
+        return core.law_value(self.law_state, self.law_data, float(time_s), float(position), float(latitude),
+                              float(longitude), float(soc))
 
-    def _compile(self, **data):
+    def _compile(self, route=None, **data):
+        """The law's arrays; ``route`` (the plan's RouteModel) lends its geometry, so that
+        the law reads the plan at the car's route position (ecms_core.route_position)."""
+        if route is not None and route.has_geometry:
+            data['geometry'] = (route.boundaries_m, route.boundary_latitude, route.boundary_longitude)
         self.law_data = core.law_data(self.strategy_id, **data)
         self.law_state = np.zeros(core.LAW_STATE_SLOTS)
+
+    @property
+    def route_position(self):
+        """The route position of the last call (the odometer's without geometry or a match)."""
+        return float(self.law_state[core.I_POSITION])
 
     @property
     def follows_reference(self):
@@ -99,7 +114,7 @@ class SoCReferenceLaw(CompiledLaw):
     def __init__(self, plan, kp, ki, integral_limit=50.0):
         self.lambda0 = float(plan.lambda0)
         # the reference interpolated in distance, held past the ends
-        self._compile(kp=kp, ki=ki, integral_limit=integral_limit, lambda0=self.lambda0,
+        self._compile(plan.route, kp=kp, ki=ki, integral_limit=integral_limit, lambda0=self.lambda0,
                       reference=(plan.route.boundaries_m, plan.soc_reference))
 
 
@@ -142,7 +157,7 @@ class CostToGoLaw(CompiledLaw):
             padded = np.pad(slope, ((0, 0), (pad, pad)), mode='edge')
             slope = np.apply_along_axis(lambda row: np.convolve(row, kernel, mode='valid'), 1, padded)
         self.slope = np.clip(slope, lambda_floor, 0.0)
-        self._compile(**self._data(plan))
+        self._compile(plan.route, **self._data(plan))
 
     def _data(self, plan):
         grid = np.asarray(plan.soc_grid, float)
@@ -184,7 +199,7 @@ class SoCReferenceCalibratedLaw(CompiledLaw):
 
     def __init__(self, plan, calibration):
         self.lambda0 = float(calibration.price_scale * plan.lambda0)
-        self._compile(kp=calibration.kp, lambda0=self.lambda0,
+        self._compile(plan.route, kp=calibration.kp, lambda0=self.lambda0,
                       reference=(plan.route.boundaries_m, plan.soc_reference),
                       landing=(float(plan.route.boundaries_m[-1]), calibration.landing_min_m))
 

@@ -48,3 +48,11 @@ float64 calibration_fuel_before_kg    # training trips' mean fuel at x_f with th
 float64 calibration_fuel_after_kg     # ... with the calibrated law
 float64 calibration_final_soc_before  # training trips' mean final SoC with the paper's law
 float64 calibration_final_soc_after   # ... with the calibrated law
+
+# Route geometry: the GPS position of each boundary, so that the ECMS can locate the car on the
+# route by its GPS fix (without it, by its odometer). A count and one array of (latitude,
+# longitude) pairs, not two arrays: rclpy's serialize_message pads an empty float64 array to
+# 8 bytes in its size estimate, so two empty arrays would leave bytes that rosbags refuses;
+# after the count this one starts 8-aligned whatever the fields before it hold.
+uint32 geometry_points               # N+1, or 0: no geometry
+float64[] boundary_lat_lon_deg       # latitude, longitude of boundary 0, then of boundary 1, ...

@@ -8,7 +8,9 @@ std_msgs/Header header
 uint64 step
 
 # Longitudinal motion
-float64 position_m               # distance travelled along the route
+float64 position_m               # distance travelled (the odometer)
+float64 latitude_deg             # GPS fix of the car (the replayed trip's track at position_m)
+float64 longitude_deg
 float64 speed_mps                # vehicle speed
 float64 speed_reference_mps      # speed of the replayed trip at this time
 float64 acceleration_mps2        # vehicle acceleration

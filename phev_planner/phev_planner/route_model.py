@@ -75,6 +75,18 @@ def align(trips, grid_step_m, segment_m):
     return grid, points_per_segment, segments, np.array(speeds), np.array(altitudes)
 
 
+def route_geometry(trips, boundaries):
+    """Latitude and longitude at each boundary, from the training trip whose length is
+    nearest the median (its distance stretched as in ``align``): one path that was driven,
+    never an average of two (two trips that part around an obstacle would average to a
+    line through it)."""
+    length = float(boundaries[-1])
+    trip = min(trips, key=lambda t: abs(t.length_m - length))
+    distance, first = np.unique(trip.distance_m * (length / trip.length_m), return_index=True)
+    return (np.interp(boundaries, distance, trip.latitude_deg[first]),
+            np.interp(boundaries, distance, trip.longitude_deg[first]))
+
+
 def fit_pwl(grid, points_per_segment, segments, samples, eps):
     """Eq. 18 for one quantity; returns the breakpoint values (N+1) and u_hat on the grid."""
     d = len(grid)
@@ -122,7 +134,8 @@ def fit_route(trips, route_id='route', grid_step_m=10.0, segment_m=100.0, eps_sp
         trip_speeds = np.maximum(speed_values[None, :], 0.0)
     elapsed = time.perf_counter() - start
     boundaries = grid[::p]
-    model = RouteModel(route_id, boundaries, np.maximum(speed_values, 0.0), altitude_values, stop_speed, trip_speeds)
+    model = RouteModel(route_id, boundaries, np.maximum(speed_values, 0.0), altitude_values, stop_speed, trip_speeds,
+                       *route_geometry(trips, boundaries))
     return RouteFit(
         model=model, grid_m=grid, speed_samples=speeds, altitude_samples=altitudes,
         speed_fit=speed_fit, altitude_fit=altitude_fit,

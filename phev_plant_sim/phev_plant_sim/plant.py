@@ -103,6 +103,8 @@ class PlantSnapshot:
     engine_starts: int
     fault_flags: int
     fault_count: int
+    latitude_deg: float
+    longitude_deg: float
     trip_finished: bool
 
 

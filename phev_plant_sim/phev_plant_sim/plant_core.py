@@ -50,7 +50,7 @@ P_SLOTS = P_GEAR_EFFICIENCY + MAX_GEARS
  S_FAULT_STEPS, S_SHORTFALL_STEPS, S_FAULT_FLAGS, S_SQUARED_SPEED_ERROR, S_ELECTRIC_ENERGY, S_LAST_CURRENT,
  S_LAST_VOLTAGE, S_LAST_POWER, S_LAST_MOTOR_TORQUE, S_LAST_BRAKE, S_LAST_FUEL_RATE, S_LAST_ACCELERATION,
  S_DEMAND, S_KICKED_DOWN, S_GRADE, S_AUX, S_SPEED_REFERENCE, S_ENGINE_SPEED, S_MOTOR_SPEED, S_STEPS,
- S_LEDGER) = range(37)
+ S_LATITUDE, S_LONGITUDE, S_LEDGER) = range(39)
 # energy ledger entries (EnergyLedger's fields, in its order)
 LEDGER_FIELDS = ('fuel_chemical', 'battery_chemical', 'engine_loss', 'battery_resistive_loss', 'aux_and_converter',
                  'motor_loss', 'clutch_loss', 'gearbox_loss', 'final_drive_loss', 'brake_dissipation', 'aero_loss',
@@ -60,7 +60,8 @@ LEDGER_FIELDS = ('fuel_chemical', 'battery_chemical', 'engine_loss', 'battery_re
  L_CLIMBING_WORK, L_KINETIC_CHANGE) = range(14)
 S_SLOTS = S_LEDGER + len(LEDGER_FIELDS)
 
-# --- road layout: [steps, grid_m, grade points, speed.., acceleration.., grade..] --------
+# --- road layout: [steps, grid_m, grade points, speed.., acceleration.., grade.., latitude..,
+# longitude..] (grade and GPS on the same distance grid) --------------------------------------
 R_STEPS, R_GRID, R_GRADES, R_SPEED = 0, 1, 2, 3
 
 
@@ -113,7 +114,7 @@ def plant_data(vehicle, config, engine, motor, battery):
 def road_data(reference, road):
     """The replayed trip (phev_core.road SpeedReference and GradeProfile) as one array."""
     return np.concatenate(([reference.steps, road.grid_m, len(road.grade)], reference.speed,
-                           reference.acceleration, road.grade))
+                           reference.acceleration, road.grade, road.latitude, road.longitude))
 
 
 # --- component look-ups ----------------------------------------------------------------
@@ -169,6 +170,20 @@ def grade_at(road, position):
     return road[base + index] + w * (road[base + index + 1] - road[base + index])
 
 
+@compiled
+def gps_at(road, position):
+    """The replayed trip's GPS fix (latitude, longitude in degrees) at a distance along it,
+    linear between its grid points (held beyond the ends)."""
+    grid, points = road[R_GRID], int(road[R_GRADES])
+    base = R_SPEED + 2 * int(road[R_STEPS]) + points
+    u = min(max(position / grid, 0.0), points - 1.0)
+    index = min(int(u), points - 2)
+    w = u - index
+    latitude = road[base + index] + w * (road[base + index + 1] - road[base + index])
+    base += points
+    return latitude, road[base + index] + w * (road[base + index + 1] - road[base + index])
+
+
 # --- driver and gearbox: evaluated for the state at step k ------------------------------
 @compiled
 def _update_gear(state, data):
@@ -214,6 +229,7 @@ def _update_observation(state, data, road):
     """The derived figures a PlantState reports for step k."""
     steps = int(road[R_STEPS])
     state[S_SPEED_REFERENCE] = reference_speed(road, min(int(state[S_K]), steps - 1))
+    state[S_LATITUDE], state[S_LONGITUDE] = gps_at(road, state[S_POSITION])
     wheel_speed = state[S_SPEED] / data[P_WHEEL_RADIUS]
     state[S_MOTOR_SPEED] = wheel_speed * data[P_FINAL_RATIO]
     if state[S_ENGINE_ON] == 0.0:
@@ -474,7 +490,7 @@ SNAPSHOT_SLOTS = {
     'engine_torque_nm': S_ENGINE_TORQUE, 'motor_speed_radps': S_MOTOR_SPEED, 'motor_torque_nm': S_LAST_MOTOR_TORQUE,
     'brake_torque_nm': S_LAST_BRAKE, 'fuel_rate_kgps': S_LAST_FUEL_RATE, 'fuel_used_kg': S_FUEL_USED,
     'ah_throughput_ah': S_AH_THROUGHPUT, 'engine_starts': S_ENGINE_STARTS, 'fault_flags': S_FAULT_FLAGS,
-    'fault_count': S_FAULT_COUNT}
+    'fault_count': S_FAULT_COUNT, 'latitude_deg': S_LATITUDE, 'longitude_deg': S_LONGITUDE}
 FIELD_KINDS = {'engine_on': bool, 'gear': int, 'engine_starts': int, 'fault_flags': int, 'fault_count': int}
 TRACE_FIELDS = ('time_s', 'position_m', 'speed_mps', 'speed_reference_mps', 'soc', 'battery_current_a',
                 'engine_on', 'gear', 'engine_torque_nm', 'motor_torque_nm', 'brake_torque_nm',
@@ -505,8 +521,8 @@ def run_loop(controller, controller_state, controller_data, law_state, law_data,
         if k >= steps - 1:
             return rows
         engine_on, engine_torque, motor_torque = controller(
-            controller_state, controller_data, law_state, law_data, k * dt, state[S_POSITION], state[S_DEMAND],
-            state[S_MOTOR_SPEED], int(state[S_GEAR]), state[S_SOC])
+            controller_state, controller_data, law_state, law_data, k * dt, state[S_POSITION], state[S_LATITUDE],
+            state[S_LONGITUDE], state[S_DEMAND], state[S_MOTOR_SPEED], int(state[S_GEAR]), state[S_SOC])
         plant_step(state, data, road, True, engine_on, engine_torque, motor_torque, 0)
 
 
@@ -544,8 +560,8 @@ def run_recorded(controller, controller_state, controller_data, law_state, law_d
         sec = stamp // 1_000_000_000
         time_s = float(sec) + float(stamp - sec * 1_000_000_000) * 1e-9
         engine_on, engine_torque, motor_torque = controller(
-            controller_state, controller_data, law_state, law_data, time_s, state[S_POSITION], state[S_DEMAND],
-            state[S_MOTOR_SPEED], int(state[S_GEAR]), state[S_SOC])
+            controller_state, controller_data, law_state, law_data, time_s, state[S_POSITION], state[S_LATITUDE],
+            state[S_LONGITUDE], state[S_DEMAND], state[S_MOTOR_SPEED], int(state[S_GEAR]), state[S_SOC])
         if recording:
             record[k, columns] = 1.0 if engine_on else 0.0
             record[k, columns + 1] = engine_torque

@@ -19,7 +19,8 @@ from phev_plant_sim.plant import PlantConfig
 
 
 @compiled_with(CONTROLLER_SIGNATURE)
-def rule_command(state, data, law_state, law_data, time_s, position, demand, motor_speed, gear, soc):
+def rule_command(state, data, law_state, law_data, time_s, position, latitude, longitude, demand, motor_speed, gear,
+                 soc):
     charge_sustain_soc, charge_torque = data[data.size - 2], data[data.size - 1]
     eta_f = data[core.P_FINAL_EFFICIENCY] if demand >= 0.0 else 1.0 / data[core.P_FINAL_EFFICIENCY]
     shaft = demand / (eta_f * data[core.P_FINAL_RATIO])
@@ -50,7 +51,8 @@ class RuleController:
 
     def __call__(self, state):
         return Command(*rule_command(self.unused, self.data, self.unused, self.unused, 0.0,
-                                     float(state.position_m), float(state.wheel_torque_demand_nm),
+                                     float(state.position_m), float(state.latitude_deg), float(state.longitude_deg),
+                                     float(state.wheel_torque_demand_nm),
                                      float(state.motor_speed_radps), int(state.gear), float(state.soc)))
 
     def compiled(self):
