@@ -81,6 +81,30 @@ def test_a_route_that_comes_back_along_itself_is_followed_by_continuity():
         assert position_of(law, odometer, east_then_north(east, 5.0)) == pytest.approx(odometer, abs=2.0)
 
 
+def test_a_trip_that_leaves_out_a_loop_of_its_route_picks_it_up_after_the_loop():
+    """The route drives 1 km east and back before it heads north; this trip heads north at
+    once. Its odometer trails the route position by the 2 km loop, so the search near the
+    last match cannot find it: after 500 m off the route it searches the rest of the route."""
+    boundaries = np.arange(0.0, 6001.0, 250.0)
+    def on_route(s):
+        if s <= 1000.0:
+            return east_then_north(s, 0.0)
+        if s <= 2000.0:
+            return east_then_north(2000.0 - s, 0.0)
+        return east_then_north(0.0, s - 2000.0)
+    fixes = [on_route(s) for s in boundaries]
+    route = RouteModel('loop_first', boundaries, np.full(boundaries.size, 15.0), np.zeros(boundaries.size),
+                       boundary_latitude=np.array([f[0] for f in fixes]),
+                       boundary_longitude=np.array([f[1] for f in fixes]))
+    law = SoCReferenceLaw(Plan('loop_first', 'detailed', route, 0.5, 0.3, soc_reference=np.full(boundaries.size, 0.4),
+                               lambda0=-5.0), kp=0.0, ki=0.0)
+    positions = [position_of(law, odometer, east_then_north(0.0, odometer)) for odometer in np.arange(0.0, 3001.0, 0.5)]
+    assert positions[0] == pytest.approx(0.0, abs=1.0)
+    assert max(positions[:400]) < 60.0                  # the first 200 m: near the start, not yet found
+    assert positions[-1] == pytest.approx(2000.0 + 3000.0, abs=2.0)
+    assert np.all(np.diff(positions) >= 0.0)            # never back
+
+
 def test_without_geometry_the_odometer_is_the_route_position():
     plan = l_shaped_plan()
     bare = RouteModel('l_shape', plan.route.boundaries_m, plan.route.boundary_speed, plan.route.boundary_altitude)

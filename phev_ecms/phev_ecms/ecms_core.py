@@ -43,14 +43,16 @@ LAW_STATE_SLOTS = 7
 
 # route position from the GPS fix (``route_position``): a fix farther than OFF_ROUTE_M from
 # the route's polyline is off the route (a consumer GPS is within ~10 m; the polyline's
-# chords over 100 m segments cut curves of 200 m radius by 6 m); the match may step back by
-# MATCH_BACK_M (GPS noise) and ahead by what the odometer ran since the last match plus
-# MATCH_AHEAD_M. Off the route for more than OFF_ROUTE_GIVE_UP x the route's length
+# chords over 100 m segments cut curves of 200 m radius by 6 m); the match never steps back
+# (at 100 Hz, a few metres back per step would let it walk back along a road the route
+# drives both ways, as hilly_dc's does near its start) and steps ahead by at most what the
+# odometer ran since the last match plus MATCH_AHEAD_M, or, after SKIP_SEARCH_M of odometer
+# off the route, to the route's end (a trip that leaves out a loop the route drives). Off the route for more than OFF_ROUTE_GIVE_UP x the route's length
 # (the GPS track and the route disagree), the position is dead-reckoned from the last match.
 OFF_ROUTE_M = 100.0
-MATCH_BACK_M = 50.0
 MATCH_AHEAD_M = 50.0
 OFF_ROUTE_GIVE_UP = 0.5
+SKIP_SEARCH_M = 500.0
 ALONG_WEIGHT = 0.01
 METRES_PER_DEGREE = 6371000.0 * math.pi / 180.0
 
@@ -414,7 +416,7 @@ def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0
 @compiled
 def route_position(law_state, law_data, odometer, latitude, longitude):
     """Where on the route the car is [m]: the GPS fix's projection on the route's polyline
-    (the law's ``geometry``), searched near the last match; the odometer without geometry.
+    (the law's ``geometry``), searched from the last match on; the odometer without geometry.
     Off the route (a trip that starts before the route does, or a detour) the position
     holds where the car left it (0 before it first joins), so the plan's price and its
     landing schedule wait for the car; without a fix it is dead-reckoned from the last
@@ -439,7 +441,9 @@ def _matched_position(law_state, law_data, odometer, latitude, longitude):
     if not (abs(latitude) <= 90.0 and abs(longitude) <= 180.0) or advance > OFF_ROUTE_GIVE_UP * length:
         return min(last + advance, length)
     x, y = (longitude - lon0) * kx, (latitude - lat0) * METRES_PER_DEGREE
-    low, high = last - MATCH_BACK_M, last + advance + MATCH_AHEAD_M
+    low, high = last, last + advance + MATCH_AHEAD_M
+    if matched and advance > SKIP_SEARCH_M:
+        high = length                # off the route for a while: it may have skipped a loop of it
     # between two points of the window about as near (a road driven both ways, a loop), the
     # one nearer where the odometer puts the car: 10 m along the route weigh as 1 m across
     predicted, along_weight = last + advance, ALONG_WEIGHT
