@@ -4,6 +4,7 @@ worst order (plant first, planner last); bags with one clock; clean stops on SIG
 SIGTERM; a killed runner's bags closed, a killed writer's bag recovered by `report`."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -199,8 +200,15 @@ def check_run(run_dir, trip, realtime):
 
 def test_separate_processes_in_lockstep(inputs, tmp_path):
     run_dir = tmp_path / 'lockstep_run'
-    run_stack(inputs, 'lockstep', ros_domain(), run_dir)
+    logs = {}
+    run_stack(inputs, 'lockstep', ros_domain(), run_dir, logs=logs)
     check_run(run_dir, inputs[3], realtime=False)
+    # the plan came with its route's GPS geometry: the ECMS located the car by the plant's fix,
+    # and trip_024 drives its route from the start (within tens of metres of the odometer)
+    found = re.search(r"route position (\d+) m \(odometer (\d+) m\)", logs['ecms'])
+    assert found, logs['ecms'][-2000:]
+    route_position, odometer = map(int, found.groups())
+    assert odometer > 300 and abs(route_position - odometer) < 100
 
 
 def test_a_passive_listener_started_first_does_not_start_the_trip_before_the_controller(inputs, tmp_path):

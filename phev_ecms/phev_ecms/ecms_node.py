@@ -89,6 +89,7 @@ class EcmsNode(Node):
         self.last_stamp = None
         self.last_command = None
         self.states = 0
+        self.last_odometer = 0.0
         self.state_gaps = ArrivalGaps()     # the longest wait between two states, for the log at the end
         # The command publisher is created when the node is ready (its plan received, or
         # plan_wait_s passed): a plant starts its trip only when it sees a publisher, so the
@@ -178,6 +179,7 @@ class EcmsNode(Node):
     def on_state(self, msg):       # subscribed once ready (subscribe_states_when_matched)
         self.states += 1
         self.state_gaps.arrived(msg.step)
+        self.last_odometer = msg.position_m
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         problem = state_problem(msg, self.gears)
         if problem is None and self.last_stamp is not None and stamp < self.last_stamp:
@@ -216,8 +218,13 @@ class EcmsNode(Node):
     def close(self):
         gaps = self.state_gaps
         if self.states:
+            law = self.controller.law
+            where = ''
+            if law.locates_by_gps:          # say where the GPS put the car on the plan's route
+                where = (f"; the last state at route position {law.route_position:.0f} m (odometer "
+                         f"{self.last_odometer:.0f} m)")
             self.get_logger().info(f"answered {self.states} states; the longest wait between two was "
-                                   f"{gaps.longest_s * 1e3:.1f} ms (before step {gaps.longest_label})")
+                                   f"{gaps.longest_s * 1e3:.1f} ms (before step {gaps.longest_label}){where}")
 
     def safe_command(self, msg):
         """The last valid command, or the engine alone meeting the demand."""

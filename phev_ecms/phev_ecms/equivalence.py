@@ -70,6 +70,11 @@ class CompiledLaw:
         self.law_state = np.zeros(core.LAW_STATE_SLOTS)
 
     @property
+    def locates_by_gps(self):
+        """Whether the law matches the GPS fix to its plan's geometry (else: the odometer)."""
+        return self.law_data[core.W_GEOMETRY] >= 0
+
+    @property
     def route_position(self):
         """The route position of the last call (the odometer's without geometry or a match)."""
         return float(self.law_state[core.I_POSITION])
