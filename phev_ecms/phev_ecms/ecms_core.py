@@ -450,10 +450,9 @@ def _matched_position(law_state, law_data, odometer, latitude, longitude):
     if not matched:
         low, along_weight = -1.0, 0.0
     best, best_position = math.inf, -1.0
-    for i in range(n - 1):
+    first = max(bisect_right(law_data, positions, n, low) - 1, 0)     # the segment holding ``low``
+    for i in range(first, n - 1):
         s0, s1 = law_data[positions + i], law_data[positions + i + 1]
-        if s1 < low:
-            continue
         if s0 > high:
             break
         x0, y0 = law_data[xs + i], law_data[ys + i]
