@@ -157,10 +157,10 @@ def reference_acceleration(road, k):
 
 
 @compiled
-def grade_at(road, position):
-    """Road slope [rad] at a distance along the route (held beyond the ends)."""
+def _on_road_grid(road, base, position):
+    """The road table at ``base`` (R_GRADES values on the R_GRID distance grid) at a
+    distance along the trip: linear between grid points, held beyond the ends."""
     grid, last = road[R_GRID], int(road[R_GRADES]) - 1
-    base = R_SPEED + 2 * int(road[R_STEPS])
     index = int(position / grid)
     if index < 0:
         return road[base]
@@ -171,17 +171,18 @@ def grade_at(road, position):
 
 
 @compiled
+def grade_at(road, position):
+    """Road slope [rad] at a distance along the route (held beyond the ends)."""
+    return _on_road_grid(road, R_SPEED + 2 * int(road[R_STEPS]), position)
+
+
+@compiled
 def gps_at(road, position):
-    """The replayed trip's GPS fix (latitude, longitude in degrees) at a distance along it,
-    linear between its grid points (held beyond the ends)."""
-    grid, points = road[R_GRID], int(road[R_GRADES])
+    """The replayed trip's GPS fix (latitude, longitude in degrees) at a distance along it
+    (the tables after the grade's, on its grid)."""
+    points = int(road[R_GRADES])
     base = R_SPEED + 2 * int(road[R_STEPS]) + points
-    u = min(max(position / grid, 0.0), points - 1.0)
-    index = min(int(u), points - 2)
-    w = u - index
-    latitude = road[base + index] + w * (road[base + index + 1] - road[base + index])
-    base += points
-    return latitude, road[base + index] + w * (road[base + index + 1] - road[base + index])
+    return _on_road_grid(road, base, position), _on_road_grid(road, base + points, position)
 
 
 # --- driver and gearbox: evaluated for the state at step k ------------------------------
