@@ -88,9 +88,16 @@ def test_the_calibration_on_the_training_trips_lowers_fuel_at_x_f_and_lands():
     settings = CalibrationSettings(price_scales=(1.0, 1.1, 1.2), refine_steps=(0.05,))
     calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings)
     c = calibrated.calibration
-    coarse = min(trials[1:4], key=lambda t: t.objective_kg).price_scale
-    assert [t.price_scale for t in trials] == [0.0, 1.0, 1.1, 1.2] + sorted({round(coarse - 0.05, 6),
-                                                                             round(coarse + 0.05, 6)})   # paper's first
+    scales = [t.price_scale for t in trials]
+    assert scales[:4] == [0.0, 1.0, 1.1, 1.2]                                     # the paper's law first
+    # one coarse step beyond the grid while its best is at an edge, then the best +- 0.05
+    for k in range(4, len(scales) - 2):
+        best_so_far = min(trials[1:k], key=lambda t: t.objective_kg).price_scale
+        assert best_so_far in (min(scales[1:k]), max(scales[1:k]))
+        assert abs(abs(scales[k] - best_so_far) - 0.1) < 1e-9
+    coarse = min(trials[1:-2], key=lambda t: t.objective_kg).price_scale
+    assert coarse not in (min(scales[1:-2]), max(scales[1:-2])) or not 0.1 < coarse < 3.9
+    assert scales[-2:] == [round(coarse - 0.05, 6), round(coarse + 0.05, 6)]
     best = min(trials[1:], key=lambda t: t.objective_kg)
     assert c.price_scale == best.price_scale and c.trips == len(trips) and plan.calibration is None
     # the figures re-derived from independent drives of the calibrated law and the formula
@@ -176,3 +183,28 @@ def test_the_scale_search_goes_past_the_grid_when_its_best_is_at_an_edge(optimum
     assert scales[5:5 + len(extension)] == pytest.approx(extension)
     assert len(scales) == 5 + len(extension) + 4                      # two refine steps, two scales each
     assert min(tried, key=lambda t: t.objective_kg).price_scale == pytest.approx(expected)
+
+
+def test_the_calibrated_laws_pull_compares_energy_states():
+    """With the ECMS's vehicle tables the landing pull adds to SoC what the car's speed
+    returns at a stop and to the reference what the route model's speed there returns,
+    less what its end speed returns (ecms_core.energy_state_offset); by hand from
+    stop_recovery_soc on small_plan's route (10, 20, 10 m/s at 0, 5, 10 km)."""
+    from phev_ecms.ecms import ECMS
+
+    model = vehicle_model()
+    data = ECMS(model).data
+    per_radian = model.vehicle.wheel_radius / model.vehicle.final_drive_ratio
+    back_10, back_20 = model.stop_recovery_soc([10.0, 20.0])
+    law = SoCReferenceCalibratedLaw(small_plan(), CALIBRATION)
+    # at 5 km at the route's speed, 20 m/s: e = 0.45 + back_20 - back_10 - back_20 - 0.44, gain 2
+    expected = 1.2 * -5.0 - 10.0 * 2.0 * (0.45 - back_10 - 0.44)
+    assert law(100.0, 5000.0, 0.44, motor_speed=20.0 / per_radian, ecms_data=data) == pytest.approx(expected)
+    # at rest on the route's end, on x_f: no pull (the plan's car lands at 10 m/s, the trip at rest)
+    assert law(200.0, 10000.0, 0.30, motor_speed=0.0, ecms_data=data) == pytest.approx(-6.0)
+    # still at 10 m/s there: what the stop will return counts as surplus already, gain 10
+    assert law(300.0, 10000.0, 0.30, motor_speed=10.0 / per_radian, ecms_data=data) == pytest.approx(
+        -6.0 + 10.0 * 10.0 * back_10)
+    assert back_10 > 0.001                                          # a pull worth testing
+    # without the vehicle's tables: the SoC alone (as the paper's laws always are)
+    assert law(400.0, 5000.0, 0.44) == pytest.approx(-6.2)

@@ -125,3 +125,20 @@ def test_the_conduction_term_removes_the_light_load_offset(vehicle, model):
         coefficients = model.motor_coefficients(w)
         assert float(model.motor_torque_at_power(*coefficients, model.motor_power(w, torque))) == pytest.approx(
             torque, abs=1e-6)
+
+
+def test_a_stop_returns_the_braking_energy_less_the_motors_and_cells_losses(vehicle, model):
+    """stop_recovery_soc against an energy balance by hand: braking from 15 m/s at 1 m/s^2
+    (15 s, 112.5 m), the wheels get the kinetic energy less the rolling and drag work; the
+    cells store at most that through the final drive, and the motor and cells lose some."""
+    v0, a = 15.0, 1.0
+    kinetic = 0.5 * (1720 + 4 / 0.3 ** 2) * v0 ** 2
+    rolling = 1720 * GRAVITY * 0.008 * v0 ** 2 / (2 * a)
+    drag = 0.5 * 1.2 * 0.30 * 2.25 * v0 ** 4 / (4 * a)              # integral of v^2 ds, v = v0 - a t
+    at_motor = (kinetic - rolling - drag) * vehicle.final_drive_efficiency
+    stored_soc = at_motor / (vehicle.cells_in_series * model.open_circuit_voltage(0.3) * vehicle.cell_capacity_c)
+    recovered = model.stop_recovery_soc([v0], deceleration=a)[0]
+    assert 0.7 * stored_soc < recovered < stored_soc, (recovered, stored_soc)
+    speeds, table = model.stop_recovery_table()
+    assert table[0] == 0.0 and np.all(np.diff(table[5:]) > 0)       # more speed, more charge back
+    assert np.interp(v0, speeds, table) == pytest.approx(recovered, rel=1e-9)

@@ -8,8 +8,16 @@ over routes and methods of that objective divided by CDCS's mean fuel at x_f on 
 trips (so that every route weighs the same). Nothing rewards tracking; validation trips
 are never driven. Prints every grid point's score and per-route figures, then the best.
 
+``--held-out``: the score is taken on trips the plan was not fitted to, as validation trips
+are: for each route with two or more training trips, each training trip in turn is left
+out, the route model, the plans and their calibration come from the others, and the
+left-out trip is driven with the calibrated law (its objective over CDCS's fuel at x_f on
+it, summed over folds and methods). The in-sample score cannot see the landing: a plan
+fitted to a trip predicts that trip's regeneration and its demand, and every training trip
+lands within the band at every grid point.
+
 Usage: python tools/tune_landing.py [--routes hilly_cd,...] [--kp 2.5,5,10] [--landing-min 500,1000,2000]
-       [--jobs 2]
+       [--jobs 2] [--held-out]
 """
 
 import argparse
@@ -20,13 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from phev_bringup.calibration import CalibrationSettings, calibrate_plan, score_runs
+from phev_bringup.calibration import CALIBRATED_LAW, LANDING_BAND, CalibrationSettings, calibrate_plan, score_runs
 from phev_bringup.library_engine import drive, vehicle_model
 from phev_core.charge_balance import kg_per_unit_soc
 from phev_core.trip_bag import read_trip_bag
 from phev_ecms.equivalence import LAWS, LawSettings
 from phev_plant_sim.plant import PlantConfig
 from phev_planner.methods import PLANNER_METHODS, compute_plan
+from phev_planner.route_model import fit_route
 from phev_planner.scenario_route import fit_scenario_route
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,9 +48,13 @@ def main():
     parser.add_argument('--kp', default='2.5,5,10')
     parser.add_argument('--landing-min', default='500,1000,2000', help='landing_min_m values')
     parser.add_argument('--jobs', type=int, default=2)
+    parser.add_argument('--held-out', action='store_true',
+                        help='score each training trip left out of the fit (routes with >= 2 training trips)')
     args = parser.parse_args()
     model = vehicle_model()
     base = CalibrationSettings.from_config(ROOT / 'phev_bringup' / 'config' / 'calibration.yaml')
+    if args.held_out:
+        return held_out(args, model, base)
     cases = []
     for route in args.routes.split(','):
         scenario, fit = fit_scenario_route(ROOT / 'bags' / route / 'scenario.yaml')
@@ -71,6 +84,54 @@ def main():
               + '; '.join(details), flush=True)
     best = min(rows)
     print(f"\nbest: kp = {best[1]}, landing_min_m = {best[2]} (score {best[0]:.4f}; "
+          f"{np.mean([r[0] for r in rows]):.4f} mean over the grid)")
+    return 0
+
+
+def held_out(args, model, base):
+    folds = []
+    for route in args.routes.split(','):
+        scenario, _ = fit_scenario_route(ROOT / 'bags' / route / 'scenario.yaml', per_trip=False)
+        trips = [read_trip_bag(bag) for bag in scenario.training]
+        if len(trips) < 2:
+            print(f"{route}: {len(trips)} training trip, no fold", flush=True)
+            continue
+        config = PlantConfig(initial_soc=scenario.initial_soc)
+        for left in range(len(trips)):
+            fitted = [trip for q, trip in enumerate(trips) if q != left]
+            fit = fit_route(fitted, scenario.route_id)
+            plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, m)
+                     for m in PLANNER_METHODS}
+            cdcs_law = LAWS['cdcs'].from_plan(plans['detailed'], LawSettings(final_soc=scenario.final_soc))
+            cdcs = drive(model, trips[left], cdcs_law, config, record=False).result
+            cdcs_fuel = score_runs([cdcs], scenario.final_soc, kg_per_unit_soc(plans['detailed'].lambda0))
+            print(f"{route}: {trips[left].name} left out, CDCS fuel at x_f {cdcs_fuel.fuel_at_target_kg:.4f} kg",
+                  flush=True)
+            folds.append((route, scenario, fitted, trips[left], plans, cdcs_fuel.fuel_at_target_kg, config))
+    rows = []
+    for kp, least in itertools.product([float(x) for x in args.kp.split(',')],
+                                       [float(x) for x in args.landing_min.split(',')]):
+        started = time.monotonic()
+        settings = CalibrationSettings(kp=kp, landing_min_m=least, price_scales=base.price_scales,
+                                       refine_steps=base.refine_steps)
+        score, misses, details = 0.0, 0, []
+        for route, scenario, fitted, left, plans, cdcs_fuel, config in folds:
+            for method, plan in plans.items():
+                calibrated, _ = calibrate_plan(model, plan, fitted, scenario.initial_soc, settings, jobs=args.jobs)
+                law = LAWS[CALIBRATED_LAW[method]](calibrated, calibrated.calibration)
+                run = score_runs([drive(model, left, law, config, record=False).result], plan.final_soc,
+                                 kg_per_unit_soc(plan.lambda0))
+                score += run.objective_kg / cdcs_fuel
+                final = run.final_socs[0]
+                misses += abs(final - plan.final_soc) > LANDING_BAND + 1e-9
+                details.append(f"{route}/{left.name}/{method} x{calibrated.calibration.price_scale:.2f} "
+                               f"{(run.fuel_at_target_kg / cdcs_fuel - 1) * 100:+.1f} % end {final:.3f}")
+        rows.append((score, kp, least, misses))
+        print(f"kp {kp:5.1f} landing_min_m {least:6.0f}: held-out score {score:.4f}, {misses} of "
+              f"{len(details)} runs outside x_f +- {LANDING_BAND} ({time.monotonic() - started:.0f} s) | "
+              + '; '.join(details), flush=True)
+    best = min(rows)
+    print(f"\nbest: kp = {best[1]}, landing_min_m = {best[2]} (held-out score {best[0]:.4f}, {best[3]} misses; "
           f"{np.mean([r[0] for r in rows]):.4f} mean over the grid)")
     return 0
 

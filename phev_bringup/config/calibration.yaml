@@ -5,10 +5,11 @@
 # +- each refine step in turn (9 candidates; the best by fuel at x_f plus the landing
 # penalty is kept). A plan whose lambda0 is far off (a detailed plan of a synthetic
 # commuter had -7.8 EUR per unit SoC where the oracle's lambda* is about -5.3) needs the
-# wide coarse grid. kp and landing_min_m: tools/tune_landing.py on the shipped routes'
-# training trips (docs/architecture.md, "Calibrated plans", has the grid and scores).
+# wide coarse grid. kp and landing_min_m: `tools/tune_landing.py --held-out` on the shipped
+# routes' training trips, each left out of the fit in turn and driven with the plan of the
+# others (docs/architecture.md, "Calibrated plans", has the grid and scores).
 calibration:
-  kp: 5.0
+  kp: 10.0
   landing_min_m: 1000.0
   price_scales: [0.6, 0.8, 1.0, 1.2, 1.4]
   refine_steps: [0.1, 0.05]

@@ -46,7 +46,7 @@ class CalibrationSettings:
     """The calibrated laws' gain (EUR per unit SoC per unit SoC error at the route's
     start), the landing gain's least remaining distance, and the price scales tried."""
 
-    kp: float = 5.0
+    kp: float = 10.0
     landing_min_m: float = 1000.0
     price_scales: tuple = (0.6, 0.8, 1.0, 1.2, 1.4)     # the coarse grid
     refine_steps: tuple = (0.1, 0.05)                     # then the best +- each step in turn

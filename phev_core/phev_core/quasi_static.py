@@ -36,6 +36,11 @@ import numpy as np
 from phev_core.components import Battery, Engine, Motor, Table1D, battery_power_limits, cell_current_many
 
 GRAVITY = 9.81
+# a car's usual braking to a stop, for stop_recovery_soc: the 25 stops from above 5 m/s of the
+# real routes' training trips brake at 0.94 m/s^2 (median; 0.69..1.24 from the 10th to the
+# 90th percentile) from the speed the braking starts at to standstill; a stop from 15 m/s
+# returns 0.0044 / 0.0050 SoC at 0.5 / 1.5 m/s^2 (0.0050 at 1)
+STOP_DECELERATION_MPS2 = 1.0
 # Fuel: EN 228 petrol density at 15 C (kg/l), used to turn EUR/l into EUR/kg.
 FUEL_DENSITY_KG_PER_L = 0.745
 FUEL_PRICE_EUR_PER_L = 1.75
@@ -277,6 +282,38 @@ class QuasiStaticModel:
         b0, b1, b2, b3 = self.simplified_coefficients(motor_speed)
         t = np.asarray(motor_torque, float)
         return b0 * t * t + b1 * t + b2 + b3 * np.abs(t)
+
+    def stop_recovery_soc(self, speeds, deceleration=STOP_DECELERATION_MPS2, soc=0.3, dt=0.05):
+        """The SoC a stop from each speed [m/s] returns to the battery: the car braked at a
+        constant ``deceleration`` on a level road, engine off, the motor regenerating what
+        Eq. 1 leaves after drag and rolling resistance, within its torque limits and the
+        cells' charging limit (the friction brakes take the rest), the motor's and the
+        cells' losses of Eqs. 3 and 10 taken (the auxiliaries are not: they draw whether
+        the car brakes or not). The kinetic energy a car carries is charge the battery gets
+        back at its next stop: the calibrated laws weigh it (phev_ecms.ecms_core, the
+        route's energy state)."""
+        v = self.vehicle
+        speed = np.array(speeds, float)
+        recovered = np.zeros_like(speed)
+        while np.any(speed > 0.0):
+            moving = speed > 0.0
+            now = speed[moving]
+            wheel = self.wheel_torque_demand(now, -deceleration, 0.0)
+            motor_speed = now / v.wheel_radius * v.final_drive_ratio
+            t_min, _ = self.motor_torque_limits(motor_speed)
+            motor = np.clip(self.motor_torque_for(wheel, 0.0, 1), t_min, 0.0)
+            power = np.maximum(self.motor_power(motor_speed, motor), self.battery_power_limits(soc)[0])
+            step = np.minimum(dt, now / deceleration)
+            recovered[moving] += -self.cell_current(power, soc) / v.cell_capacity_c * step
+            speed[moving] = np.maximum(now - deceleration * step, 0.0)
+        return recovered
+
+    def stop_recovery_table(self):
+        """stop_recovery_soc on 0..60 m/s in steps of 1 m/s (computed once per model)."""
+        if getattr(self, '_stop_recovery', None) is None:
+            speeds = np.arange(0.0, 61.0)
+            self._stop_recovery = (speeds, self.stop_recovery_soc(speeds))
+        return self._stop_recovery
 
     def scalar(self):
         return ScalarModel(self)

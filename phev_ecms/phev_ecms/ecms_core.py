@@ -25,7 +25,11 @@ MAX_GEARS = 8
  E_A0, E_A1, E_D0, E_D1, E_D2, E_ENGINE_MAX_TORQUE, E_MOTOR_MAX_TORQUE, E_MOTOR_MIN_TORQUE, E_FUEL_ROWS,
  E_D3, E_GEAR_RATIO) = range(28)
 E_GEAR_EFFICIENCY = E_GEAR_RATIO + MAX_GEARS
-E_SLOTS = E_GEAR_EFFICIENCY + MAX_GEARS
+# the car's speed per motor speed (wheel radius / final drive ratio) and the SoC a stop from a
+# speed returns (QuasiStaticModel.stop_recovery_soc), for the calibrated laws' energy state
+E_METRES_PER_MOTOR_RADIAN = E_GEAR_EFFICIENCY + MAX_GEARS
+E_STOP_RECOVERY = E_METRES_PER_MOTOR_RADIAN + 1
+E_SLOTS = E_STOP_RECOVERY + 1
 E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA = range(3)
 ECMS_STATE_SLOTS = 3
 
@@ -34,8 +38,8 @@ LAW_SOC_REFERENCE, LAW_COST_TO_GO, LAW_CDCS, LAW_COST_TO_GO_PI = 0, 1, 2, 3
 # the same arithmetic with a plan's closed-loop calibration (price scale, landing gain)
 LAW_SOC_REFERENCE_CALIBRATED, LAW_COST_TO_GO_CALIBRATED = 4, 5
 (W_KIND, W_KP, W_KI, W_INTEGRAL_LIMIT, W_LAMBDA0, W_FINAL_SOC, W_SWITCH_SOC, W_REFERENCE, W_SLOPE,
- W_LANDING_LENGTH, W_LANDING_MIN, W_GEOMETRY) = range(12)
-W_SLOTS = 12
+ W_LANDING_LENGTH, W_LANDING_MIN, W_GEOMETRY, W_ROUTE_SPEED) = range(13)
+W_SLOTS = 13
 # route position: the last match and the odometer then, whether there was one, and the
 # position of the last call (for the node's log and the tests)
 I_INTEGRAL, I_LAST_TIME, I_HAS_LAST_TIME, I_ROUTE_POSITION, I_MATCH_ODOMETER, I_HAS_MATCH, I_POSITION = range(7)
@@ -85,8 +89,10 @@ def ecms_data(model, step_s, decision_period_s):
                         (E_RESISTANCE, v.cell_resistance), (E_CAPACITY, v.cell_capacity_c),
                         (E_CURRENT_MIN, v.cell_current_min), (E_CURRENT_MAX, v.cell_current_max),
                         (E_SOC_MIN, v.soc_min), (E_SOC_MAX, v.soc_max), (E_AUX, scalar.aux_battery_power),
-                        (E_A0, scalar.a0), (E_A1, scalar.a1)):
+                        (E_A0, scalar.a0), (E_A1, scalar.a1),
+                        (E_METRES_PER_MOTOR_RADIAN, v.wheel_radius / v.final_drive_ratio)):
         flat.set(slot, value)
+    flat.table(E_STOP_RECOVERY, pack_table1(*model.stop_recovery_table()))
     for g in range(MAX_GEARS):
         flat.set(E_GEAR_RATIO + g, v.gear_ratios[g] if g < len(v.gear_ratios) else 0.0)
         flat.set(E_GEAR_EFFICIENCY + g, v.gear_efficiencies[g] if g < len(v.gear_ratios) else 0.0)
@@ -376,13 +382,15 @@ def ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam):
 
 # --- equivalence-factor laws (Eqs. 20-23) ---------------------------------------------------
 def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0.0, switch_soc=0.0,
-             reference=None, slope=None, landing=None, geometry=None):
+             reference=None, slope=None, landing=None, geometry=None, route_speed=None):
     """A law's constants; ``reference`` (positions, SoC) the SoC reference, ``slope``
     (positions, grid0, grid step, rows) dJ/dx on the plan's (z, x) grid; ``landing``
     (route length, least remaining distance) in m: the proportional gain grows as
     length / remaining distance (``landing_gain``), None: a constant gain; ``geometry``
     (positions m, latitudes, longitudes in degrees) the route's polyline, for the route
-    position from the GPS fix (``route_position``), None: the odometer."""
+    position from the GPS fix (``route_position``), None: the odometer; ``route_speed``
+    (positions, speeds m/s) the route model's speed, for the energy state the landing pull
+    compares (``energy_state_offset``), None: the SoC alone."""
     flat = FlatData(W_SLOTS)
     if geometry is None:
         flat.set(W_GEOMETRY, -1.0)
@@ -403,6 +411,10 @@ def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0
         flat.set(W_REFERENCE, -1.0)
     else:
         flat.table(W_REFERENCE, pack_table1(*reference))
+    if route_speed is None:
+        flat.set(W_ROUTE_SPEED, -1.0)
+    else:
+        flat.table(W_ROUTE_SPEED, pack_table1(*route_speed))
     if slope is None:
         flat.set(W_SLOPE, -1.0)
     else:
@@ -518,9 +530,33 @@ def _cost_to_go_slope(law_data, position, soc):
 
 
 @compiled
-def law_value(law_state, law_data, time_s, odometer, latitude, longitude, soc):
+def energy_state_offset(law_data, data, position, motor_speed):
+    """What the landing pull adds to its error reference - SoC so that it compares energy
+    states, not SoCs: the SoC the plan's car would still get back by stopping from the
+    route model's speed at ``position``, less what it gets back from the route's end speed
+    (the plan's car lands on x_f still moving; the trip ends at rest), less what the car
+    gets back by stopping from its own speed (stop_recovery_soc, in ``data``). Why: a
+    car's kinetic energy is charge the battery gets back at its next stop (0.005 SoC from
+    15 m/s). Without it the pull takes the charge a stop has just returned for a surplus,
+    and misses the stop after the route's end: a trip that parks 200 m past the end of its
+    route's geometry, where the law's position holds, reached it on its reference at 16 m/s
+    and ended at 0.310. 0 without the route's speed or the vehicle's table."""
+    speeds = int(law_data[W_ROUTE_SPEED])
+    recovery = int(data[E_STOP_RECOVERY])
+    if speeds < 0 or recovery < 0:
+        return 0.0
+    route_end = law_data[speeds + 1 + int(law_data[speeds]) - 1]
+    planned = table1(data, recovery, table1(law_data, speeds, position))
+    at_end = table1(data, recovery, table1(law_data, speeds, route_end))
+    own = table1(data, recovery, abs(motor_speed) * data[E_METRES_PER_MOTOR_RADIAN])
+    return planned - at_end - own
+
+
+@compiled
+def law_value(law_state, law_data, data, time_s, odometer, latitude, longitude, motor_speed, soc):
     """lambda [EUR per unit SoC] of the law in ``law_data`` (equivalence.py's docstring), at
-    the car's route position (``route_position``)."""
+    the car's route position (``route_position``); ``data`` the ECMS's (ecms_data), whose
+    vehicle tables the calibrated laws' energy state reads."""
     position = route_position(law_state, law_data, odometer, latitude, longitude)
     kind = int(law_data[W_KIND])
     if kind == LAW_CDCS:
@@ -531,18 +567,20 @@ def law_value(law_state, law_data, time_s, odometer, latitude, longitude, soc):
         return min(law_data[W_LAMBDA0] - _pi(law_state, law_data, time_s, law_data[W_FINAL_SOC] - soc, position), 0.0)
     if kind == LAW_SOC_REFERENCE or kind == LAW_SOC_REFERENCE_CALIBRATED:
         reference = table1(law_data, int(law_data[W_REFERENCE]), position)
-        return min(law_data[W_LAMBDA0] - _pi(law_state, law_data, time_s, reference - soc, position), 0.0)
+        error = reference + energy_state_offset(law_data, data, position, motor_speed) - soc
+        return min(law_data[W_LAMBDA0] - _pi(law_state, law_data, time_s, error, position), 0.0)
     slope = _cost_to_go_slope(law_data, position, soc)
     if kind == LAW_COST_TO_GO:
         return slope
     reference = table1(law_data, int(law_data[W_REFERENCE]), position)
-    return min(slope - _pi(law_state, law_data, time_s, reference - soc, position), 0.0)
+    error = reference + energy_state_offset(law_data, data, position, motor_speed) - soc
+    return min(slope - _pi(law_state, law_data, time_s, error, position), 0.0)
 
 
 @compiled_with(CONTROLLER_SIGNATURE)
 def ecms_controller(state, data, law_state, law_data, time_s, position, latitude, longitude, demand, motor_speed,
                     gear, soc):
     """Law + split for one step (the compiled EcmsController)."""
-    lam = law_value(law_state, law_data, time_s, position, latitude, longitude, soc)
+    lam = law_value(law_state, law_data, data, time_s, position, latitude, longitude, motor_speed, soc)
     state[E_LAST_LAMBDA] = lam
     return ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam)

@@ -51,15 +51,22 @@ from phev_core.compiled import table1
 from phev_ecms import ecms_core as core
 
 
+NO_VEHICLE = np.full(core.E_SLOTS, -1.0)      # ECMS data with no vehicle tables
+
+
 class CompiledLaw:
     """A law as (data, state) arrays for ``ecms_core.law_value``."""
 
     needs_calibration = False      # follows a plan's closed-loop calibration (refused without one)
 
-    def __call__(self, time_s, position, soc, latitude=math.nan, longitude=math.nan):
-        """lambda at odometer ``position``; with a GPS fix, at its route position."""
-        return core.law_value(self.law_state, self.law_data, float(time_s), float(position), float(latitude),
-                              float(longitude), float(soc))
+    def __call__(self, time_s, position, soc, latitude=math.nan, longitude=math.nan, motor_speed=0.0,
+                 ecms_data=None):
+        """lambda at odometer ``position``; with a GPS fix, at its route position; with the
+        ECMS's data (ecms_core.ecms_data) and the motor's speed, the calibrated laws' energy
+        state (ecms_core.energy_state_offset; without: the SoC alone)."""
+        return core.law_value(self.law_state, self.law_data, NO_VEHICLE if ecms_data is None else ecms_data,
+                              float(time_s), float(position), float(latitude), float(longitude), float(motor_speed),
+                              float(soc))
 
     def _compile(self, route=None, **data):
         """The law's arrays; ``route`` (the plan's RouteModel) lends its geometry, so that
@@ -191,7 +198,10 @@ class SoCReferenceCalibratedLaw(CompiledLaw):
     """Eqs. 20-21 with the plan's closed-loop calibration (phev_bringup.calibration): lambda0
     times the calibrated price scale, and a proportional pull to the reference whose gain
     grows as the route's remaining distance shrinks (ecms_core.landing_gain): the plan's
-    price decides early, the feedback lands the trip on x_f. No integral term."""
+    price decides early, the feedback lands the trip on x_f. No integral term. The pull
+    compares energy states: SoC plus what the car's speed returns at its next stop,
+    against the reference plus what the route model's speed there returns
+    (ecms_core.energy_state_offset)."""
 
     name = 'soc_reference_calibrated'
     strategy_id = 4                # PowertrainCommand.STRATEGY_SOC_REFERENCE_CALIBRATED
@@ -206,7 +216,8 @@ class SoCReferenceCalibratedLaw(CompiledLaw):
         self.lambda0 = float(calibration.price_scale * plan.lambda0)
         self._compile(plan.route, kp=calibration.kp, lambda0=self.lambda0,
                       reference=(plan.route.boundaries_m, plan.soc_reference),
-                      landing=(float(plan.route.boundaries_m[-1]), calibration.landing_min_m))
+                      landing=(float(plan.route.boundaries_m[-1]), calibration.landing_min_m),
+                      route_speed=(plan.route.boundaries_m, plan.route.boundary_speed))
 
 
 class CostToGoCalibratedLaw(CostToGoLaw):
@@ -248,7 +259,8 @@ class CostToGoCalibratedLaw(CostToGoLaw):
         positions, grid0, step, slope = data['slope']
         return dict(slope=(positions, grid0, step, c.price_scale * slope), kp=c.kp,
                     reference=(plan.route.boundaries_m, plan.soc_reference),
-                    landing=(float(plan.route.boundaries_m[-1]), c.landing_min_m))
+                    landing=(float(plan.route.boundaries_m[-1]), c.landing_min_m),
+                    route_speed=(plan.route.boundaries_m, plan.route.boundary_speed))
 
 
 LAWS = {law.name: law for law in (SoCReferenceLaw, CostToGoLaw, CDCSLaw, CostToGoPILaw, SoCReferenceCalibratedLaw,
