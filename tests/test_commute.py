@@ -55,7 +55,14 @@ def test_all_eight_strategies_run_and_are_recorded(commute_run):
     for method in ('detailed', 'simplified', 'dp'):
         assert f'calibrated {method} on 3 training trips: price scale' in stdout
         scores = (out / 'plans' / f'{method}_calibration.csv').read_text().splitlines()
-        assert scores[0].startswith('price_scale,fuel_at_x_f_kg') and len(scores) == 1 + 1 + 5 + 4     # grid, refined
+        assert scores[0].startswith('price_scale,fuel_at_x_f_kg')
+        scales = [float(row.split(',')[0]) for row in scores[1:]]
+        # the paper's law (0), the coarse grid, a step beyond each edge its best reached, then +-0.1, +-0.05
+        assert scales[:6] == [0.0, 0.6, 0.8, 1.0, 1.2, 1.4], scales
+        beyond = scales[6:-4]
+        assert all(abs(b - a) == pytest.approx(0.2) for a, b in zip([1.4] + beyond, beyond)) or \
+            all(abs(b - a) == pytest.approx(0.2) for a, b in zip([0.6] + beyond, beyond)), scales
+        assert len(scales) == 6 + len(beyond) + 4
     for name in runs:
         info, topics = decoded(out / 'runs' / name)
         counts = {t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']}
