@@ -54,23 +54,31 @@ def main():
     model = vehicle_model()
     base = CalibrationSettings.from_config(ROOT / 'phev_bringup' / 'config' / 'calibration.yaml')
     if args.held_out:
-        return held_out(args, model, base)
+        return search_grid(args, base, 'held-out score', held_out_folds(args, model))
+    return search_grid(args, base, 'score', in_sample_cases(args, model))
+
+
+def cdcs_fuel_at_target(model, plan, trips, scenario, config):
+    """CDCS's mean fuel at x_f on ``trips`` (the score's denominator)."""
+    law = lambda: LAWS['cdcs'].from_plan(plan, LawSettings(final_soc=scenario.final_soc))
+    runs = [drive(model, trip, law(), config, record=False).result for trip in trips]
+    return score_runs(runs, scenario.final_soc, kg_per_unit_soc(plan.lambda0)).fuel_at_target_kg
+
+
+def in_sample_cases(args, model):
+    """Per route, the plans of all its training trips, scored by their calibration's own
+    objective on those trips: settings -> (score, details)."""
     cases = []
     for route in args.routes.split(','):
         scenario, fit = fit_scenario_route(ROOT / 'bags' / route / 'scenario.yaml')
         trips = [read_trip_bag(bag) for bag in scenario.training]
         plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, m) for m in PLANNER_METHODS}
         config = PlantConfig(initial_soc=scenario.initial_soc)
-        cdcs_law = lambda: LAWS['cdcs'].from_plan(plans['detailed'], LawSettings(final_soc=scenario.final_soc))
-        cdcs = score_runs([drive(model, trip, cdcs_law(), config, record=False).result for trip in trips],
-                          scenario.final_soc, kg_per_unit_soc(plans['detailed'].lambda0))
-        print(f"{route}: {len(trips)} training trips, CDCS fuel at x_f {cdcs.fuel_at_target_kg:.4f} kg", flush=True)
-        cases.append((route, scenario, trips, plans, cdcs.fuel_at_target_kg))
-    rows = []
-    for kp, least in itertools.product([float(x) for x in args.kp.split(',')],
-                                       [float(x) for x in args.landing_min.split(',')]):
-        started = time.monotonic()
-        settings = CalibrationSettings(kp=kp, landing_min_m=least, price_scales=base.price_scales)
+        cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], trips, scenario, config)
+        print(f"{route}: {len(trips)} training trips, CDCS fuel at x_f {cdcs_fuel:.4f} kg", flush=True)
+        cases.append((route, scenario, trips, plans, cdcs_fuel))
+
+    def score_point(settings):
         score, details = 0.0, []
         for route, scenario, trips, plans, cdcs_fuel in cases:
             for method, plan in plans.items():
@@ -79,16 +87,13 @@ def main():
                 score += best.objective_kg / cdcs_fuel
                 details.append(f"{route}/{method} x{best.price_scale:.2f} {(best.fuel_at_target_kg / cdcs_fuel - 1) * 100:+.1f} % "
                                f"end {min(best.final_socs):.3f}..{max(best.final_socs):.3f}")
-        rows.append((score, kp, least))
-        print(f"kp {kp:5.1f} landing_min_m {least:6.0f}: score {score:.4f} ({time.monotonic() - started:.0f} s) | "
-              + '; '.join(details), flush=True)
-    best = min(rows)
-    print(f"\nbest: kp = {best[1]}, landing_min_m = {best[2]} (score {best[0]:.4f}; "
-          f"{np.mean([r[0] for r in rows]):.4f} mean over the grid)")
-    return 0
+        return score, '', '', details
+    return score_point
 
 
-def held_out(args, model, base):
+def held_out_folds(args, model):
+    """Per route with two or more training trips, each left out in turn: the plans of the
+    others, calibrated on them, driven on the one left out: settings -> (score, details)."""
     folds = []
     for route in args.routes.split(','):
         scenario, _ = fit_scenario_route(ROOT / 'bags' / route / 'scenario.yaml', per_trip=False)
@@ -102,18 +107,11 @@ def held_out(args, model, base):
             fit = fit_route(fitted, scenario.route_id)
             plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, m)
                      for m in PLANNER_METHODS}
-            cdcs_law = LAWS['cdcs'].from_plan(plans['detailed'], LawSettings(final_soc=scenario.final_soc))
-            cdcs = drive(model, trips[left], cdcs_law, config, record=False).result
-            cdcs_fuel = score_runs([cdcs], scenario.final_soc, kg_per_unit_soc(plans['detailed'].lambda0))
-            print(f"{route}: {trips[left].name} left out, CDCS fuel at x_f {cdcs_fuel.fuel_at_target_kg:.4f} kg",
-                  flush=True)
-            folds.append((route, scenario, fitted, trips[left], plans, cdcs_fuel.fuel_at_target_kg, config))
-    rows = []
-    for kp, least in itertools.product([float(x) for x in args.kp.split(',')],
-                                       [float(x) for x in args.landing_min.split(',')]):
-        started = time.monotonic()
-        settings = CalibrationSettings(kp=kp, landing_min_m=least, price_scales=base.price_scales,
-                                       refine_steps=base.refine_steps)
+            cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], [trips[left]], scenario, config)
+            print(f"{route}: {trips[left].name} left out, CDCS fuel at x_f {cdcs_fuel:.4f} kg", flush=True)
+            folds.append((route, scenario, fitted, trips[left], plans, cdcs_fuel, config))
+
+    def score_point(settings):
         score, misses, details = 0.0, 0, []
         for route, scenario, fitted, left, plans, cdcs_fuel, config in folds:
             for method, plan in plans.items():
@@ -126,12 +124,26 @@ def held_out(args, model, base):
                 misses += abs(final - plan.final_soc) > LANDING_BAND + 1e-9
                 details.append(f"{route}/{left.name}/{method} x{calibrated.calibration.price_scale:.2f} "
                                f"{(run.fuel_at_target_kg / cdcs_fuel - 1) * 100:+.1f} % end {final:.3f}")
-        rows.append((score, kp, least, misses))
-        print(f"kp {kp:5.1f} landing_min_m {least:6.0f}: held-out score {score:.4f}, {misses} of "
-              f"{len(details)} runs outside x_f +- {LANDING_BAND} ({time.monotonic() - started:.0f} s) | "
+        return (score, f", {misses} of {len(details)} runs outside x_f +- {LANDING_BAND}", f", {misses} misses",
+                details)
+    return score_point
+
+
+def search_grid(args, base, label, score_point):
+    """Every (kp, landing_min_m) of the grid scored by ``score_point(settings)`` -> (score,
+    note on the point, note on the best, per-plan details); prints each and the best."""
+    rows = []
+    for kp, least in itertools.product([float(x) for x in args.kp.split(',')],
+                                       [float(x) for x in args.landing_min.split(',')]):
+        started = time.monotonic()
+        settings = CalibrationSettings(kp=kp, landing_min_m=least, price_scales=base.price_scales,
+                                       refine_steps=base.refine_steps)
+        score, note, best_note, details = score_point(settings)
+        rows.append((score, kp, least, best_note))
+        print(f"kp {kp:5.1f} landing_min_m {least:6.0f}: {label} {score:.4f}{note} ({time.monotonic() - started:.0f} s) | "
               + '; '.join(details), flush=True)
     best = min(rows)
-    print(f"\nbest: kp = {best[1]}, landing_min_m = {best[2]} (held-out score {best[0]:.4f}, {best[3]} misses; "
+    print(f"\nbest: kp = {best[1]}, landing_min_m = {best[2]} ({label} {best[0]:.4f}{best[3]}; "
           f"{np.mean([r[0] for r in rows]):.4f} mean over the grid)")
     return 0
 
