@@ -162,6 +162,7 @@ class QuasiStaticModel:
         self.report = report
         self.gear_ratios = np.asarray(vehicle.gear_ratios)
         self.gear_efficiencies = np.asarray(vehicle.gear_efficiencies)
+        self._stop_recovery = None           # stop_recovery_table, computed on first use
 
     # --- Eq. 1 and kinematics ---------------------------------------------------------
     def wheel_torque_demand(self, speed, acceleration, grade):
@@ -295,6 +296,7 @@ class QuasiStaticModel:
         v = self.vehicle
         speed = np.array(speeds, float)
         recovered = np.zeros_like(speed)
+        charging_limit = self.battery_power_limits(soc)[0]
         while np.any(speed > 0.0):
             moving = speed > 0.0
             now = speed[moving]
@@ -302,7 +304,7 @@ class QuasiStaticModel:
             motor_speed = now / v.wheel_radius * v.final_drive_ratio
             t_min, _ = self.motor_torque_limits(motor_speed)
             motor = np.clip(self.motor_torque_for(wheel, 0.0, 1), t_min, 0.0)
-            power = np.maximum(self.motor_power(motor_speed, motor), self.battery_power_limits(soc)[0])
+            power = np.maximum(self.motor_power(motor_speed, motor), charging_limit)
             step = np.minimum(dt, now / deceleration)
             recovered[moving] += -self.cell_current(power, soc) / v.cell_capacity_c * step
             speed[moving] = np.maximum(now - deceleration * step, 0.0)
@@ -310,7 +312,7 @@ class QuasiStaticModel:
 
     def stop_recovery_table(self):
         """stop_recovery_soc on 0..60 m/s in steps of 1 m/s (computed once per model)."""
-        if getattr(self, '_stop_recovery', None) is None:
+        if self._stop_recovery is None:
             speeds = np.arange(0.0, 61.0)
             self._stop_recovery = (speeds, self.stop_recovery_soc(speeds))
         return self._stop_recovery

@@ -545,9 +545,9 @@ def energy_state_offset(law_data, data, position, motor_speed):
     recovery = int(data[E_STOP_RECOVERY])
     if speeds < 0 or recovery < 0:
         return 0.0
-    route_end = law_data[speeds + 1 + int(law_data[speeds]) - 1]
+    end_speed = law_data[speeds + 2 * int(law_data[speeds])]        # the speed table's last value
     planned = table1(data, recovery, table1(law_data, speeds, position))
-    at_end = table1(data, recovery, table1(law_data, speeds, route_end))
+    at_end = table1(data, recovery, end_speed)
     own = table1(data, recovery, abs(motor_speed) * data[E_METRES_PER_MOTOR_RADIAN])
     return planned - at_end - own
 
