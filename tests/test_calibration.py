@@ -85,7 +85,7 @@ def test_the_calibration_on_the_training_trips_lowers_fuel_at_x_f_and_lands():
     scenario, fit = fit_scenario_route(BAGS / 'hilly_cd' / 'scenario.yaml')
     trips = [read_trip_bag(bag) for bag in scenario.training]
     plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, 'detailed')
-    settings = CalibrationSettings(price_scales=(1.0, 1.1, 1.2), refine_steps=(0.05,))
+    settings = CalibrationSettings(price_scales=(1.0, 1.1, 1.2), refine_steps=(0.05,), kp_factors=())
     calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings)
     c = calibrated.calibration
     scales = [t.price_scale for t in trials]
@@ -146,13 +146,17 @@ def test_calibrate_rewrites_plans_of_plan_with_their_calibration(tmp_path):
     assert 'calibrated detailed on 3 training trips: price scale' in done.stdout
     # the paper's law, the grid, then (a grid of two always has its best at an edge) a step
     # of 0.15 outward at a time while the best is the outermost: the kept scale is the least objective
+    # (rows at a stiffer kp come after, if the best at kp 5 leaves a training trip outside the band)
     rows = [line.split(',') for line in
             (plan_bag.parent / f'{plan_bag.name}_calibration.csv').read_text().splitlines()[1:]]
-    scales = [float(row[0]) for row in rows]
+    at_kp = [row for row in rows[1:] if float(row[4]) == 5.0]
+    scales = [float(row[0]) for row in rows[:1] + at_kp]
     assert scales[:3] == [0.0, 1.0, 1.15] and len(scales) >= 4 and scales[3] in (0.85, 1.3)
+    assert float(rows[0][4]) == 600.0 and all(float(row[4]) in (5.0, 10.0, 20.0) for row in rows[1:])
+    best_at_kp = min(at_kp, key=lambda row: float(row[2]))
+    assert float(best_at_kp[0]) not in (min(scales[1:]), max(scales[1:]))     # the search stopped past its best
     best = min(rows[1:], key=lambda row: float(row[2]))
-    assert calibration.price_scale == pytest.approx(float(best[0]))
-    assert float(best[0]) not in (min(scales[1:]), max(scales[1:]))     # the search stopped past its best
+    assert calibration.price_scale == pytest.approx(float(best[0])) and calibration.kp == float(best[4])
     other = subprocess.run([prefix('phev_bringup', 'calibrate'), '--scenario', str(BAGS / 'hilly_dc' / 'scenario.yaml'),
                             str(plan_bag)], capture_output=True, text=True, timeout=120)
     assert other.returncode == 2 and "route_id = 'hilly_cd': the scenario is of route 'hilly_dc'" in other.stderr
@@ -183,6 +187,59 @@ def test_the_scale_search_goes_past_the_grid_when_its_best_is_at_an_edge(optimum
     assert scales[5:5 + len(extension)] == pytest.approx(extension)
     assert len(scales) == 5 + len(extension) + 4                      # two refine steps, two scales each
     assert min(tried, key=lambda t: t.objective_kg).price_scale == pytest.approx(expected)
+
+
+def test_the_gain_is_raised_while_the_best_scale_leaves_a_training_trip_outside_the_band():
+    """search_gains on a hand-made objective: at kp 10 every scale ends 0.004 outside the
+    band, at kp 20 none does and the best scale is 0.1 higher; the search tries kp 20 around
+    the best scale at kp 10 (+- 0.2: twice the largest refine step), refines it, and does not
+    go on to kp 40 once a pair lands."""
+    from phev_bringup.calibration import TrialScore, search_gains
+
+    def search(lands_from_kp):
+        tried = []
+
+        def trial(scale, kp):
+            if scale <= 0 or any(abs(t.price_scale - scale) < 1e-9 and t.kp == kp for t in tried):
+                return
+            outside = 0.004 if kp < lands_from_kp else 0.0
+            fuel = 0.1 + abs(scale - (1.2 if kp < 20.0 else 1.3))
+            tried.append(TrialScore(scale, fuel, fuel + LANDING_PENALTY_KG_PER_SOC * outside, (), kp, outside))
+
+        search_gains(trial, lambda: tried, CalibrationSettings())
+        return tried
+
+    tried = search(lands_from_kp=20.0)
+    assert {t.kp for t in tried} == {10.0, 20.0}
+    stiffer = [t.price_scale for t in tried if t.kp == 20.0]
+    assert stiffer[:3] == pytest.approx([1.0, 1.2, 1.4])               # around 1.2, the best at kp 10
+    best = min(tried, key=lambda t: t.objective_kg)
+    assert best.kp == 20.0 and best.price_scale == pytest.approx(1.3)
+    # a plan that lands at kp 10 keeps it: nothing is tried at a stiffer gain
+    assert {t.kp for t in search(lands_from_kp=0.0)} == {10.0}
+
+
+def test_a_plan_whose_pull_cannot_land_it_is_calibrated_with_a_stiffer_one():
+    """The user's case (a fleet commuter's plan that no price scale lands): hilly_cd's
+    detailed plan with a pull of kp 0.5, too weak to land its training trips at any scale of
+    the grid, is searched again at kp 2 (factor 4) and kept there; the calibrated law, driven
+    again, lands every training trip within x_f +- 0.005."""
+    from phev_planner.methods import compute_plan
+    from phev_planner.scenario_route import fit_scenario_route
+
+    model = vehicle_model()
+    scenario, fit = fit_scenario_route(BAGS / 'hilly_cd' / 'scenario.yaml')
+    trips = [read_trip_bag(bag) for bag in scenario.training]
+    plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, 'detailed')
+    settings = CalibrationSettings(kp=0.5, price_scales=(1.0, 1.1, 1.2), refine_steps=(0.05,), kp_factors=(4.0,))
+    calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings)
+    weak = [t for t in trials[1:] if t.kp == 0.5]
+    assert weak and all(any(abs(x - scenario.final_soc) > LANDING_BAND for x in t.final_socs) for t in weak)
+    assert calibrated.calibration.kp == 2.0
+    config = PlantConfig(initial_soc=scenario.initial_soc)
+    finals = [drive(model, trip, LAWS['soc_reference_calibrated'].from_plan(calibrated, None), config,
+                    record=False).result.final_soc for trip in trips]
+    assert all(abs(x - scenario.final_soc) <= LANDING_BAND for x in finals), finals
 
 
 def test_the_calibrated_laws_pull_compares_energy_states():

@@ -7,9 +7,13 @@
 # commuter had -7.8 EUR per unit SoC where the oracle's lambda* is about -5.3) needs the
 # wide coarse grid. kp and landing_min_m: `tools/tune_landing.py --held-out` on the shipped
 # routes' training trips, each left out of the fit in turn and driven with the plan of the
-# others (docs/architecture.md, "Calibrated plans", has the grid and scores).
+# others (docs/architecture.md, "Calibrated plans", has the grid and scores). kp_factors: while
+# the best pair so far leaves a training trip outside x_f +- 0.005, the search is run again
+# around its scale with kp times the next factor (a plan whose price is far off, such as a
+# fleet commuter's at -1.10 EUR per unit SoC, lands at no scale with kp 10).
 calibration:
   kp: 10.0
   landing_min_m: 1000.0
   price_scales: [0.6, 0.8, 1.0, 1.2, 1.4]
   refine_steps: [0.1, 0.05]
+  kp_factors: [2.0, 4.0]

@@ -15,7 +15,12 @@ The calibration chooses the scale from a coarse grid (extended while its best is
 its best (search_scales), each candidate driven on every training
 trip through the closed loop the runs use (phev_bringup.library_engine.drive); the gain
 and its least distance are the project's (config/calibration.yaml, tuned on the shipped
-routes' training trips with tools/tune_landing.py). Objective, the honest one: the mean
+routes' training trips with tools/tune_landing.py). A plan whose best scale still leaves
+a training trip outside x_f +- 0.005 is searched again with the gain times each of
+``kp_factors`` in turn, around that best scale, until one lands (search_gains): no scale
+lands a plan whose price is far off (a fleet commuter's detailed plan priced charge at
+-1.10 EUR per unit SoC and ended its training trips 0.284-0.294 at every scale tried),
+and one gain tuned over the shipped routes does not suit it. Objective, the honest one: the mean
 fuel at x_f (charge-corrected at the plan's lambda0, within x_f +- 0.005 only) plus
 LANDING_PENALTY_KG_PER_SOC for every unit of SoC a trip ends outside that band; nothing
 rewards tracking. The paper's
@@ -50,6 +55,7 @@ class CalibrationSettings:
     landing_min_m: float = 1000.0
     price_scales: tuple = (0.6, 0.8, 1.0, 1.2, 1.4)     # the coarse grid
     refine_steps: tuple = (0.1, 0.05)                     # then the best +- each step in turn
+    kp_factors: tuple = (2.0, 4.0)                        # while the best leaves a trip outside the band
 
     @classmethod
     def from_config(cls, path=None):
@@ -68,12 +74,14 @@ class CalibrationSettings:
             settings = cls(kp=float(values.get('kp', cls.kp)),
                            landing_min_m=float(values.get('landing_min_m', cls.landing_min_m)),
                            price_scales=tuple(float(x) for x in values.get('price_scales', cls.price_scales)),
-                           refine_steps=tuple(float(x) for x in values.get('refine_steps', cls.refine_steps)))
+                           refine_steps=tuple(float(x) for x in values.get('refine_steps', cls.refine_steps)),
+                           kp_factors=tuple(float(x) for x in values.get('kp_factors', cls.kp_factors)))
         except (TypeError, ValueError) as error:
             raise InputError(path, 'calibration', values, f"expected numbers ({error})") from None
         if settings.kp < 0 or settings.landing_min_m <= 0 or not settings.price_scales or \
-                min(settings.price_scales) <= 0:
-            raise InputError(path, 'calibration', values, 'expected kp >= 0, landing_min_m > 0, price_scales > 0')
+                min(settings.price_scales) <= 0 or any(not factor > 1.0 for factor in settings.kp_factors):
+            raise InputError(path, 'calibration', values,
+                             'expected kp >= 0, landing_min_m > 0, price_scales > 0, kp_factors > 1')
         return settings
 
 
@@ -85,9 +93,11 @@ class TrialScore:
     fuel_at_target_kg: float
     objective_kg: float
     final_socs: tuple
+    kp: float = 0.0
+    outside_soc: float = 0.0        # mean SoC beyond x_f +- LANDING_BAND over the trips
 
 
-def score_runs(results, final_soc, kg_per_soc, price_scale=1.0):
+def score_runs(results, final_soc, kg_per_soc, price_scale=1.0, kp=0.0):
     """The calibration's objective over some trips. Fuel at x_f, with the charge correction
     taken only within the landing band: a trip ending outside it is corrected to the
     band's edge and pays LANDING_PENALTY_KG_PER_SOC per unit SoC beyond, so a plan that
@@ -99,7 +109,7 @@ def score_runs(results, final_soc, kg_per_soc, price_scale=1.0):
     outside = [abs(r.final_soc - x) for r, x in zip(results, edge)]
     return TrialScore(price_scale, float(np.mean(fuel)),
                       float(np.mean(banded) + LANDING_PENALTY_KG_PER_SOC * np.mean(outside)),
-                      tuple(round(float(r.final_soc), 4) for r in results))
+                      tuple(round(float(r.final_soc), 4) for r in results), kp, float(np.mean(outside)))
 
 
 MAX_PRICE_SCALE = 4.0
@@ -131,6 +141,26 @@ def search_scales(trial, tried, settings):
         trial(round(centre + step, 6))
 
 
+def search_gains(trial, tried, settings):
+    """The (price scale, kp) pairs to try: search_scales at ``settings.kp``; then, while the
+    best so far leaves a training trip outside the band (outside_soc > 0), search_scales
+    again at kp times the next of ``kp_factors``, its coarse grid the best scale so far
+    +- its refine steps' largest, twice (a stiffer pull moves the best scale less than
+    the grid's width). ``trial(scale, kp)`` scores a pair (once), ``tried()`` gives every
+    TrialScore so far."""
+    search_scales(lambda scale: trial(scale, settings.kp),
+                  lambda: [t for t in tried() if t.kp == settings.kp], settings)
+    step = 2 * max(settings.refine_steps, default=0.1)
+    for factor in settings.kp_factors:
+        best = min(tried(), key=lambda t: t.objective_kg)
+        if best.outside_soc <= 0.0:
+            break
+        kp = settings.kp * factor
+        around = tuple(round(best.price_scale + k * step, 6) for k in (-1, 0, 1) if best.price_scale + k * step > 1e-9)
+        search_scales(lambda scale: trial(scale, kp), lambda: [t for t in tried() if t.kp == kp],
+                      replace(settings, price_scales=around))
+
+
 def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings(), paper_settings=None,
                    jobs=2, decision_period_s=2.0, log=None):
     """The plan with its calibration (``Plan.calibration``) on ``trips`` (the training
@@ -153,23 +183,25 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
                                                     record=False).result, trips))
 
         paper = score_runs(results_of(lambda: LAWS[PAPER_LAW[plan.method]].from_plan(plan, paper_settings)),
-                           plan.final_soc, kg_per_soc, price_scale=0.0)
+                           plan.final_soc, kg_per_soc, price_scale=0.0, kp=paper_settings.kp)
         trials = []
 
-        def trial(scale):
-            if any(abs(t.price_scale - scale) < 1e-9 for t in trials) or scale <= 0.0:
+        def trial(scale, kp):
+            scale = float(scale)
+            if scale <= 0.0 or any(abs(t.price_scale - scale) < 1e-9 and t.kp == kp for t in trials):
                 return
-            calibration = PlanCalibration(len(trips), scale, settings.kp, settings.landing_min_m, 0.0, 0.0, 0.0, 0.0)
+            calibration = PlanCalibration(len(trips), scale, kp, settings.landing_min_m, 0.0, 0.0, 0.0, 0.0)
             trials.append(score_runs(results_of(lambda: law_class(plan, calibration)), plan.final_soc, kg_per_soc,
-                                     scale))
+                                     scale, kp))
             if log:
-                log(f"    price scale {scale:.3f}: fuel at x_f {trials[-1].fuel_at_target_kg:.4f} kg, objective "
-                    f"{trials[-1].objective_kg:.4f} kg, final SoC {', '.join(f'{x:.3f}' for x in trials[-1].final_socs)}")
+                log(f"    price scale {scale:.3f}, kp {kp:g}: fuel at x_f {trials[-1].fuel_at_target_kg:.4f} kg, "
+                    f"objective {trials[-1].objective_kg:.4f} kg, final SoC "
+                    f"{', '.join(f'{x:.3f}' for x in trials[-1].final_socs)}")
 
-        search_scales(trial, lambda: trials, settings)
+        search_gains(trial, lambda: trials, settings)
     best = min(trials, key=lambda t: t.objective_kg)
     calibration = PlanCalibration(
-        trips=len(trips), price_scale=best.price_scale, kp=settings.kp, landing_min_m=settings.landing_min_m,
+        trips=len(trips), price_scale=best.price_scale, kp=best.kp, landing_min_m=settings.landing_min_m,
         fuel_before_kg=paper.fuel_at_target_kg, fuel_after_kg=best.fuel_at_target_kg,
         final_soc_before=float(np.mean(paper.final_socs)), final_soc_after=float(np.mean(best.final_socs)))
     return replace(plan, calibration=calibration), [paper] + trials
@@ -188,9 +220,10 @@ def calibration_line(plan):
 
 
 def write_calibration_scores(path, trials):
-    """The calibration's grid and scores: one row per price scale (0: the paper's law)."""
+    """The calibration's grid and scores: one row per price scale and gain (scale 0: the
+    paper's law, with its own kp)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    lines = ['price_scale,fuel_at_x_f_kg,objective_kg,final_socs']
+    lines = ['price_scale,fuel_at_x_f_kg,objective_kg,final_socs,kp']
     lines += [f"{t.price_scale:.4f},{t.fuel_at_target_kg:.5f},{t.objective_kg:.5f},"
-              f"{' '.join(f'{x:.4f}' for x in t.final_socs)}" for t in trials]
+              f"{' '.join(f'{x:.4f}' for x in t.final_socs)},{t.kp:g}" for t in trials]
     path.write_text('\n'.join(lines) + '\n')
