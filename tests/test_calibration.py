@@ -5,6 +5,7 @@ hilly_cd training trips: it picks the scale of least objective, and the law it y
 burns less fuel at x_f than the paper's law on the same plan while landing on x_f."""
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from phev_bringup.calibration import (LANDING_BAND, LANDING_PENALTY_KG_PER_SOC, 
 from phev_bringup.library_engine import drive, vehicle_model
 from phev_core.charge_balance import fuel_at_target, kg_per_unit_soc
 from phev_core.errors import InputError
-from phev_core.plan import Plan, PlanCalibration, load_plan, plan_from_msg
+from phev_core.plan import Plan, PlanCalibration, load_plan, plan_from_msg, validate_plan
 from phev_core.route_model import RouteModel
 from phev_core.trip_bag import read_trip_bag
 from phev_ecms import ecms_core as core
@@ -50,6 +51,63 @@ def test_the_calibrated_soc_reference_law_by_hand():
     assert law(300.0, 9000.0, 0.32) == pytest.approx(-7.0)        # the integral is not used
 
 
+def test_the_calibrated_laws_pull_to_the_calibrations_reference_and_the_paper_law_to_the_plans():
+    """A calibration carrying a reference (the plan's blended with the training trips'
+    hindsight trajectory): the calibrated laws pull to it, the paper's law on the same plan
+    still to the plan's own; by hand at 5 km (gain 2)."""
+    from phev_ecms.equivalence import LawSettings
+
+    calibration = replace(CALIBRATION, soc_reference=(0.6, 0.5, 0.3))
+    plan = small_plan(calibration)
+    # reference 0.5 (not the plan's 0.45), SoC 0.44: lambda = 1.2 x -5 - 10 x 2 x 0.06 = -7.2
+    assert SoCReferenceCalibratedLaw(plan, calibration)(100.0, 5000.0, 0.44) == pytest.approx(-7.2)
+    paper = LAWS['soc_reference'].from_plan(plan, LawSettings(kp=10.0, ki=0.0))
+    assert paper(100.0, 5000.0, 0.44) == pytest.approx(-5.0 - 10.0 * 0.01)       # Eq. 20 on the plan's 0.45
+    assert calibration.reference(plan).tolist() == [0.6, 0.5, 0.3]
+    assert CALIBRATION.reference(plan).tolist() == [0.6, 0.45, 0.3]            # none: the plan's own
+
+
+def test_the_blended_reference_by_hand():
+    """(1 - w) x the plan's reference + w x the hindsight trajectory, its ends the plan's
+    x0 and x_f, as float32; nothing to blend when no training trip landed, w = 0 or the plan
+    is a DP's."""
+    from phev_bringup.calibration import HindsightReference, blended_reference
+
+    plan = small_plan(None)
+    hindsight = HindsightReference(np.array([0.61, 0.55, 0.29]), (-5.2, -5.4), (True, True))
+    blended = blended_reference(plan, hindsight, 0.5)
+    assert list(blended) == pytest.approx([0.6, 0.5, 0.3])          # 0.5 x 0.45 + 0.5 x 0.55 inside
+    assert [float(np.float32(x)) for x in blended] == list(blended)          # what the message carries
+    assert list(blended_reference(plan, hindsight, 1.0)) == pytest.approx([0.6, 0.55, 0.3])
+    assert blended_reference(plan, hindsight, 0.0) == ()
+    assert blended_reference(plan, HindsightReference(None, (-3.0,), (False,)), 0.5) == ()
+    dp = Plan(route_id='r', method='dp', route=plan.route, initial_soc=0.6, final_soc=0.3,
+              soc_reference=plan.soc_reference, lambda0=-5.0)
+    assert blended_reference(dp, hindsight, 0.5) == ()                # the DP law keeps its own trajectory
+
+
+def test_the_hindsight_trajectory_runs_from_x0_to_x_f_and_leaves_out_a_trip_no_price_lands():
+    """hilly_cd's training trips driven at their lambda*: the mean trajectory of those that
+    end within 0.005 of x_f starts at x0 and ends within 0.005 of x_f at the route's
+    boundaries; expressway_ba's one training trip ends near 0.37 at the constant lambda the
+    oracle settles on (no constant lambda lands it), so it gives no trajectory."""
+    from phev_bringup.calibration import hindsight_reference
+    from phev_planner.scenario_route import fit_scenario_route
+
+    model = vehicle_model()
+    scenario, fit = fit_scenario_route(BAGS / 'hilly_cd' / 'scenario.yaml', per_trip=False)
+    trips = [read_trip_bag(bag) for bag in scenario.training]
+    hindsight = hindsight_reference(model, fit.model, trips, scenario.initial_soc, scenario.final_soc)
+    assert any(hindsight.landed) and len(hindsight.soc) == len(fit.model.boundaries_m), hindsight.landed
+    assert hindsight.soc[0] == pytest.approx(scenario.initial_soc, abs=1e-3)
+    assert abs(hindsight.soc[-1] - scenario.final_soc) <= LANDING_BAND
+    assert all(-7.0 < lam < -4.0 for lam in hindsight.lambda_stars), hindsight.lambda_stars
+    scenario, fit = fit_scenario_route(BAGS / 'expressway_ba' / 'scenario.yaml', per_trip=False)
+    trips = [read_trip_bag(bag) for bag in scenario.training]
+    alone = hindsight_reference(model, fit.model, trips, scenario.initial_soc, scenario.final_soc)
+    assert alone.landed == (False,) and alone.soc is None
+
+
 def test_a_calibrated_law_refuses_a_plan_without_calibration():
     reason = plan_refusal(LAWS['soc_reference_calibrated'], small_plan(None))
     assert reason and 'needs a calibrated plan' in reason and 'detailed' in reason
@@ -61,6 +119,14 @@ def test_the_calibration_travels_in_the_plan_bag_and_bad_values_are_refused(tmp_
     plan = small_plan()
     loaded = load_plan(plan.save(tmp_path / 'plan'))
     assert loaded.calibration == CALIBRATION
+    with_reference = small_plan(replace(CALIBRATION, soc_reference=(0.6, 0.5, 0.3)))
+    assert load_plan(with_reference.save(tmp_path / 'blended')).calibration.soc_reference == pytest.approx(
+        (0.6, 0.5, 0.3), abs=1e-7)                                     # float32 in the message
+    for bad, problem in (((0.6, 0.3), 'expected 3 values'), ((0.6, math.nan, 0.3), 'not finite'),
+                         ((0.6, 1.2, 0.3), 'outside the SoC window')):
+        with pytest.raises(InputError) as error:
+            validate_plan(small_plan(replace(CALIBRATION, soc_reference=bad)))
+        assert 'calibration_soc_reference' in str(error.value) and problem in str(error.value), str(error.value)
     assert load_plan(small_plan(None).save(tmp_path / 'plain')).calibration is None
     from phev_core.bag_types import typestore
     from phev_core.topics import PLAN
@@ -231,7 +297,8 @@ def test_a_plan_whose_pull_cannot_land_it_is_calibrated_with_a_stiffer_one():
     scenario, fit = fit_scenario_route(BAGS / 'hilly_cd' / 'scenario.yaml')
     trips = [read_trip_bag(bag) for bag in scenario.training]
     plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, 'detailed')
-    settings = CalibrationSettings(kp=0.5, price_scales=(1.0, 1.1, 1.2), refine_steps=(0.05,), kp_factors=(4.0,))
+    settings = CalibrationSettings(kp=0.5, price_scales=(1.0, 1.1, 1.2), refine_steps=(0.05,), kp_factors=(4.0,),
+                                   reference_blend=0.0)          # the plan's own reference
     calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings)
     weak = [t for t in trials[1:] if t.kp == 0.5]
     assert weak and all(any(abs(x - scenario.final_soc) > LANDING_BAND for x in t.final_socs) for t in weak)

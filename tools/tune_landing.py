@@ -16,19 +16,28 @@ it, summed over folds and methods). The in-sample score cannot see the landing: 
 fitted to a trip predicts that trip's regeneration and its demand, and every training trip
 lands within the band at every grid point.
 
+The grid's kp is the calibration's first gain: a plan whose training trips it does not land
+is searched again at kp times config/calibration.yaml's kp_factors, as in every calibration
+(``--kp-factors ''`` turns that off, as it was before 2026-12-21).
+
+The hindsight trajectory a plan's reference is blended with (phev_bringup.calibration) comes
+from the trips the plan is fitted to: held out, from the fold's fitted trips only.
+
 Usage: python tools/tune_landing.py [--routes hilly_cd,...] [--kp 2.5,5,10] [--landing-min 500,1000,2000]
-       [--jobs 2] [--held-out]
+       [--blend 0,0.5,1] [--kp-factors 2,4] [--jobs 2] [--held-out]
 """
 
 import argparse
 import itertools
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from phev_bringup.calibration import CALIBRATED_LAW, LANDING_BAND, CalibrationSettings, calibrate_plan, score_runs
+from phev_bringup.calibration import (CALIBRATED_LAW, LANDING_BAND, CalibrationSettings, calibrate_plan,
+                                      hindsight_reference, score_runs)
 from phev_bringup.library_engine import drive, vehicle_model
 from phev_core.charge_balance import kg_per_unit_soc
 from phev_core.trip_bag import read_trip_bag
@@ -48,11 +57,23 @@ def main():
     parser.add_argument('--kp', default='2.5,5,10')
     parser.add_argument('--landing-min', default='500,1000,2000', help='landing_min_m values')
     parser.add_argument('--jobs', type=int, default=2)
+    parser.add_argument('--blend', default=None,
+                        help="comma-separated reference_blend values (default: config/calibration.yaml's)")
+    parser.add_argument('--kp-factors', default=None,
+                        help="comma-separated factors of the stiffer gains tried (default: config/calibration.yaml's; '' none)")
     parser.add_argument('--held-out', action='store_true',
                         help='score each training trip left out of the fit (routes with >= 2 training trips)')
     args = parser.parse_args()
     model = vehicle_model()
     base = CalibrationSettings.from_config(ROOT / 'phev_bringup' / 'config' / 'calibration.yaml')
+    if args.kp_factors is not None:
+        try:
+            factors = tuple(float(x) for x in args.kp_factors.split(',') if x.strip())
+        except ValueError:
+            parser.error(f"--kp-factors {args.kp_factors!r}: expected comma-separated numbers > 1")
+        if any(not f > 1.0 for f in factors):
+            parser.error(f"--kp-factors {args.kp_factors!r}: expected comma-separated numbers > 1")
+        base = replace(base, kp_factors=factors)
     if args.held_out:
         return search_grid(args, base, 'held-out score', held_out_folds(args, model))
     return search_grid(args, base, 'score', in_sample_cases(args, model))
@@ -76,13 +97,15 @@ def in_sample_cases(args, model):
         config = PlantConfig(initial_soc=scenario.initial_soc)
         cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], trips, scenario, config)
         print(f"{route}: {len(trips)} training trips, CDCS fuel at x_f {cdcs_fuel:.4f} kg", flush=True)
-        cases.append((route, scenario, trips, plans, cdcs_fuel))
+        hindsight = hindsight_reference(model, fit.model, trips, scenario.initial_soc, scenario.final_soc, args.jobs)
+        cases.append((route, scenario, trips, plans, cdcs_fuel, hindsight))
 
     def score_point(settings):
         score, details = 0.0, []
-        for route, scenario, trips, plans, cdcs_fuel in cases:
+        for route, scenario, trips, plans, cdcs_fuel, hindsight in cases:
             for method, plan in plans.items():
-                calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings, jobs=args.jobs)
+                calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings, jobs=args.jobs,
+                                                    hindsight=hindsight)
                 best = min(trials[1:], key=lambda t: t.objective_kg)
                 score += best.objective_kg / cdcs_fuel
                 details.append(f"{route}/{method} x{best.price_scale:.2f} {(best.fuel_at_target_kg / cdcs_fuel - 1) * 100:+.1f} % "
@@ -108,24 +131,33 @@ def held_out_folds(args, model):
             plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, m)
                      for m in PLANNER_METHODS}
             cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], [trips[left]], scenario, config)
-            print(f"{route}: {trips[left].name} left out, CDCS fuel at x_f {cdcs_fuel:.4f} kg", flush=True)
-            folds.append((route, scenario, fitted, trips[left], plans, cdcs_fuel, config))
+            # the fitted trips' hindsight trajectory: the left-out trip's is never seen
+            hindsight = hindsight_reference(model, fit.model, fitted, scenario.initial_soc, scenario.final_soc,
+                                            args.jobs)
+            print(f"{route}: {trips[left].name} left out, CDCS fuel at x_f {cdcs_fuel:.4f} kg, "
+                  f"{sum(hindsight.landed)} of {len(fitted)} fitted trips land at a constant lambda", flush=True)
+            folds.append((route, scenario, fitted, trips[left], plans, cdcs_fuel, config, hindsight))
 
     def score_point(settings):
-        score, misses, details = 0.0, 0, []
-        for route, scenario, fitted, left, plans, cdcs_fuel, config in folds:
+        score, misses, details, by_method = 0.0, 0, [], {}
+        for route, scenario, fitted, left, plans, cdcs_fuel, config, hindsight in folds:
             for method, plan in plans.items():
-                calibrated, _ = calibrate_plan(model, plan, fitted, scenario.initial_soc, settings, jobs=args.jobs)
+                calibrated, _ = calibrate_plan(model, plan, fitted, scenario.initial_soc, settings, jobs=args.jobs,
+                                               hindsight=hindsight)
                 law = LAWS[CALIBRATED_LAW[method]](calibrated, calibrated.calibration)
                 run = score_runs([drive(model, left, law, config, record=False).result], plan.final_soc,
                                  kg_per_unit_soc(plan.lambda0))
                 score += run.objective_kg / cdcs_fuel
                 final = run.final_socs[0]
                 misses += abs(final - plan.final_soc) > LANDING_BAND + 1e-9
+                subtotal = by_method.setdefault(method, [0.0, 0])
+                subtotal[0] += run.objective_kg / cdcs_fuel
+                subtotal[1] += abs(final - plan.final_soc) > LANDING_BAND + 1e-9
                 details.append(f"{route}/{left.name}/{method} x{calibrated.calibration.price_scale:.2f} "
                                f"{(run.fuel_at_target_kg / cdcs_fuel - 1) * 100:+.1f} % end {final:.3f}")
-        return (score, f", {misses} of {len(details)} runs outside x_f +- {LANDING_BAND}", f", {misses} misses",
-                details)
+        methods = ', '.join(f"{method} {total:.4f} ({missed} out)" for method, (total, missed) in by_method.items())
+        return (score, f", {misses} of {len(details)} runs outside x_f +- {LANDING_BAND} [{methods}]",
+                f", {misses} misses", details)
     return score_point
 
 
@@ -133,18 +165,18 @@ def search_grid(args, base, label, score_point):
     """Every (kp, landing_min_m) of the grid scored by ``score_point(settings)`` -> (score,
     note on the point, note on the best, per-plan details); prints each and the best."""
     rows = []
-    for kp, least in itertools.product([float(x) for x in args.kp.split(',')],
-                                       [float(x) for x in args.landing_min.split(',')]):
+    blends = [base.reference_blend] if args.blend is None else [float(x) for x in args.blend.split(',')]
+    for kp, least, blend in itertools.product([float(x) for x in args.kp.split(',')],
+                                              [float(x) for x in args.landing_min.split(',')], blends):
         started = time.monotonic()
-        settings = CalibrationSettings(kp=kp, landing_min_m=least, price_scales=base.price_scales,
-                                       refine_steps=base.refine_steps)
+        settings = replace(base, kp=kp, landing_min_m=least, reference_blend=blend)
         score, note, best_note, details = score_point(settings)
-        rows.append((score, kp, least, best_note))
-        print(f"kp {kp:5.1f} landing_min_m {least:6.0f}: {label} {score:.4f}{note} ({time.monotonic() - started:.0f} s) | "
-              + '; '.join(details), flush=True)
+        rows.append((score, kp, least, blend, best_note))
+        print(f"kp {kp:5.1f} landing_min_m {least:6.0f} reference_blend {blend:4.2f}: {label} {score:.4f}{note} "
+              f"({time.monotonic() - started:.0f} s) | " + '; '.join(details), flush=True)
     best = min(rows)
-    print(f"\nbest: kp = {best[1]}, landing_min_m = {best[2]} ({label} {best[0]:.4f}{best[3]}; "
-          f"{np.mean([r[0] for r in rows]):.4f} mean over the grid)")
+    print(f"\nbest: kp = {best[1]}, landing_min_m = {best[2]}, reference_blend = {best[3]} ({label} {best[0]:.4f}"
+          f"{best[4]}; {np.mean([r[0] for r in rows]):.4f} mean over the grid)")
     return 0
 
 

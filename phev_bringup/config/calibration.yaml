@@ -17,3 +17,7 @@ calibration:
   price_scales: [0.6, 0.8, 1.0, 1.2, 1.4]
   refine_steps: [0.1, 0.05]
   kp_factors: [2.0, 4.0]
+  # w: the calibrated SoC-reference law pulls to (1 - w) x the plan's SoC reference + w x the
+  # training trips' hindsight trajectory (each driven at the constant lambda that lands it; 0: the
+  # plan's own). The DP laws keep the DP's trajectory. `tools/tune_landing.py --held-out --blend`
+  reference_blend: 0.75

@@ -20,7 +20,18 @@ a training trip outside x_f +- 0.005 is searched again with the gain times each 
 ``kp_factors`` in turn, around that best scale, until one lands (search_gains): no scale
 lands a plan whose price is far off (a fleet commuter's detailed plan priced charge at
 -1.10 EUR per unit SoC and ended its training trips 0.284-0.294 at every scale tried),
-and one gain tuned over the shipped routes does not suit it. Objective, the honest one: the mean
+and one gain tuned over the shipped routes does not suit it.
+
+The reference the calibrated SoC-reference law pulls to is the plan's own blended with the training
+trips' hindsight trajectory (hindsight_reference: each training trip driven at the
+constant lambda that lands it on x_f, chosen in hindsight, its SoC taken at the share of
+the trip the route's boundaries mark, averaged over the trips whose run ends within
+x_f +- 0.005): x_cal = (1 - w) x_plan + w x_hindsight, w = ``reference_blend``. Why: the
+plans take their SoC shape from the planning model on the mean route, and that shape, not
+the price, decides the calibrated laws' fuel (the plans issue); on the synthetic commute
+the calibrated detailed law spent on the motorway charge that the constant-lambda oracle
+keeps for the city (docs/architecture.md, "Calibrated plans"). The paper's laws keep the plan's own reference, and so does the
+calibrated DP law (blended_reference says why). Objective, the honest one: the mean
 fuel at x_f (charge-corrected at the plan's lambda0, within x_f +- 0.005 only) plus
 LANDING_PENALTY_KG_PER_SOC for every unit of SoC a trip ends outside that band; nothing
 rewards tracking. The paper's
@@ -35,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_per_unit_soc
-from phev_core.plan import PlanCalibration
+from phev_core.plan import PLAN_METHODS, PlanCalibration
 
 # the law the paper gives each plan method, and the calibrated law that replaces it
 PAPER_LAW = {'detailed': 'soc_reference', 'simplified': 'soc_reference', 'dp': 'cost_to_go',
@@ -56,6 +67,7 @@ class CalibrationSettings:
     price_scales: tuple = (0.6, 0.8, 1.0, 1.2, 1.4)     # the coarse grid
     refine_steps: tuple = (0.1, 0.05)                     # then the best +- each step in turn
     kp_factors: tuple = (2.0, 4.0)                        # while the best leaves a trip outside the band
+    reference_blend: float = 0.75                         # w: the hindsight trajectory's share of the reference
 
     @classmethod
     def from_config(cls, path=None):
@@ -75,13 +87,16 @@ class CalibrationSettings:
                            landing_min_m=float(values.get('landing_min_m', cls.landing_min_m)),
                            price_scales=tuple(float(x) for x in values.get('price_scales', cls.price_scales)),
                            refine_steps=tuple(float(x) for x in values.get('refine_steps', cls.refine_steps)),
-                           kp_factors=tuple(float(x) for x in values.get('kp_factors', cls.kp_factors)))
+                           kp_factors=tuple(float(x) for x in values.get('kp_factors', cls.kp_factors)),
+                           reference_blend=float(values.get('reference_blend', cls.reference_blend)))
         except (TypeError, ValueError) as error:
             raise InputError(path, 'calibration', values, f"expected numbers ({error})") from None
         if settings.kp < 0 or settings.landing_min_m <= 0 or not settings.price_scales or \
                 min(settings.price_scales) <= 0 or any(not factor > 1.0 for factor in settings.kp_factors):
             raise InputError(path, 'calibration', values,
                              'expected kp >= 0, landing_min_m > 0, price_scales > 0, kp_factors > 1')
+        if not 0.0 <= settings.reference_blend <= 1.0:
+            raise InputError(path, 'calibration.reference_blend', settings.reference_blend, 'expected a share in [0, 1]')
         return settings
 
 
@@ -161,11 +176,77 @@ def search_gains(trial, tried, settings):
                       replace(settings, price_scales=around))
 
 
+@dataclass(frozen=True)
+class HindsightReference:
+    """The training trips' hindsight trajectory at a route's boundaries (None: no trip's
+    run landed), and each trip's lambda* and whether its run landed."""
+
+    soc: object
+    lambda_stars: tuple
+    landed: tuple
+
+
+def hindsight_reference(model, route, trips, initial_soc, final_soc, jobs=2, decision_period_s=2.0):
+    """Each trip driven at its constant-lambda oracle's lambda* (phev_ecms.oracle: the one
+    price that lands it on x_f, chosen in hindsight), its SoC taken where the trip has driven
+    the share z / L of its distance that each of ``route``'s boundaries marks; the mean over
+    the trips whose run ends within LANDING_BAND of x_f (the oracle aims at 0.002 but the
+    final SoC jumps with lambda on some trips: hilly_cd's end 0.305-0.307; a trip no
+    constant lambda brings near x_f says nothing about where charge is best spent)."""
+    from phev_ecms.oracle import ConstantLambdaLaw, constant_lambda_oracle
+    from phev_plant_sim import plant_core
+    from phev_plant_sim.plant import PlantConfig
+    from phev_bringup.library_engine import drive
+
+    config = PlantConfig(initial_soc=initial_soc)
+    position, soc = (list(plant_core.SNAPSHOT_SLOTS).index(name) for name in ('position_m', 'soc'))
+    share = np.asarray(route.boundaries_m, float) / float(route.boundaries_m[-1])
+
+    def one(trip):
+        oracle = constant_lambda_oracle(lambda law: drive(model, trip, law, config, decision_period_s,
+                                                          record=False).result, final_soc)
+        run = drive(model, trip, ConstantLambdaLaw(oracle.lambda_star), config, decision_period_s)
+        driven = run.record[:, position]
+        landed = abs(run.result.final_soc - final_soc) <= LANDING_BAND and driven[-1] > 0.0
+        curve = np.interp(share, driven / max(driven[-1], 1e-9), run.record[:, soc]) if landed else None
+        return oracle.lambda_star, landed, curve
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        runs = list(pool.map(one, trips))
+    curves = [curve for _, landed, curve in runs if landed]
+    return HindsightReference(np.mean(curves, axis=0) if curves else None,
+                              tuple(float(lam) for lam, _, _ in runs), tuple(bool(landed) for _, landed, _ in runs))
+
+
+def uses_hindsight(method, settings):
+    """Whether a plan of ``method`` is calibrated with the training trips' hindsight trajectory."""
+    return settings.reference_blend > 0.0 and not PLAN_METHODS[method].cost_to_go
+
+
+def blended_reference(plan, hindsight, blend):
+    """(1 - blend) x the plan's SoC reference + blend x the hindsight trajectory, its ends
+    the plan's (x0 and x_f), as float32 values (what the plan message carries); () when
+    there is nothing to blend, and for a cost-to-go plan: the DP law prices charge by
+    dJ/dx(z, x), which already says where charge is worth more, and its pull to the DP's own
+    trajectory agrees with that price; pulled to the blend instead, the DP laws burned more
+    held out (fuel at x_f against CDCS, mean of 13 folds: DP -6.60 -> -6.45 %, DP over the
+    demands -6.63 -> -6.43 %), the SoC-reference laws less (detailed -6.55 -> -6.68 %,
+    simplified -6.41 -> -7.03 %; docs/tuning/tune_landing_heldout_2026-12-21_blend.txt)."""
+    if hindsight is None or hindsight.soc is None or blend <= 0.0 or PLAN_METHODS[plan.method].cost_to_go:
+        return ()
+    own = np.asarray(plan.soc_reference, float)
+    mixed = (1.0 - blend) * own + blend * np.asarray(hindsight.soc, float)
+    mixed[0], mixed[-1] = own[0], own[-1]
+    return tuple(float(x) for x in mixed.astype(np.float32))
+
+
 def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings(), paper_settings=None,
-                   jobs=2, decision_period_s=2.0, log=None):
+                   jobs=2, decision_period_s=2.0, log=None, hindsight=None):
     """The plan with its calibration (``Plan.calibration``) on ``trips`` (the training
     trips), and the scores of every scale tried [TrialScore], the paper's law first
-    (price_scale 0 marks it)."""
+    (price_scale 0 marks it). ``hindsight``: the trips' HindsightReference on the plan's
+    route, when the caller has it (the same for every plan of a scenario); computed here
+    otherwise (when settings.reference_blend > 0)."""
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_plant_sim.plant import PlantConfig
     from phev_bringup.library_engine import drive
@@ -176,6 +257,9 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     config = PlantConfig(initial_soc=initial_soc)
     kg_per_soc = kg_per_unit_soc(plan.lambda0)
     law_class = LAWS[CALIBRATED_LAW[plan.method]]
+    if hindsight is None and uses_hindsight(plan.method, settings):
+        hindsight = hindsight_reference(model, plan.route, trips, initial_soc, plan.final_soc, jobs, decision_period_s)
+    reference = blended_reference(plan, hindsight, settings.reference_blend)
 
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:       # the compiled loop lets go of the GIL
         def results_of(make_law):
@@ -190,7 +274,8 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
             scale = float(scale)
             if scale <= 0.0 or any(abs(t.price_scale - scale) < 1e-9 and t.kp == kp for t in trials):
                 return
-            calibration = PlanCalibration(len(trips), scale, kp, settings.landing_min_m, 0.0, 0.0, 0.0, 0.0)
+            calibration = PlanCalibration(len(trips), scale, kp, settings.landing_min_m, 0.0, 0.0, 0.0, 0.0,
+                                          reference)
             trials.append(score_runs(results_of(lambda: law_class(plan, calibration)), plan.final_soc, kg_per_soc,
                                      scale, kp))
             if log:
@@ -203,8 +288,18 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     calibration = PlanCalibration(
         trips=len(trips), price_scale=best.price_scale, kp=best.kp, landing_min_m=settings.landing_min_m,
         fuel_before_kg=paper.fuel_at_target_kg, fuel_after_kg=best.fuel_at_target_kg,
-        final_soc_before=float(np.mean(paper.final_socs)), final_soc_after=float(np.mean(best.final_socs)))
+        final_soc_before=float(np.mean(paper.final_socs)), final_soc_after=float(np.mean(best.final_socs)),
+        soc_reference=reference)
     return replace(plan, calibration=calibration), [paper] + trials
+
+
+def hindsight_line(hindsight, blend):
+    """One line on the training trips' hindsight trajectory."""
+    landed = sum(hindsight.landed)
+    text = (f"hindsight reference: {landed} of {len(hindsight.landed)} training trips land at a constant lambda* "
+            f"({', '.join(f'{lam:.3f}' for lam in hindsight.lambda_stars)} EUR per unit SoC)")
+    return text + (f"; the calibrated SoC-reference laws pull to {1 - blend:g} x the plan's reference + {blend:g} x "
+                   f"their mean" if landed else "; the calibrated laws pull to the plan's own reference")
 
 
 def calibration_line(plan):
@@ -216,7 +311,7 @@ def calibration_line(plan):
     return (f"calibrated {plan.method} on {c.trips} training trips: price scale {c.price_scale:.3f}, kp {c.kp:g}, "
             f"landing from {c.landing_min_m:.0f} m; training fuel at x_f {c.fuel_before_kg:.4f} -> "
             f"{c.fuel_after_kg:.4f} kg ({change:+.1f} %), mean final SoC {c.final_soc_before:.4f} -> "
-            f"{c.final_soc_after:.4f}")
+            f"{c.final_soc_after:.4f}; reference: {'blended with the hindsight' if c.soc_reference else 'the plan'}'s")
 
 
 def write_calibration_scores(path, trials):

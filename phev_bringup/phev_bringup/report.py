@@ -204,8 +204,11 @@ def read_run(bag_dir, capacity_ah=None):
         figures.plan_lambda0 = float(plan[0].lambda0)
         figures.law_lambda0 = figures.plan_lambda0 * (float(plan[0].calibration_price_scale)
                                                       if _follows_calibration(figures.strategy, plan[0]) else 1.0)
-        figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0,
-                             'soc': np.asarray(plan[0].soc_reference)}
+        # the reference the run's law pulls to: a calibrated law's calibration carries its own
+        calibrated = np.asarray(getattr(plan[0], 'calibration_soc_reference', ()), float)
+        own = calibrated if calibrated.size and _follows_calibration(figures.strategy, plan[0]) else \
+            np.asarray(plan[0].soc_reference, float)
+        figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0, 'soc': own}
     if figures.jam is not None:
         t = arrays['time'] - arrays['time'][0]
         after = t >= figures.jam[1]
@@ -626,13 +629,15 @@ def plot_figures(out_dir, runs):
            title='validation trips: speed profiles (the replayed logs)')
 
     fig, ax = plt.subplots(figsize=(11, 4))
-    for strategy in ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go'):
+    for k, strategy in enumerate(('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'soc_ref_detailed_cal',
+                                  'soc_ref_simplified_cal', 'cost_to_go_cal')):
         run = next((r for r in runs if r.strategy == strategy and r.reference), None)
         if run is not None and len(run.reference['soc']):
             ax.plot(run.reference['position_km'][:len(run.reference['soc'])], run.reference['soc'],
+                    color=f'C{k % 3}', ls='--' if k >= 3 else '-',
                     label={'cost_to_go': 'DP optimal trajectory'}.get(strategy, STRATEGY_LABELS[strategy]))
     finish(fig, ax, out_dir / 'fig_soc_reference.png', 8, xlabel='distance [km]', ylabel='SoC',
-           title='SoC references of the plans')
+           title="SoC references of the plans (dashed: what the calibrated laws pull to)")
 
     fig, ax = plt.subplots(figsize=(11, 5))
     colours = {'soc_ref_detailed': 'C0', 'soc_ref_simplified': 'C1', 'cost_to_go': 'C2', 'cdcs': 'C3',

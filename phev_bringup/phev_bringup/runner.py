@@ -365,8 +365,8 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
-    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line,
-                                          write_calibration_scores)
+    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line, hindsight_line,
+                                          hindsight_reference, uses_hindsight, write_calibration_scores)
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
     methods = [m for m in PLANNER_METHODS if methods is None or m in methods]
@@ -376,6 +376,11 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
     calibrated = set(methods) if calibrate is True else set(calibrate or ())
     settings = CalibrationSettings.from_config() if calibrated else None
     training = [read_trip_bag(bag) for bag in scenario.training] if calibrated else []
+    hindsight = None
+    if any(uses_hindsight(method, settings) for method in calibrated & set(methods)):
+        started = time.monotonic()
+        hindsight = hindsight_reference(model, fit.model, training, scenario.initial_soc, scenario.final_soc, jobs)
+        log(f"  {hindsight_line(hindsight, settings.reference_blend)} ({time.monotonic() - started:.1f} s)")
     paths = {}
     for method in methods:
         plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method)
@@ -383,7 +388,8 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
             f"{plan.size_bytes} bytes")
         if method in calibrated:
             started = time.monotonic()
-            plan, trials = calibrate_plan(model, plan, training, scenario.initial_soc, settings, jobs=jobs)
+            plan, trials = calibrate_plan(model, plan, training, scenario.initial_soc, settings, jobs=jobs,
+                                          hindsight=hindsight)
             log(f"  {calibration_line(plan)} ({len(trials) * len(training)} closed-loop runs, "
                 f"{time.monotonic() - started:.1f} s)")
             write_calibration_scores(Path(out_dir) / 'plans' / f"{method}_calibration.csv", trials)

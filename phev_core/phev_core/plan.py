@@ -55,9 +55,14 @@ class PlanCalibration:
     fuel_after_kg: float
     final_soc_before: float
     final_soc_after: float
+    soc_reference: tuple = ()     # N+1 SoCs the calibrated laws pull to; () = the plan's soc_reference
 
     FIELDS = ('trips', 'price_scale', 'kp', 'landing_min_m', 'fuel_before_kg', 'fuel_after_kg', 'final_soc_before',
               'final_soc_after')
+
+    def reference(self, plan):
+        """The SoC reference the calibrated laws pull to on ``plan``."""
+        return np.asarray(self.soc_reference or plan.soc_reference, float)
 
 
 @dataclass
@@ -102,6 +107,8 @@ class Plan:
         for name in PlanCalibration.FIELDS:
             value = 0 if calibration is None else getattr(calibration, name)
             values[f'calibration_{name}'] = int(value) if name == 'trips' else float(value)
+        values['calibration_soc_reference'] = np.asarray(() if calibration is None else calibration.soc_reference,
+                                                         np.float32)
         return {name: np.ascontiguousarray(value) if isinstance(value, np.ndarray) else value
                 for name, value in values.items()}
 
@@ -229,6 +236,16 @@ def validate_plan(plan, soc_window=None):
             _problem('cost_to_go', 'x'.join(map(str, cost.shape)) or '0',
                      f"expected {n + 1} x {len(grid)} values for the route and SoC grid")
         _finite('cost_to_go', cost.ravel())
+    calibrated = np.asarray(() if plan.calibration is None else plan.calibration.soc_reference, float)
+    if calibrated.size:
+        if len(calibrated) != n + 1:
+            _problem('calibration_soc_reference', len(calibrated),
+                     f"expected {n + 1} values, one per segment boundary (or none)")
+        _finite('calibration_soc_reference', calibrated)
+        if calibrated.min() < low or calibrated.max() > high:
+            worst = calibrated.min() if calibrated.min() < low else calibrated.max()
+            _problem('calibration_soc_reference', round(float(worst), 4),
+                     f"outside the SoC window [{low:.2f}, {high:.2f}]")
     return plan
 
 
@@ -270,7 +287,8 @@ def calibration_from_msg(msg):
     if int(msg.calibration_trips) <= 0:
         return None
     values = {name: getattr(msg, f'calibration_{name}') for name in PlanCalibration.FIELDS}
-    calibration = PlanCalibration(**{name: int(v) if name == 'trips' else float(v) for name, v in values.items()})
+    calibration = PlanCalibration(**{name: int(v) if name == 'trips' else float(v) for name, v in values.items()},
+                                  soc_reference=tuple(float(x) for x in getattr(msg, 'calibration_soc_reference', ())))
     limits = {'price_scale': lambda v: v > 0.0, 'kp': lambda v: v >= 0.0, 'landing_min_m': lambda v: v > 0.0}
     for name in PlanCalibration.FIELDS[1:]:
         value = getattr(calibration, name)
@@ -308,7 +326,9 @@ def load_plan(path, soc_window=None):
         msg = store.deserialize_cdr(messages[-1], PLAN.type)
     except Exception as error:       # garbage bytes with the right type name
         raise InputError(path, PLAN.absolute, f"{len(messages[-1])} bytes",
-                         f"not a DischargePlan message ({type(error).__name__}: {error})") from None
+                         f"not a DischargePlan message of this phev_msgs ({type(error).__name__}: {error}); "
+                         f"a plan bag written before the message gained calibration_soc_reference (2026-12-21) "
+                         f"has to be computed again (`plan`, `calibrate`, `fleet_plan`)") from None
     try:
         return plan_from_msg(msg, soc_window)
     except InputError as error:

@@ -201,7 +201,9 @@ class SoCReferenceCalibratedLaw(CompiledLaw):
     price decides early, the feedback lands the trip on x_f. No integral term. The pull
     compares energy states: SoC plus what the car's speed returns at its next stop,
     against the reference plus what the route model's speed there returns
-    (ecms_core.energy_state_offset)."""
+    (ecms_core.energy_state_offset). The reference is the calibration's
+    (PlanCalibration.reference: the plan's blended with the training trips' hindsight
+    trajectory), else the plan's."""
 
     name = 'soc_reference_calibrated'
     strategy_id = 4                # PowertrainCommand.STRATEGY_SOC_REFERENCE_CALIBRATED
@@ -215,14 +217,15 @@ class SoCReferenceCalibratedLaw(CompiledLaw):
     def __init__(self, plan, calibration):
         self.lambda0 = float(calibration.price_scale * plan.lambda0)
         self._compile(plan.route, kp=calibration.kp, lambda0=self.lambda0,
-                      reference=(plan.route.boundaries_m, plan.soc_reference),
+                      reference=(plan.route.boundaries_m, calibration.reference(plan)),
                       landing=(float(plan.route.boundaries_m[-1]), calibration.landing_min_m),
                       route_speed=(plan.route.boundaries_m, plan.route.boundary_speed))
 
 
 class CostToGoCalibratedLaw(CostToGoLaw):
     """Eq. 22 with the plan's calibration: dJ/dx times the price scale, and the landing pull
-    to the DP's own optimal trajectory (as SoCReferenceCalibratedLaw's). dJ/dx is clipped
+    to the DP's own optimal trajectory (as SoCReferenceCalibratedLaw's; the calibration
+    blends no hindsight trajectory into a DP plan's, phev_bringup.calibration says why). dJ/dx is clipped
     at PRICE_FLOOR_FACTOR x the plan's lambda0 (not -50): near the route's end, below the
     DP's reachable band, J rises as a steep ramp whose slope would make the ECMS charge the
     battery above x_f; the landing pull does that job instead. Chosen on training trips:
@@ -258,7 +261,7 @@ class CostToGoCalibratedLaw(CostToGoLaw):
         data = super()._data(plan)
         positions, grid0, step, slope = data['slope']
         return dict(slope=(positions, grid0, step, c.price_scale * slope), kp=c.kp,
-                    reference=(plan.route.boundaries_m, plan.soc_reference),
+                    reference=(plan.route.boundaries_m, c.reference(plan)),
                     landing=(float(plan.route.boundaries_m[-1]), c.landing_min_m),
                     route_speed=(plan.route.boundaries_m, plan.route.boundary_speed))
 
