@@ -143,6 +143,24 @@ def test_the_calibration_travels_in_the_plan_bag_and_bad_values_are_refused(tmp_
     assert 'calibration_landing_min_m' in str(error.value)
 
 
+def test_a_plan_bag_from_before_the_calibrated_reference_is_refused_saying_what_to_do(tmp_path):
+    """A plan bag written before DischargePlan gained calibration_soc_reference (its CDR is
+    the message without the last field: an empty float32[] is its 4-byte length) is refused
+    in one line that names the bag and says to compute the plan again."""
+    from phev_core.bag_writer import BagWriter
+    from phev_core.topics import PLAN
+
+    raw = small_plan().serialize()
+    assert raw[-4:] == bytes(4)                                     # the empty array's length, last
+    path = tmp_path / 'old_plan'
+    with BagWriter(path, {PLAN.absolute: (PLAN.type, PLAN.bag_qos())}, {}) as writer:
+        writer.write(PLAN.absolute, raw[:-4], 1)
+    with pytest.raises(InputError) as error:
+        load_plan(path)
+    text = str(error.value)
+    assert str(path) in text and 'has to be computed again' in text and 'calibration_soc_reference' in text, text
+
+
 def test_the_calibration_on_the_training_trips_lowers_fuel_at_x_f_and_lands():
     from phev_planner.methods import compute_plan
     from phev_planner.scenario_route import fit_scenario_route
