@@ -287,10 +287,20 @@ def test_a_subscriber_that_never_matches_delays_the_start_by_at_most_two_seconds
     listener = subprocess.Popen([sys.executable, '-c', INCOMPATIBLE_LISTENER], env=env, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=die_with_parent)
     assert listener.stdout.readline().strip() == 'listening'
-    run_dir = tmp_path / 'incompatible'
     try:
-        plant_err, _ = run_stack((root, write_trip_bag(short, tmp_path / 'trip_10s'), plan_bag, short), 'lockstep',
-                                 domain, run_dir)
+        # The case needs the listener in the plant's graph before the controller is ready. The
+        # plant is a new participant and learns of the older listener when Fast DDS answers its
+        # announcement, which on a loaded machine came 1.7 s late once (the plant's "requesting
+        # incompatible QoS" line after its start): then the case did not happen, and the run
+        # is repeated (at most twice more), not passed.
+        short_bag = write_trip_bag(short, tmp_path / 'trip_10s')
+        for attempt in range(3):
+            run_dir = tmp_path / f'incompatible_{attempt}'
+            plant_err, _ = run_stack((root, short_bag, plan_bag, short), 'lockstep', domain, run_dir)
+            ready = plant_err.find('controller ready')
+            seen = plant_err.find('requesting incompatible QoS')
+            if 'not matched after' in plant_err or not (0 <= ready < seen):
+                break
     finally:
         listener.send_signal(signal.SIGINT)
         try:
