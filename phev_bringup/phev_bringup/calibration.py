@@ -218,9 +218,11 @@ def hindsight_reference(model, route, trips, initial_soc, final_soc, jobs=2, dec
                               tuple(float(lam) for lam, _, _ in runs), tuple(bool(landed) for _, landed, _ in runs))
 
 
-def uses_hindsight(method, settings):
-    """Whether a plan of ``method`` is calibrated with the training trips' hindsight trajectory."""
-    return settings.reference_blend > 0.0 and not PLAN_METHODS[method].cost_to_go
+def uses_hindsight(method, blend):
+    """Whether a plan of ``method`` is calibrated with the training trips' hindsight
+    trajectory at ``blend`` (settings.reference_blend): a SoC-reference plan at blend > 0
+    (blended_reference says why not a DP plan)."""
+    return blend > 0.0 and not PLAN_METHODS[method].cost_to_go
 
 
 def blended_reference(plan, hindsight, blend):
@@ -232,7 +234,7 @@ def blended_reference(plan, hindsight, blend):
     held out (fuel at x_f against CDCS, mean of 13 folds: DP -6.60 -> -6.45 %, DP over the
     demands -6.63 -> -6.43 %), the SoC-reference laws less (detailed -6.55 -> -6.68 %,
     simplified -6.41 -> -7.03 %; docs/tuning/tune_landing_heldout_2026-12-21_blend.txt)."""
-    if hindsight is None or hindsight.soc is None or blend <= 0.0 or PLAN_METHODS[plan.method].cost_to_go:
+    if hindsight is None or hindsight.soc is None or not uses_hindsight(plan.method, blend):
         return ()
     own = np.asarray(plan.soc_reference, float)
     mixed = (1.0 - blend) * own + blend * np.asarray(hindsight.soc, float)
@@ -246,7 +248,7 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     trips), and the scores of every scale tried [TrialScore], the paper's law first
     (price_scale 0 marks it). ``hindsight``: the trips' HindsightReference on the plan's
     route, when the caller has it (the same for every plan of a scenario); computed here
-    otherwise (when settings.reference_blend > 0)."""
+    otherwise, where the plan uses it (uses_hindsight)."""
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_plant_sim.plant import PlantConfig
     from phev_bringup.library_engine import drive
@@ -257,7 +259,7 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     config = PlantConfig(initial_soc=initial_soc)
     kg_per_soc = kg_per_unit_soc(plan.lambda0)
     law_class = LAWS[CALIBRATED_LAW[plan.method]]
-    if hindsight is None and uses_hindsight(plan.method, settings):
+    if hindsight is None and uses_hindsight(plan.method, settings.reference_blend):
         hindsight = hindsight_reference(model, plan.route, trips, initial_soc, plan.final_soc, jobs, decision_period_s)
     reference = blended_reference(plan, hindsight, settings.reference_blend)
 

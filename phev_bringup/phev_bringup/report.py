@@ -205,7 +205,7 @@ def read_run(bag_dir, capacity_ah=None):
         figures.law_lambda0 = figures.plan_lambda0 * (float(plan[0].calibration_price_scale)
                                                       if _follows_calibration(figures.strategy, plan[0]) else 1.0)
         # the reference the run's law pulls to: a calibrated law's calibration carries its own
-        calibrated = np.asarray(getattr(plan[0], 'calibration_soc_reference', ()), float)
+        calibrated = np.asarray(plan[0].calibration_soc_reference, float)
         own = calibrated if calibrated.size and _follows_calibration(figures.strategy, plan[0]) else \
             np.asarray(plan[0].soc_reference, float)
         figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0, 'soc': own}

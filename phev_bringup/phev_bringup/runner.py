@@ -377,7 +377,7 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
     settings = CalibrationSettings.from_config() if calibrated else None
     training = [read_trip_bag(bag) for bag in scenario.training] if calibrated else []
     hindsight = None
-    if any(uses_hindsight(method, settings) for method in calibrated & set(methods)):
+    if any(uses_hindsight(method, settings.reference_blend) for method in calibrated & set(methods)):
         started = time.monotonic()
         hindsight = hindsight_reference(model, fit.model, training, scenario.initial_soc, scenario.final_soc, jobs)
         log(f"  {hindsight_line(hindsight, settings.reference_blend)} ({time.monotonic() - started:.1f} s)")

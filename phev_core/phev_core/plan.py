@@ -210,13 +210,7 @@ def validate_plan(plan, soc_window=None):
     low, high = (0.0, 1.0) if soc_window is None else (max(0.0, soc_window[0] - SOC_WINDOW_TOLERANCE),
                                                         min(1.0, soc_window[1] + SOC_WINDOW_TOLERANCE))
     method = PLAN_METHODS[plan.method]
-    reference = np.asarray(plan.soc_reference, float)
-    if len(reference) != n + 1 and not (method.cost_to_go and len(reference) == 0):
-        _problem('soc_reference', len(reference), f"expected {n + 1} values, one per segment boundary")
-    _finite('soc_reference', reference)
-    if reference.size and (reference.min() < low or reference.max() > high):
-        worst = reference.min() if reference.min() < low else reference.max()
-        _problem('soc_reference', round(float(worst), 4), f"outside the SoC window [{low:.2f}, {high:.2f}]")
+    _check_soc_profile('soc_reference', plan.soc_reference, n, (low, high), method.cost_to_go, '')
     if not math.isfinite(plan.lambda0):
         _problem('lambda0', plan.lambda0, 'expected a finite equivalence factor, EUR per unit SoC')
     if method.cost_to_go:
@@ -236,17 +230,23 @@ def validate_plan(plan, soc_window=None):
             _problem('cost_to_go', 'x'.join(map(str, cost.shape)) or '0',
                      f"expected {n + 1} x {len(grid)} values for the route and SoC grid")
         _finite('cost_to_go', cost.ravel())
-    calibrated = np.asarray(() if plan.calibration is None else plan.calibration.soc_reference, float)
-    if calibrated.size:
-        if len(calibrated) != n + 1:
-            _problem('calibration_soc_reference', len(calibrated),
-                     f"expected {n + 1} values, one per segment boundary (or none)")
-        _finite('calibration_soc_reference', calibrated)
-        if calibrated.min() < low or calibrated.max() > high:
-            worst = calibrated.min() if calibrated.min() < low else calibrated.max()
-            _problem('calibration_soc_reference', round(float(worst), 4),
-                     f"outside the SoC window [{low:.2f}, {high:.2f}]")
+    if plan.calibration is not None:
+        _check_soc_profile('calibration_soc_reference', plan.calibration.soc_reference, n, (low, high), True,
+                           ' (or none)')
     return plan
+
+
+def _check_soc_profile(name, values, n, window, may_be_empty, none_hint):
+    """A SoC per route boundary (n + 1 values, or none where ``may_be_empty``), finite and
+    within ``window``; InputError naming ``name`` otherwise."""
+    values = np.asarray(values, float)
+    if len(values) != n + 1 and not (may_be_empty and len(values) == 0):
+        _problem(name, len(values), f"expected {n + 1} values, one per segment boundary{none_hint}")
+    _finite(name, values)
+    low, high = window
+    if values.size and (values.min() < low or values.max() > high):
+        worst = values.min() if values.min() < low else values.max()
+        _problem(name, round(float(worst), 4), f"outside the SoC window [{low:.2f}, {high:.2f}]")
 
 
 def plan_from_msg(msg, soc_window=None):
@@ -288,7 +288,7 @@ def calibration_from_msg(msg):
         return None
     values = {name: getattr(msg, f'calibration_{name}') for name in PlanCalibration.FIELDS}
     calibration = PlanCalibration(**{name: int(v) if name == 'trips' else float(v) for name, v in values.items()},
-                                  soc_reference=tuple(float(x) for x in getattr(msg, 'calibration_soc_reference', ())))
+                                  soc_reference=tuple(float(x) for x in msg.calibration_soc_reference))
     limits = {'price_scale': lambda v: v > 0.0, 'kp': lambda v: v >= 0.0, 'landing_min_m': lambda v: v > 0.0}
     for name in PlanCalibration.FIELDS[1:]:
         value = getattr(calibration, name)

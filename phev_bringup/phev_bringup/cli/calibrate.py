@@ -63,7 +63,7 @@ def _calibrate(args):
     hindsight = {}            # by route boundaries: the plans of one `plan` run share their route
     for path, plan in plans:
         key = tuple(plan.route.boundaries_m)
-        if uses_hindsight(plan.method, settings) and key not in hindsight:
+        if uses_hindsight(plan.method, settings.reference_blend) and key not in hindsight:
             hindsight[key] = hindsight_reference(model, plan.route, trips, scenario.initial_soc, plan.final_soc,
                                                  args.jobs)
             print(f"  {hindsight_line(hindsight[key], settings.reference_blend)}", flush=True)
