@@ -85,6 +85,12 @@ def test_plans_are_idempotent_record_failures_and_match_the_index(fleet):
     again = fleet_command('fleet_plan', '--fleet', str(fleet))
     assert '6 of 8 plans ok (6 already there), 2 failed' in again
     assert {path: (fleet / path / 'metadata.yaml').stat().st_mtime_ns for path in stamps} == stamps   # not rewritten
+    # one method asked for: the index keeps the other method's plans (fleet_eval drives them)
+    one = fleet_command('fleet_plan', '--fleet', str(fleet), '--methods', 'dp')
+    assert '3 of 4 plans ok (3 already there), 1 failed' in one and '(and 4 of other methods, kept)' in one
+    after = store.read_table(fleet / store.PLAN_INDEX)
+    assert sorted((r['commuter_id'], r['method'], r['status'], r['path']) for r in after) == \
+        sorted((r['commuter_id'], r['method'], r['status'], r['path']) for r in index)
 
 
 def task_workers():

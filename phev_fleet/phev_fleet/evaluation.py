@@ -13,9 +13,18 @@ import math
 import time
 from pathlib import Path
 
-# (law, plan method); a calibrated law runs where its plan carries a calibration (fleet_plan's)
-STRATEGIES = (('cdcs', None), ('soc_reference', 'detailed'), ('cost_to_go_pi', 'dp'),
-              ('soc_reference_calibrated', 'detailed'), ('cost_to_go_calibrated', 'dp'))
+# (strategy, law, plan method, label): the strategies fleet_eval drives, where the commuter
+# has a plan of the method (fleet_plan --methods) and, for a calibrated law, its calibration.
+# The strategy is the results' name (the law's, but for a law that follows two plan methods).
+STRATEGIES = (('cdcs', 'cdcs', None, 'CDCS'),
+              ('soc_reference', 'soc_reference', 'detailed', 'SoC-ref detailed'),
+              ('cost_to_go_pi', 'cost_to_go_pi', 'dp', 'DP cost-to-go + PI'),
+              ('soc_reference_calibrated', 'soc_reference_calibrated', 'detailed', 'SoC-ref detailed, calibrated'),
+              ('soc_reference_simplified_calibrated', 'soc_reference_calibrated', 'simplified',
+               'SoC-ref simplified, calibrated'),
+              ('cost_to_go_calibrated', 'cost_to_go_calibrated', 'dp', 'DP cost-to-go, calibrated'),
+              ('cost_to_go_expected_calibrated', 'cost_to_go_calibrated', 'dp_expected',
+               'DP expected cost-to-go, calibrated'))
 ORACLE = 'constant_lambda_oracle'
 
 
@@ -45,12 +54,12 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     drive = lambda trip, law: drive_trip(model, trip, law, config, record=False).result      # the commute's library engine
     for bag in scenario.validation[:trips]:
         trip = read_trip_bag(bag)
-        for strategy, method in STRATEGIES:
+        for strategy, law_name, method, _ in STRATEGIES:
             if method is not None and method not in plans:
                 continue
-            if LAWS[strategy].needs_calibration and plans[method].calibration is None:
+            if LAWS[law_name].needs_calibration and plans[method].calibration is None:
                 continue
-            law = LAWS[strategy].from_plan(plans.get(method, plans['detailed']), settings)
+            law = LAWS[law_name].from_plan(plans.get(method, plans['detailed']), settings)
             began = time.perf_counter()
             result = drive(trip, law)
             runs.append(_run_row(commuter, trip.name, strategy, result.fuel_kg, result.final_soc,

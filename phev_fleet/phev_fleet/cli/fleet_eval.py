@@ -1,7 +1,8 @@
-"""fleet_eval: every commuter's validation trips driven by every strategy (CDCS, SoC
-reference on the detailed plan, DP cost-to-go + PI on the DP plan) and the hindsight
-bound and the constant-lambda oracle, with the library plant (compiled, no ROS in the loop),
-one Ray task per commuter.
+"""fleet_eval: every commuter's validation trips driven by every strategy it has a plan for
+(CDCS; the paper's SoC-reference law on the detailed plan and DP cost-to-go + PI on the DP
+plan; the calibrated laws on each plan fleet_plan computed, phev_fleet.evaluation.STRATEGIES)
+and the hindsight bound and the constant-lambda oracle, with the library plant (compiled,
+no ROS in the loop), one Ray task per commuter.
 Writes DIR/results/runs.parquet (one row per trip and strategy, fuel corrected to x_f)
 and DIR/results/commuters.parquet (per commuter and strategy: like-for-like mean, saving
 against CDCS, share of the bound's saving, compute seconds)."""

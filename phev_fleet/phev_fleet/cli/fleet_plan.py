@@ -88,12 +88,17 @@ def main(argv=None):
         earlier = previous.get((row['commuter_id'], row['method']))
         if row.get('skipped') and earlier and earlier.get('task_seconds') is not None:
             row['task_seconds'] = earlier['task_seconds']
+    # the index keeps the plans of the methods not asked for this time: adding a method to a
+    # fleet (--methods dp_expected) must not drop the plans fleet_eval drives beside it
+    kept = [row for (_, method), row in previous.items() if method not in methods]
+    store.write_table(sorted(rows + kept, key=lambda row: (row['commuter_id'], row['method'])),
+                      fleet / store.PLAN_INDEX, INDEX_FIELDS)
     rows.sort(key=lambda row: (row['commuter_id'], row['method']))
-    store.write_table(rows, fleet / store.PLAN_INDEX, INDEX_FIELDS)
     done = sum(row['status'] == 'ok' for row in rows)
     skipped = sum(bool(row.get('skipped')) for row in rows)
+    others = f" (and {len(kept)} of other methods, kept)" if kept else ''
     print(f"fleet_plan: {done} of {len(rows)} plans ok ({skipped} already there), {len(rows) - done} failed; "
-          f"index {fleet / store.PLAN_INDEX}")
+          f"index {fleet / store.PLAN_INDEX}{others}")
     for row in rows:
         if row['status'] != 'ok':
             print(f"  {row['commuter_id']} {row['method']}: {row['reason']}")

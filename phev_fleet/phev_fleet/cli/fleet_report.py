@@ -12,10 +12,12 @@ from pathlib import Path
 
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 from phev_fleet import store
+from phev_fleet.evaluation import ORACLE, STRATEGIES
 
-LABELS = {'soc_reference': 'SoC-ref detailed', 'cost_to_go_pi': 'DP cost-to-go + PI',
-          'soc_reference_calibrated': 'SoC-ref detailed, calibrated', 'cost_to_go_calibrated': 'DP cost-to-go, calibrated',
-          'constant_lambda_oracle': 'constant-lambda oracle', 'hindsight_bound': 'hindsight bound'}
+LABELS = {**{strategy: label for strategy, _, _, label in STRATEGIES},
+          ORACLE: 'constant-lambda oracle', 'hindsight_bound': 'hindsight bound'}
+# the plans' strategies, in the report's column order (CDCS is what they are measured against)
+PRECOMPUTED = tuple(strategy for strategy, _, method, _ in STRATEGIES if method is not None)
 
 
 def build_parser():
@@ -42,9 +44,6 @@ def summary_line(values):
     # percentage would swamp it (the grams per trip are given beside it)
     return (f"median {statistics.median(values):+.1f} %, helps {helped:.0f} % of {len(values)} commuters "
             "with a like-for-like trip")
-
-
-PRECOMPUTED = ('soc_reference', 'cost_to_go_pi', 'soc_reference_calibrated', 'cost_to_go_calibrated')
 
 
 def target_line(rows, median_target=4.0, helped_target=80.0):
@@ -109,9 +108,7 @@ def main(argv=None):
     manifest = store.read_table(fleet / store.MANIFEST)
     index = store.read_table(fleet / store.PLAN_INDEX)
     status = store.read_table(fleet / 'results' / 'status.parquet')
-    strategies = [s for s in ('soc_reference', 'cost_to_go_pi', 'soc_reference_calibrated', 'cost_to_go_calibrated',
-                              'constant_lambda_oracle', 'hindsight_bound')
-                  if any(r['strategy'] == s for r in rows)]
+    strategies = [s for s in PRECOMPUTED + (ORACLE, 'hindsight_bound') if any(r['strategy'] == s for r in rows)]
     lines = [f"# Fleet report: {fleet.name} (SYNTHETIC commuters)", '',
              f"{len(manifest)} commuters; {sum(r['status'] == 'ok' for r in index)} of {len(index)} plans ok; "
              f"{sum(r['status'] == 'ok' for r in status)} commuters evaluated. Savings: fuel corrected to x_f, "
