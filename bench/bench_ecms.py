@@ -10,10 +10,11 @@
    receiving the answering PowertrainCommand (EventsExecutor; baseline
    SingleThreadedExecutor).
 3. Full stack in lockstep over real topics: planner, plant, ECMS (SoC reference) and
-   recorder nodes in one process, as a multiple of real time (budget >= 150x); the
-   same without the recorder as the baseline.
+   recorder nodes in one process, as a multiple of real time (reported, not budgeted:
+   DESIGN.md's speed budget is the library engine's); the same without the recorder as
+   the baseline.
 4. The same stack as separate processes through their executables (the ROS-path
-   test's setup), plant log "controller ready" to "trip finished" (budget >= 80x).
+   test's setup), plant log "controller ready" to "trip finished" (reported too).
 5. The same four executables in real time (the plant on its 10 ms deadlines) with a busy
    process beside them: the plant's own summary (mean period of its publish times,
    lateness behind the deadlines, overruns); baseline the same without the busy process.
@@ -302,9 +303,9 @@ def collect(quick=False):
         ('ECMS node, state in -> command out', f'median {np.median(events):.0f} us, p99 {np.percentile(events, 99):.0f} us',
          '(100 Hz: < 10 ms)', f'SingleThreadedExecutor: median {np.median(single):.0f} us'),
         ('full stack lockstep, one process (plant + ECMS + recorder)', f'{recorded:.0f}x real time ({sim:.0f} s in '
-         f'{wall:.1f} s)', '>= 150x', f'without the recorder: {bare:.0f}x'),
+         f'{wall:.1f} s)', 'reported (no budget)', f'without the recorder: {bare:.0f}x'),
         ('full stack lockstep, separate processes', f'{apart:.0f}x real time ({apart_sim:.0f} s in {apart_wall:.1f} s)',
-         '>= 80x', f'bare two-process round trip {floor:.0f} us = {10000 / floor:.0f}x'),
+         'reported (no budget)', f'bare two-process round trip {floor:.0f} us = {10000 / floor:.0f}x'),
         (f'realtime, 4 executables, {realtime_s} s of trip, a busy process beside', realtime_busy,
          'mean period within 0.1 % of 10 ms, p99 lateness < 2 ms, 0 skipped', f'no busy process: {realtime_idle}'),
     ]

@@ -122,7 +122,7 @@ def collect(quick=False):
     events, sim, wall = node_speed(bag, duration, 'events')
     single, _, _ = node_speed(bag, duration, 'single')
     rows.append(('plant_node lockstep + responder, EventsExecutor', f'{events:.0f}x real time ({sim:.0f} s in {wall:.1f} s)',
-                 '>> 150x (full stack >= 150x)', f'SingleThreadedExecutor: {single:.0f}x'))
+                 'reported (no budget)', f'SingleThreadedExecutor: {single:.0f}x'))
     return rows
 
 
