@@ -51,3 +51,22 @@ def test_a_strategy_below_x_f_on_every_trip_is_flagged_and_takes_no_trip_out(tmp
     row = next(line for line in text.splitlines() if line.startswith('| DP cost-to-go'))
     assert '(MISSES x_f on every trip)' in row
     assert 'MISSES x_f ON EVERY TRIP' in text and '0.290, 0.288' in text and 'LEFT OUT' not in text
+
+
+def test_the_targets_compare_each_cost_to_go_law_with_the_soc_reference_law_of_its_kind(tmp_path):
+    out = tmp_path / 'out'
+    runs = {'trip_a': {'cdcs': (0.300, 1.000), 'soc_ref_detailed': (0.300, 0.990), 'cost_to_go': (0.300, 0.995),
+                       'soc_ref_detailed_cal': (0.300, 0.900), 'cost_to_go_cal': (0.300, 0.915)}}
+    text, _, _ = report_of(out, runs)      # every run ends on x_f: no charge correction
+    # by hand: 0.995 / 0.990 - 1 = +0.51 %, 0.915 / 0.900 - 1 = +1.67 %, 0.17 points beyond 1.5 %
+    assert '- DP cost-to-go vs SoC-ref detailed: +0.51 % fuel at x_f (met; target within 1.5 %)' in text
+    assert ('- DP cost-to-go, calibrated vs SoC-ref detailed, calibrated: +1.67 % fuel at x_f '
+            '(MISSED by 0.17 points; target within 1.5 %)') in text
+
+
+def test_a_share_that_misses_by_less_than_a_point_says_by_how_much():
+    from phev_bringup.report import share_verdict
+
+    assert share_verdict(79.6, 80) == '79.6 % (MISSED by 0.4 points)'       # not '80 % (MISSED by 0 points)'
+    assert share_verdict(84.2, 80) == '84 % (met)' and share_verdict(80.0, 80) == '80 % (met)'
+    assert share_verdict(float('nan'), 80) == '-'
