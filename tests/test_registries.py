@@ -44,13 +44,13 @@ def test_run_strategies_follow_plans_their_law_accepts():
 def test_fleet_strategies_follow_plans_their_law_accepts_under_names_of_their_own():
     from phev_fleet.evaluation import STRATEGIES
 
-    for strategy, law_name, method, _ in STRATEGIES:
-        law = LAWS[law_name]
-        assert (method is None) == (not law.plan_methods), strategy          # CDCS takes no plan
-        assert method is None or method in law.plan_methods, strategy
+    for strategy in STRATEGIES:
+        law, method = LAWS[strategy.law], strategy.plan_method
+        assert (method is None) == (not law.plan_methods), strategy.name          # CDCS takes no plan
+        assert method is None or method in law.plan_methods, strategy.name
     # the results are keyed by strategy: two plans under one law must not share a name
-    assert len({s[0] for s in STRATEGIES}) == len({s[3] for s in STRATEGIES}) == len(STRATEGIES)
-    assert {s[2] for s in STRATEGIES if s[1] == 'cost_to_go_calibrated'} == {'dp', 'dp_expected'}
+    assert len({s.name for s in STRATEGIES}) == len({s.label for s in STRATEGIES}) == len(STRATEGIES)
+    assert {s.plan_method for s in STRATEGIES if s.law == 'cost_to_go_calibrated'} == {'dp', 'dp_expected'}
 
 
 def test_topic_table_types_are_the_messages():

@@ -13,18 +13,22 @@ import math
 import time
 from pathlib import Path
 
-# (strategy, law, plan method, label): the strategies fleet_eval drives, where the commuter
-# has a plan of the method (fleet_plan --methods) and, for a calibrated law, its calibration.
-# The strategy is the results' name (the law's, but for a law that follows two plan methods).
-STRATEGIES = (('cdcs', 'cdcs', None, 'CDCS'),
-              ('soc_reference', 'soc_reference', 'detailed', 'SoC-ref detailed'),
-              ('cost_to_go_pi', 'cost_to_go_pi', 'dp', 'DP cost-to-go + PI'),
-              ('soc_reference_calibrated', 'soc_reference_calibrated', 'detailed', 'SoC-ref detailed, calibrated'),
-              ('soc_reference_simplified_calibrated', 'soc_reference_calibrated', 'simplified',
-               'SoC-ref simplified, calibrated'),
-              ('cost_to_go_calibrated', 'cost_to_go_calibrated', 'dp', 'DP cost-to-go, calibrated'),
-              ('cost_to_go_expected_calibrated', 'cost_to_go_calibrated', 'dp_expected',
-               'DP expected cost-to-go, calibrated'))
+from phev_bringup.runner import RunStrategy
+
+# The strategies fleet_eval drives (the commute's RunStrategy record: results' name, law, plan
+# method, label), where the commuter has a plan of the method (fleet_plan --methods) and, for a
+# calibrated law, its calibration. The name is the law's, but for a law that follows two plan
+# methods; CDCS takes x_f and lambda0 from the detailed plan.
+STRATEGIES = (RunStrategy('cdcs', 'cdcs', None, 'CDCS'),
+              RunStrategy('soc_reference', 'soc_reference', 'detailed', 'SoC-ref detailed'),
+              RunStrategy('cost_to_go_pi', 'cost_to_go_pi', 'dp', 'DP cost-to-go + PI'),
+              RunStrategy('soc_reference_calibrated', 'soc_reference_calibrated', 'detailed',
+                          'SoC-ref detailed, calibrated'),
+              RunStrategy('soc_reference_simplified_calibrated', 'soc_reference_calibrated', 'simplified',
+                          'SoC-ref simplified, calibrated'),
+              RunStrategy('cost_to_go_calibrated', 'cost_to_go_calibrated', 'dp', 'DP cost-to-go, calibrated'),
+              RunStrategy('cost_to_go_expected_calibrated', 'cost_to_go_calibrated', 'dp_expected',
+                          'DP expected cost-to-go, calibrated'))
 ORACLE = 'constant_lambda_oracle'
 
 
@@ -54,15 +58,16 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     drive = lambda trip, law: drive_trip(model, trip, law, config, record=False).result      # the commute's library engine
     for bag in scenario.validation[:trips]:
         trip = read_trip_bag(bag)
-        for strategy, law_name, method, _ in STRATEGIES:
+        for strategy in STRATEGIES:
+            method = strategy.plan_method
             if method is not None and method not in plans:
                 continue
-            if LAWS[law_name].needs_calibration and plans[method].calibration is None:
+            if LAWS[strategy.law].needs_calibration and plans[method].calibration is None:
                 continue
-            law = LAWS[law_name].from_plan(plans.get(method, plans['detailed']), settings)
+            law = LAWS[strategy.law].from_plan(plans.get(method, plans['detailed']), settings)
             began = time.perf_counter()
             result = drive(trip, law)
-            runs.append(_run_row(commuter, trip.name, strategy, result.fuel_kg, result.final_soc,
+            runs.append(_run_row(commuter, trip.name, strategy.name, result.fuel_kg, result.final_soc,
                                  result.ah_throughput, scenario.final_soc, kg_per_soc, time.perf_counter() - began))
         oracle = constant_lambda_oracle(lambda law: drive(trip, law), scenario.final_soc, trip.name)
         runs.append(_run_row(commuter, trip.name, ORACLE, oracle.fuel_kg, oracle.final_soc, oracle.ah_throughput,

@@ -14,10 +14,9 @@ from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 from phev_fleet import store
 from phev_fleet.evaluation import ORACLE, STRATEGIES
 
-LABELS = {**{strategy: label for strategy, _, _, label in STRATEGIES},
-          ORACLE: 'constant-lambda oracle', 'hindsight_bound': 'hindsight bound'}
+LABELS = {**{s.name: s.label for s in STRATEGIES}, ORACLE: 'constant-lambda oracle', 'hindsight_bound': 'hindsight bound'}
 # the plans' strategies, in the report's column order (CDCS is what they are measured against)
-PRECOMPUTED = tuple(strategy for strategy, _, method, _ in STRATEGIES if method is not None)
+PRECOMPUTED = tuple(s.name for s in STRATEGIES if s.plan_method is not None)
 
 
 def build_parser():
