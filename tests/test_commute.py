@@ -117,18 +117,27 @@ def test_report_numbers_match_the_bags(commute_run):
     oracle = yaml.safe_load((out / 'oracle' / 'trip_024.json').read_text())
     assert 'constant-lambda oracle' in text and '## Price of charge' in text and f"{oracle['lambda_star']:.3f}" in text
     assert "share of the oracle's fuel saving" in text
-    csv_rows = (out / 'report.csv').read_text().splitlines()[1:]
-    assert len(csv_rows) == 10
-    bound_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_hindsight_bound'))
+    # the bound's decisions replayed in the plant: a row beside the bound, within 2 % of its fuel
+    replay = yaml.safe_load((out / 'bound_replay' / 'trip_024.json').read_text())
+    assert "hindsight bound's decisions replayed in the plant" in text and replay['gears'] == 'plant schedule'
+    assert replay['fuel_kg'] == pytest.approx(bound['fuel_kg'], rel=0.02, abs=2e-4)
+    assert '## Loss ledger' in text and (out / 'fig_ledger.png').stat().st_size > 10000
+    lines = (out / 'report.csv').read_text().splitlines()
+    header, csv_rows = lines[0].split(','), lines[1:]
+    assert len(csv_rows) == 11
+    bound_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_hindsight_bound,'))
     assert float(bound_row[6]) == pytest.approx(bound['ah_throughput'], rel=1e-6)
     oracle_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_constant_lambda_oracle'))
     assert float(oracle_row[7]) == pytest.approx(oracle['fuel_kg'], rel=1e-6)
+    fuel_energy = header.index('ledger_fuel_chemical_j')
     for row in csv_rows:
         cells = row.split(',')
-        if cells[1] in ('hindsight_bound', 'constant_lambda_oracle'):
+        if cells[1] in ('hindsight_bound', 'constant_lambda_oracle', 'hindsight_bound_replay'):
             continue
         info, topics = decoded(out / 'runs' / cells[0])
         states = topics['/phev/plant/state']
+        # the run's ledger (its bag's custom data): the fuel's energy is the fuel burnt at 42.6 MJ/kg
+        assert float(cells[fuel_energy]) == pytest.approx(states[-1].fuel_used_kg * 42.6e6, rel=1e-6, abs=1e-3)
         assert float(cells[7]) == pytest.approx(states[-1].fuel_used_kg, rel=1e-4, abs=1e-7)
         assert float(cells[6]) == pytest.approx(states[-1].ah_throughput_ah, rel=1e-4)
         assert float(cells[8]) == pytest.approx(states[-1].soc, abs=1e-5)

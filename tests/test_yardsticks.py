@@ -25,7 +25,7 @@ from phev_ecms.equivalence import CDCSLaw, LawSettings
 from phev_ecms.oracle import ORACLE_TOLERANCE, ConstantLambdaLaw, constant_lambda_oracle
 from phev_plant_sim.model_check import model_along_states
 from phev_plant_sim.plant import PlantConfig, simulate
-from phev_planner.hindsight import hindsight_bound
+from phev_bringup.yardsticks import plant_bound
 
 SEGMENT_S = 1200.0
 # fuel per unit SoC for the charge correction: lambda = -5.2 EUR per unit SoC, inside the
@@ -74,7 +74,7 @@ def test_the_bound_is_below_cdcs_and_the_oracle_and_the_model_books_charge_as_th
 
     base = drive(model, trip, scenario, cdcs(scenario), trace_every=1)
     oracle = constant_lambda_oracle(lambda law: drive(model, trip, scenario, law), x_f, name)
-    bound = hindsight_bound(model, trip, scenario.initial_soc, x_f)
+    bound = plant_bound(model, trip, scenario.initial_soc, x_f)
 
     # the bound ends on x_f and burns no more than any causal run, charge-corrected (0.5 % slack)
     assert x_f <= bound.final_soc <= x_f + 0.002
@@ -146,7 +146,7 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
     compared = 0
     for bag in scenario.validation:
         trip = read_trip_bag(bag)
-        bound = hindsight_bound(model, trip, scenario.initial_soc, scenario.final_soc)
+        bound = plant_bound(model, trip, scenario.initial_soc, scenario.final_soc)
         limit = at_target(bound.fuel_kg, bound.final_soc)
         for name in TABLE3_STRATEGIES:
             strategy = RUN_STRATEGIES[name]

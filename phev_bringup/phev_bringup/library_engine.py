@@ -111,7 +111,7 @@ def run_library(spec, shared, progress=None):
     from phev_core.trip_bag import read_trip_bag
     from phev_ecms.ecms_node import PARAMETERS as ECMS_PARAMETERS
     from phev_ecms.equivalence import LAWS, LawSettings, plan_refusal, route_refusal
-    from phev_plant_sim.plant import PlantConfig
+    from phev_plant_sim.plant import LEDGER_KEY, PlantConfig, ledger_text
     from phev_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
     from phev_bringup.runner import RUN_STRATEGIES, jam_custom_data, run_custom_data
 
@@ -145,7 +145,7 @@ def run_library(spec, shared, progress=None):
         replan = (jam[1], _replanner(model, plan, spec.final_soc, planner_values['soc_points'], law_class, settings,
                                      progress))
     run = drive(model, trip, law_class.from_plan(plan, settings), config, ecms_values['decision_period_s'], replan)
-    custom = run_custom_data(spec)
+    custom = {**run_custom_data(spec), LEDGER_KEY: ledger_text(run.result.energy)}
     if jam is not None:
         custom.update(jam_custom_data(jam))
     write_run_bag(spec.out_dir, run, plan, custom, dt=config.dt)

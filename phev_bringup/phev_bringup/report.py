@@ -28,21 +28,24 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from phev_bringup.runner import BOUNDS_DIR, ORACLE_DIR, RUN_STRATEGIES
+from phev_bringup.runner import BOUND_REPLAY_DIR, BOUNDS_DIR, ORACLE_DIR, RUN_STRATEGIES
 from phev_core import topics
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_per_unit_soc, misses_target
 from phev_core.errors import InputError
 from phev_core.output import write_atomically
 from phev_core.plan import METHOD_BY_ID
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, energy_cost_eur
+from phev_plant_sim.plant import FUEL_LHV_J_PER_KG, LEDGER_KEY, EnergyLedger, ledger_from_text
 
 BOUND = 'hindsight_bound'
+BOUND_REPLAY = 'hindsight_bound_replay'
 ORACLE = 'constant_lambda_oracle'
-YARDSTICKS = (ORACLE, BOUND)
+YARDSTICKS = (ORACLE, BOUND_REPLAY, BOUND)
 STRATEGY_ORDER = tuple(RUN_STRATEGIES)
 TABLE_ORDER = STRATEGY_ORDER + YARDSTICKS
 STRATEGY_LABELS = {**{name: strategy.label for name, strategy in RUN_STRATEGIES.items()},
                    ORACLE: 'constant-lambda oracle (lambda* in hindsight, no feedback)',
+                   BOUND_REPLAY: "hindsight bound's decisions replayed in the plant",
                    BOUND: 'hindsight bound (DP on the plant physics, trip as driven)'}
 
 
@@ -82,6 +85,7 @@ class RunFigures:
     after_jam: dict = field(default_factory=dict)
     trace: dict = field(default_factory=dict)
     reference: dict = field(default_factory=dict)
+    ledger: object = None        # the plant's EnergyLedger of the run (None: the bound's DP, an older bag)
 
 
 @lru_cache(maxsize=8)
@@ -152,6 +156,11 @@ def read_run(bag_dir, capacity_ah=None):
     name = custom.get('phev.run', bag_dir.name)
     figures = RunFigures(name=name, strategy=custom.get('phev.strategy', '?'),
                          trip=Path(custom.get('phev.trip_bag', '?')).name, complete=False, capacity_ah=capacity_ah)
+    if LEDGER_KEY in custom:
+        try:
+            figures.ledger = ledger_from_text(custom[LEDGER_KEY])
+        except ValueError as error:
+            raise InputError(metadata_path, f'custom_data.{LEDGER_KEY}', custom[LEDGER_KEY][:80], str(error)) from None
     if 'phev.jam_end_s' in custom:
         figures.jam = (float(custom['phev.jam_start_s']), float(custom['phev.jam_end_s']),
                        float(custom['phev.jam_position_m']))
@@ -329,26 +338,40 @@ def read_bounds(out_dir, capacity_ah):
     return rows, missing
 
 
-def read_oracles(out_dir, capacity_ah):
-    """The constant-lambda oracle's runs of a comparison as rows like a run's."""
+def _read_plant_runs(out_dir, folder_name, strategy, kind, extra):
+    """Rows like a run's from the JSON files of a yardstick that drove the plant (the
+    oracle, the bound's replay): their common figures, the energy ledger, and what
+    ``extra(o)`` adds (RunFigures fields)."""
     import json
 
-    folder = Path(out_dir) / ORACLE_DIR
+    folder = Path(out_dir) / folder_name
     rows = []
     for path in sorted(folder.glob('*.json')) if folder.is_dir() else []:
         try:
             o = json.loads(path.read_text())
             rows.append(RunFigures(
-                name=f"{o['trip']}_{ORACLE}", strategy=ORACLE, trip=o['trip'], complete=True,
+                name=f"{o['trip']}_{strategy}", strategy=strategy, trip=o['trip'], complete=True,
                 ah_throughput=o['ah_throughput'], fuel_kg=o['fuel_kg'], final_soc=o['final_soc'],
                 mean_c_rate=o['mean_c_rate'], cost_eur=o['cost_eur'], engine_starts=o['engine_starts'],
                 speed_rms_kmh=o['speed_rms_kmh'], plan_solve_s=o['seconds'], final_soc_target=o['final_soc_target'],
-                plan_method='constant lambda', capacity_ah=capacity_ah, lambda_star=o['lambda_star'],
-                problem='' if o['within_tolerance'] else 'no constant lambda ends within the tolerance of x_f'))
+                ledger=EnergyLedger(**o['energy']) if o.get('energy') else None, **extra(o)))
         except (OSError, ValueError, KeyError, TypeError) as error:
-            raise InputError(path, 'oracle', str(path), f"not an oracle file ({type(error).__name__}: {error})") \
-                from None
+            raise InputError(path, kind, str(path), f"not {kind} file ({type(error).__name__}: {error})") from None
     return rows
+
+
+def read_oracles(out_dir, capacity_ah):
+    """The constant-lambda oracle's runs of a comparison as rows like a run's."""
+    return _read_plant_runs(out_dir, ORACLE_DIR, ORACLE, 'an oracle', lambda o: dict(
+        plan_method='constant lambda', capacity_ah=capacity_ah, lambda_star=o['lambda_star'],
+        problem='' if o['within_tolerance'] else 'no constant lambda ends within the tolerance of x_f'))
+
+
+def read_bound_replays(out_dir, capacity_ah):
+    """The hindsight bound's decisions replayed in the plant (phev_bringup.yardsticks) as
+    rows like a run's."""
+    return _read_plant_runs(out_dir, BOUND_REPLAY_DIR, BOUND_REPLAY, 'a bound replay', lambda o: dict(
+        plan_method=f"the bound's decisions ({o['gears']} gears)", capacity_ah=capacity_ah))
 
 
 def summarise(runs, trips):
@@ -522,6 +545,50 @@ def model_agreement(run):
             f"{run.model_soc_drop - run.plant_soc_drop:+.4f}")
 
 
+# The loss ledger's columns: (heading, EnergyLedger fields summed, unit): fuel by what the
+# engine did in kg, the drivetrain's losses in MJ
+FUEL_MODES = (('at standstill', 'fuel_standstill'), ('charging', 'fuel_charging'), ('engine only', 'fuel_engine_only'),
+              ('motor assisting', 'fuel_assist'), ('starts', 'fuel_starts'))
+LOSSES = (('motor and inverter', ('motor_loss',)), ('battery resistive', ('battery_resistive_loss',)),
+          ('brakes', ('brake_dissipation',)), ('clutch', ('clutch_loss',)),
+          ('gearbox and final drive', ('gearbox_loss', 'final_drive_loss')))
+
+
+def ledger_totals(runs, strategy, trips):
+    """The EnergyLedger of ``strategy`` summed over ``trips`` (None unless every one has a ledger)."""
+    mine = [r for r in runs if r.strategy == strategy and r.trip in trips and r.complete]
+    if not mine or len(mine) < len(trips) or any(r.ledger is None for r in mine):
+        return None
+    names = EnergyLedger.__dataclass_fields__
+    return EnergyLedger(**{name: sum(getattr(r.ledger, name) for r in mine) for name in names})
+
+
+def ledger_text_table(runs, trips):
+    """The loss ledger per strategy over the table's trips: where the fuel went (kg, by what
+    the engine was doing), the engine's mean efficiency while on, the drivetrain's losses
+    (MJ) and Ah; from the plant's EnergyLedger of each run (the bound's DP has none: its
+    replay in the plant stands for it)."""
+    lines = ['', '', f"## Loss ledger (the plant's energy ledger, summed over the {len(trips)} trips of the table)", '',
+             '| strategy | ' + ' | '.join(f"fuel {heading} kg" for heading, _ in FUEL_MODES)
+             + ' | engine efficiency while on | ' + ' | '.join(f"{heading} MJ" for heading, _ in LOSSES)
+             + ' | Ah | balance: supplied - accounted |',
+             '|---' * (len(FUEL_MODES) + len(LOSSES) + 4) + '|']
+    for strategy in TABLE_ORDER:
+        total = ledger_totals(runs, strategy, trips)
+        if total is None:
+            continue
+        ah = sum(r.ah_throughput for r in runs if r.strategy == strategy and r.trip in trips)
+        fuel = [getattr(total, name) / FUEL_LHV_J_PER_KG for _, name in FUEL_MODES]
+        losses = [sum(getattr(total, name) for name in names) / 1e6 for _, names in LOSSES]
+        balance = (total.supplied - total.accounted) / total.supplied * 100 if total.supplied else math.nan
+        efficiency = total.engine_efficiency
+        efficiency = f"{efficiency * 100:.1f} %" if math.isfinite(efficiency) else '-'
+        lines.append(f"| {STRATEGY_LABELS.get(strategy, strategy)} | " + ' | '.join(f"{x:.3f}" for x in fuel)
+                     + f" | {efficiency} | " + ' | '.join(f"{x:.2f}" for x in losses)
+                     + f" | {ah:.1f} | {balance:+.3f} % |")
+    return '\n'.join(lines) if len(lines) > 5 else ''
+
+
 def share(value):
     return f"{value:.0f} %" if math.isfinite(value) else '-'
 
@@ -552,6 +619,7 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
         text += '\n\nNO HINDSIGHT BOUND for ' + '; '.join(f"{trip}: {why}" for trip, why in bounds_missing.items())
     text += targets_text(runs, table, [t for t in {r.trip for r in runs} if t not in excluded])
     text += price_of_charge_text(runs, [t for t in {r.trip for r in runs} if t not in excluded])
+    text += ledger_text_table(runs, sorted(t for t in {r.trip for r in runs} if t not in excluded))
     failed = [r for r in runs if not r.complete]
     details = ['', '## Runs', '', '| run | trip | km | min | fuel kg | final SoC | Ah | C-rate | cost EUR | starts '
                '| speed RMS km/h | faults | model vs plant: fuel, Ah, net SoC drop | status |',
@@ -573,7 +641,7 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
                            f"{a['engine_charge_soc']:.4f} |")
     notes = ['', 'Fuel at 2.35 EUR/kg (1.75 EUR/l, 0.745 kg/l), electricity at 0.12 EUR/kWh of net battery energy. '
              f"C-rate: mean |I| / {runs[0].capacity_ah:g} Ah over the trip. "
-             'Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png.',
+             'Figures: fig_speed.png, fig_soc_reference.png, fig_soc.png, fig_ledger.png.',
              f"Like for like: the table sums only the trips every strategy completed without ending more than "
              f"{SOC_TARGET_TOLERANCE} below its plan's x_f. Fuel at x_f = fuel + (x_f - final SoC) |lambda0| / "
              f"{FUEL_PRICE_EUR_PER_KG:.2f} EUR/kg, lambda0 of the detailed plan ({kg_per_soc:.3f} kg per unit "
@@ -581,11 +649,23 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "Hindsight bound: the DP (Sec. 3.2) on each validation trip exactly as driven (1 s stages, standstill "
              "kept, restart fuel per start), each stage costed with the plant's own physics (fuel map, completed "
              "motor loss map with the idle inverter, nonlinear OCV, aux and converter; phev_planner.plant_physics). "
-             "Its freedoms beyond a causal controller in the plant: the whole trip known, its own gear each second "
-             "(the plant follows its shift schedule; restricted to the plant's gears the bound burns 0.5-2 % more on "
-             "the shipped routes), a decision every 1 s (the ECMS decides the engine every 2 s), no engine torque "
-             "lag, the logged speed itself. Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
+             "The engine runs in the plant's own gear of each stage (the shift schedule on this trip, "
+             "phev_plant_sim.replay.gear_schedule): no controller in the plant chooses its gear. Its freedoms "
+             "beyond a causal controller: the whole trip known, a decision every 1 s (the ECMS decides the engine "
+             "every 2 s), no engine torque lag, the logged speed itself. Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
              "fuel at x_f and on Ah.",
+             "Bound replayed: the bound's decisions per 1 s stage (engine on/off, engine torque, inverter idle) "
+             "driven feed-forward through the plant at 100 Hz (phev_plant_sim.replay): the motor takes the rest of "
+             "each step's demand, the engine torque is sent one torque lag ahead. Its fuel at x_f beside the "
+             "bound's shows the bound is reachable; what separates them is the demand within a stage (the DP "
+             "costs its mean), the driver's speed error, the torque lag and the gear where the plant shifts within "
+             "a stage.",
+             "Loss ledger: the plant's energy ledger per run (phev_plant_sim.plant.EnergyLedger). Fuel by what the "
+             "engine did in each 10 ms step: the car at a stop; moving with the battery charging (the load point "
+             "shifted up); moving with the motor assisting from the battery; the engine alone (the rest); restarts. "
+             "Engine efficiency while on: its shaft work over the fuel it burnt running (restarts excluded). The "
+             "balance column is (fuel + battery chemical energy - every loss, aux, road load and kinetic change) / "
+             "supplied.",
              f"Constant-lambda oracle: the ECMS in the plant with one constant lambda per trip and no feedback, "
              f"lambda* found by bisection so that the trip ends within 0.002 of x_f (phev_ecms.oracle; where a jump of "
              f"the final SoC leaves no such lambda, the closest run above x_f, flagged in the price-of-charge table). "
@@ -609,7 +689,9 @@ def write_csv(path, runs):
                          'fuel_kg', 'final_soc', 'mean_c_rate', 'cost_eur', 'engine_starts', 'speed_rms_kmh',
                          'fault_steps', 'plan_solve_s', 'plan_bytes', 'problem', 'final_soc_target',
                          'fuel_corrected_kg', 'misses_final_soc', 'model_fuel_kg', 'model_ah_throughput',
-                         'model_soc_drop', 'plant_soc_drop', 'plan_lambda0', 'lambda_star'])
+                         'model_soc_drop', 'plant_soc_drop', 'plan_lambda0', 'lambda_star']
+                        + [f"ledger_{name}_j" for name in EnergyLedger.__dataclass_fields__]
+                        + ['engine_efficiency_on'])
         for r in runs:
             number = lambda x: f'{x:.9g}'
             writer.writerow([r.name, r.strategy, r.trip, r.complete, number(r.distance_km), number(r.duration_s),
@@ -618,7 +700,10 @@ def write_csv(path, runs):
                              number(r.plan_solve_s), r.plan_bytes, r.problem, number(r.final_soc_target),
                              number(r.fuel_corrected_kg), r.misses_target, number(r.model_fuel_kg),
                              number(r.model_ah_throughput), number(r.model_soc_drop), number(r.plant_soc_drop),
-                             number(r.plan_lambda0), number(r.lambda_star)])
+                             number(r.plan_lambda0), number(r.lambda_star)]
+                            + ([number(getattr(r.ledger, name)) for name in EnergyLedger.__dataclass_fields__]
+                               + [number(r.ledger.engine_efficiency)] if r.ledger is not None
+                               else [''] * (len(EnergyLedger.__dataclass_fields__) + 1)))
 
 
 def plot_figures(out_dir, runs):
@@ -663,6 +748,34 @@ def plot_figures(out_dir, runs):
                     ls='--' if strategy == BOUND else '-', label=STRATEGY_LABELS[strategy] if index == 0 else None)
     finish(fig, ax, out_dir / 'fig_soc.png', 8, xlabel='distance [km]', ylabel='SoC',
            title='simulated SoC per strategy (all validation trips)')
+    plot_ledger(out_dir, runs, finish, plt)
+
+
+def plot_ledger(out_dir, runs, finish, plt):
+    """fig_ledger.png: one stacked bar per strategy, the fuel by what the engine did (kg)
+    and beside it the drivetrain's losses (MJ), summed over the trips every ledgered row has."""
+    strategies = [s for s in TABLE_ORDER if any(r.strategy == s and r.ledger is not None for r in runs)]
+    trips = sorted(set.intersection(*[{r.trip for r in runs if r.strategy == s and r.ledger is not None}
+                                      for s in strategies])) if strategies else []
+    totals = [(s, ledger_totals(runs, s, trips)) for s in strategies]
+    totals = [(s, t) for s, t in totals if t is not None]
+    if not totals:
+        return
+    fig, (fuel_ax, loss_ax) = plt.subplots(1, 2, figsize=(13, 5))
+    labels = [STRATEGY_LABELS.get(s, s) for s, _ in totals]
+    positions = np.arange(len(totals))
+    for ax, parts, scale in ((fuel_ax, [(h, (n,)) for h, n in FUEL_MODES], FUEL_LHV_J_PER_KG), (loss_ax, LOSSES, 1e6)):
+        bottom = np.zeros(len(totals))
+        for heading, names in parts:
+            values = np.array([sum(getattr(t, name) for name in names) / scale for _, t in totals])
+            ax.barh(positions, values, left=bottom, label=heading)
+            bottom += values
+        ax.set_yticks(positions, labels if ax is fuel_ax else [''] * len(labels), fontsize=7)
+        ax.invert_yaxis()
+    loss_ax.set(xlabel='MJ', title='drivetrain losses')
+    loss_ax.legend(fontsize=7)
+    finish(fig, fuel_ax, out_dir / 'fig_ledger.png', 7, xlabel='fuel kg',
+           title=f"where the fuel went ({len(trips)} trips)")
 
 
 MANIFEST = 'runs.yaml'
@@ -708,7 +821,7 @@ def report(out_dir, capacity_ah=None, scenario='', yardsticks_ready=None):
     if yardsticks_ready is not None:
         yardsticks_ready()
     bounds, bounds_missing = read_bounds(out_dir, runs[0].capacity_ah)
-    bounds += read_oracles(out_dir, runs[0].capacity_ah)
+    bounds += read_oracles(out_dir, runs[0].capacity_ah) + read_bound_replays(out_dir, runs[0].capacity_ah)
     kg_per_soc = charge_balance(runs + bounds)
     trips, excluded = headline_trips(runs)
     table = summarise(runs + bounds, trips)

@@ -138,6 +138,7 @@ def _run_one(spec, progress, stop):
     from phev_ecms.ecms_node import EcmsNode
     from phev_planner.planner_node import PlannerNode
     from phev_core.node_support import make_executor
+    from phev_plant_sim.plant import LEDGER_KEY, ledger_text
     from phev_plant_sim.plant_node import PlantNode
 
     law = RUN_STRATEGIES[spec.strategy].law
@@ -204,6 +205,7 @@ def _run_one(spec, progress, stop):
         plant.run_to_end(executor, stop=stop)
         if not plant.done:
             raise RuntimeError(f"interrupted at step {plant.plant.k} of {steps}; the bag is closed up to there")
+        recorder.bag.custom_data[LEDGER_KEY] = ledger_text(plant.plant.ledger)     # as the library engine
         for _ in range(50):                     # let the recorder take the last messages
             executor.spin_once(timeout_sec=0.01)
         executor.shutdown()
@@ -400,13 +402,14 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
 
 BOUNDS_DIR = 'bounds'
 ORACLE_DIR = 'oracle'
+BOUND_REPLAY_DIR = 'bound_replay'
 
 
 def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_path, threads=1):
     """One trip's yardsticks (a worker process, its compiled DP on ``threads`` threads): the
     hindsight bound into ``out_path`` (or <trip>.error with the reason there is none) and
-    the constant-lambda oracle into the oracle folder beside. Returns (bound or None,
-    reason, oracle)."""
+    the constant-lambda oracle into the oracle folder beside, and the bound's replay in the
+    plant into the bound_replay folder. Returns (bound or None, reason, oracle, replay or None)."""
     import json
 
     import numba
@@ -419,7 +422,7 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     from phev_bringup.library_engine import drive
     from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig
-    from phev_planner.hindsight import hindsight_bound
+    from phev_bringup.yardsticks import plant_bound, replay_bound
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
     trip = trip_segment(read_trip_bag(trip_path), max_duration_s)
@@ -430,18 +433,22 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     oracle_path.parent.mkdir(parents=True, exist_ok=True)
     write_atomically(oracle_path, lambda path: path.write_text(json.dumps(oracle.as_dict())))
     try:
-        bound = hindsight_bound(model, trip, initial_soc, final_soc)
+        bound = plant_bound(model, trip, initial_soc, final_soc, config)
     except (ValueError, InputError) as error:
         write_atomically(Path(out_path).with_suffix('.error'), lambda path: path.write_text(str(error) + '\n'))
-        return None, str(error), oracle
+        return None, str(error), oracle, None
     bound = replace(bound, trip=name)
     write_atomically(out_path, bound.save)
+    replay = replay_bound(model.vehicle, trip, bound, config)
+    replay_path = Path(out_path).parent.parent / BOUND_REPLAY_DIR / f"{name}.json"
+    replay_path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomically(replay_path, lambda path: path.write_text(json.dumps(replay)))
     try:
         write_bound_bag(Path(out_path).with_suffix(''), bound)
     except OSError as error:
         raise WriteError(Path(out_path).with_suffix(''), 'out', name, f"the bound's bag cannot be written "
                                                                       f"({error.strerror or error})") from None
-    return bound, '', oracle
+    return bound, '', oracle, replay
 
 
 def write_bound_bag(bag_dir, bound):
@@ -497,7 +504,7 @@ class Yardsticks:
     def _finished(self, name, future):
         if future.cancelled() or future.exception() is not None:
             return                                  # wait() raises it
-        bound, reason, oracle = future.result()
+        bound, reason, oracle, replay = future.result()
         with self.lock:
             self.done += 1
             log = self.log
@@ -511,6 +518,8 @@ class Yardsticks:
                 log(f"  hindsight bound {name}: {bound.stages} stages of 1 s, fuel {bound.fuel_kg:.3f} kg, "
                     f"{bound.ah_throughput:.1f} Ah, final SoC {bound.final_soc:.3f} ({bound.solve_time_s:.1f} s; "
                     f"{self.done} of {self.total} yardsticks, {time.monotonic() - self.started:.0f} s)")
+                log(f"  the bound replayed in the plant {name}: fuel {replay['fuel_kg']:.3f} kg, final SoC "
+                    f"{replay['final_soc']:.3f}, {replay['ah_throughput']:.1f} Ah ({replay['seconds']:.1f} s)")
 
     def wait(self):
         """Block until every trip's yardsticks are written; a worker's error is raised here."""

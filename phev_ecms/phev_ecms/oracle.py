@@ -57,6 +57,7 @@ class OracleResult:
     within_tolerance: bool        # ends within ORACLE_TOLERANCE of x_f
     runs: int
     seconds: float
+    energy: dict = None           # the run's energy ledger (phev_plant_sim EnergyLedger fields, J)
 
     def as_dict(self):
         return asdict(self)
@@ -80,7 +81,8 @@ def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE
         return OracleResult(trip, float(lam), result.fuel_kg, result.final_soc, final_soc, result.ah_throughput,
                             result.mean_c_rate, int(result.engine_starts), result.cost_eur,
                             result.speed_rms_error_mps * 3.6, abs(result.final_soc - final_soc) <= tolerance,
-                            len(runs), time.perf_counter() - start)
+                            len(runs), time.perf_counter() - start,
+                            asdict(result.energy) if hasattr(result, 'energy') else None)
 
     lowest, highest = lambda_range                  # charge dearest at lowest, free at highest
     at_high, miss_high = run(highest)

@@ -43,7 +43,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig
     from phev_fleet.ray_support import vehicle_model
-    from phev_planner.hindsight import hindsight_bound
+    from phev_bringup.yardsticks import plant_bound
 
     start = time.perf_counter()
     model = vehicle_model()
@@ -74,7 +74,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
                              scenario.final_soc, kg_per_soc, oracle.seconds, lambda_star=oracle.lambda_star))
         if bound:
             began = time.perf_counter()
-            limit = hindsight_bound(model, trip, scenario.initial_soc, scenario.final_soc)
+            limit = plant_bound(model, trip, scenario.initial_soc, scenario.final_soc)
             runs.append(_run_row(commuter, trip.name, 'hindsight_bound', limit.fuel_kg, limit.final_soc,
                                  limit.ah_throughput, scenario.final_soc, kg_per_soc, time.perf_counter() - began))
     return runs, summarise(commuter, runs, time.perf_counter() - start)

@@ -73,6 +73,7 @@ class DPSolution:
     controls_per_stage: int
     cost_to_go_by_engine_state: np.ndarray = None   # (N+1) x 2 x M float64, engine off / on (unstored ramps)
     battery_power: np.ndarray = None                # N, of the chosen controls
+    inverter_idle: np.ndarray = None                # N, a zero motor torque command (physics that have it)
 
 
 class ModelPhysics:
@@ -332,7 +333,8 @@ class DPProblem:
             cost_eur=float(self.interpolate(cost_to_go[0, 0], np.array(self.initial_soc))),  # < UNREACHABLE: forward ok
             forward_cost_eur=forward_cost, fuel_kg=fuel, engine_starts=starts, solve_time_s=elapsed,
             controls_per_stage=self.controls_per_stage, cost_to_go_by_engine_state=cost_to_go,
-            battery_power=pick('battery_power'))
+            battery_power=pick('battery_power'),
+            inverter_idle=pick('inverter_idle') if 'inverter_idle' in self.controls else np.zeros(n, bool))
 
     def _store(self, cost_to_go):
         """float32 J with unreachable states (below the reachable SoC of each row) continued as

@@ -8,7 +8,9 @@ the trip's own seconds (standstill kept: a stop costs the aux drain and, with th
 on, idle fuel), speed and acceleration from the logged speed, grade from the same GPS
 altitude profile the plant replays (phev_core.road). Demands beyond the powertrain are
 clipped to it, as the plant's car falls behind there. Every strategy's saving against
-CDCS is read as a share of the bound's saving.
+CDCS is read as a share of the bound's saving. The comparison computes it on the plant's
+gear schedule and replays its per-stage decisions (kept in HindsightBound) in the plant
+(phev_bringup.yardsticks), which shows the bound reachable.
 """
 
 import json
@@ -64,6 +66,12 @@ class HindsightBound:
     stages: int
     position_km: list
     soc: list
+    # the decisions per stage of stage_s, for the replay in the plant (phev_plant_sim.replay)
+    stage_s: float = 1.0
+    gears: str = 'free'           # 'plant schedule': the engine ran in the plant's gear of each stage
+    engine_on: list = None
+    engine_torque: list = None    # N m
+    inverter_idle: list = None
 
     def save(self, path):
         Path(path).write_text(json.dumps(asdict(self)))
@@ -87,10 +95,13 @@ TRAJECTORY_EVERY_S = 10.0
 
 
 def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP, step_s=1.0, physics='plant',
-                    shortcuts=True):
+                    shortcuts=True, gear_schedule=None):
     """The DP on ``trip`` as driven; its Ah throughput from the cell currents of the optimal
     controls along the exact SoC trajectory. ``physics``: 'plant' (the bound) or 'model'
     (the same DP on the planning model, which is no bound: kept for comparison);
+    ``gear_schedule``: the plant's gear per stage (phev_plant_sim.replay.gear_schedule),
+    the only gear the engine may run in; None: any gear (a freedom no controller in the
+    plant has);
     ``shortcuts``: only the states that can still reach x_f, and no control another beats
     in both fuel and battery power (phev_planner.dp; the same result, tested)."""
     from phev_planner.dp import ModelPhysics
@@ -102,7 +113,9 @@ def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP
     start = time.perf_counter()
     if physics not in ('plant', 'model'):
         raise ValueError(f"physics = {physics!r}: expected 'plant' or 'model'")
-    stage_physics = PlantPhysics(v) if physics == 'plant' else ModelPhysics(model)
+    if gear_schedule is not None and physics != 'plant':
+        raise ValueError("a gear schedule restricts the plant's physics only")
+    stage_physics = PlantPhysics(v, gear_schedule) if physics == 'plant' else ModelPhysics(model)
     low, high = max(v.soc_min, min(final_soc, initial_soc) - 0.02), min(v.soc_max, max(final_soc, initial_soc) + 0.05)
     problem = DPProblem(model, route, initial_soc, final_soc, soc_points=int((high - low) / soc_step) + 1,
                         margin=0.0, soc_range=(low, high), inputs=segment_inputs(route, model, tolerance=np.inf),
@@ -118,4 +131,7 @@ def hindsight_bound(model, trip, initial_soc, final_soc, soc_step=BOUND_SOC_STEP
         trip=trip.name, fuel_kg=solution.fuel_kg, final_soc=float(solution.soc[-1]), final_soc_target=final_soc,
         ah_throughput=ah, mean_c_rate=ah / capacity_ah / (duration / 3600.0), engine_starts=solution.engine_starts,
         cost_eur=solution.forward_cost_eur, solve_time_s=elapsed, stages=problem.inputs.count,
-        position_km=(route.boundaries_m[keep] / 1000.0).tolist(), soc=solution.soc[keep].tolist())
+        position_km=(route.boundaries_m[keep] / 1000.0).tolist(), soc=solution.soc[keep].tolist(), stage_s=step_s,
+        gears='free' if gear_schedule is None else 'plant schedule',
+        engine_on=[int(on) for on in solution.engine_on], engine_torque=solution.engine_torque.round(4).tolist(),
+        inverter_idle=[int(idle) for idle in solution.inverter_idle])

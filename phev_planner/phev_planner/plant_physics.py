@@ -21,9 +21,11 @@ steps on) and the plant's rules (phev_plant_sim.plant's docstring):
 - at a standstill (a stage whose speed is zero) the brakes hold the car: no demand.
 
 The freedoms the bound keeps that a causal controller in the plant lacks: knowledge of the
-whole trip, its own gear each second (the plant follows its shift schedule), decisions
-each 1 s stage (the ECMS decides the engine state every 2 s), torque without the engine's
-0.1 s lag, and the logged speed itself (the plant's driver follows it with a small error).
+whole trip, decisions each 1 s stage (the ECMS decides the engine state every 2 s), torque
+without the engine's 0.1 s lag, and the logged speed itself (the plant's driver follows it
+with a small error). Its gear each second is a freedom too unless ``gear_schedule`` holds
+it to the plant's shift schedule (phev_plant_sim.replay.gear_schedule), as the bound does:
+no controller in the plant chooses its gear.
 """
 
 import numpy as np
@@ -36,8 +38,10 @@ class PlantPhysics:
     """DP stage physics from the plant's components (module docstring); the interface of
     phev_planner.dp.ModelPhysics."""
 
-    def __init__(self, vehicle):
+    def __init__(self, vehicle, gear_schedule=None):
         self.vehicle = vehicle
+        # per stage the one gear the engine may run in (1-based), None: any gear
+        self.gear_schedule = None if gear_schedule is None else np.asarray(gear_schedule, dtype=np.int64)
         self.engine, self.motor, self.battery = component_models(vehicle)
         # n Q times the OCV's integral on a fine grid (exact at the curve's own points)
         soc = np.union1d(np.linspace(0.0, 1.0, 10001), self.battery.ocv_curve.x_array)
@@ -65,9 +69,13 @@ class PlantPhysics:
     def controls(self, inp, torque_levels):
         """Per stage: engine off with the inverter active or idle; per gear, the engine on at
         ``torque_levels`` torques from 0 to full load with the motor taking the rest, and
-        the engine on with the inverter idle (the engine meets the demand and the drag)."""
+        the engine on with the inverter idle (the engine meets the demand and the drag); with
+        a gear schedule, the engine runs in the stage's scheduled gear only."""
         v, engine, motor = self.vehicle, self.engine, self.motor
         n = inp.count
+        schedule = self.gear_schedule
+        if schedule is not None and schedule.shape != (n,):
+            raise ValueError(f"gear schedule of {schedule.size} stages for {n} stages")
         speed = inp.motor_speed
         demand = np.where(inp.speed > 0.0, inp.wheel_torque, 0.0)        # at a standstill the brakes hold
         braking = demand < 0.0
@@ -96,6 +104,8 @@ class PlantPhysics:
             usable = (engine_speed >= idle_speed) & (engine_speed <= engine.max_speed)
             full = np.where(usable, engine.max_torque_curve.many(engine_speed), 0.0)
             gain = efficiency * ratio
+            if schedule is not None:
+                usable = usable & (schedule == g + 1)
             for level in levels:
                 engine_torque = level * full
                 motor_torque = shaft - gain * engine_torque
@@ -113,4 +123,4 @@ class PlantPhysics:
         battery_power = motor_power + v.auxiliary_battery_power()
         return dict(on=on, gear=gear.astype(int), engine_torque=engine_torque, motor_torque=motor_torque,
                     feasible=feasible.astype(bool), fuel_cost=FUEL_PRICE_EUR_PER_KG * inp.time[:, None] * fuel_rate,
-                    fuel_rate=fuel_rate, battery_power=battery_power)
+                    fuel_rate=fuel_rate, battery_power=battery_power, inverter_idle=idle)

@@ -126,10 +126,24 @@ class EnergyLedger:
     rolling_loss: float = 0.0
     climbing_work: float = 0.0      # m g sin(theta) dz
     kinetic_change: float = 0.0
+    # the fuel's chemical energy by what the engine was doing (the five sum to fuel_chemical)
+    fuel_standstill: float = 0.0    # idling with the car at a stop
+    fuel_charging: float = 0.0      # moving, the battery charging (the load point shifted up)
+    fuel_engine_only: float = 0.0   # moving, the engine alone (the motor idle or nearly)
+    fuel_assist: float = 0.0        # moving, the motor adding torque from the battery
+    fuel_starts: float = 0.0        # the restarts' fuel
+    engine_work: float = 0.0        # the engine's shaft work, int T w dt
 
     @property
     def supplied(self):
         return self.fuel_chemical + self.battery_chemical
+
+    @property
+    def engine_efficiency(self):
+        """The engine's mean efficiency while it ran: its work over the fuel it burnt
+        running (restarts excluded); nan if it never ran."""
+        running = self.fuel_chemical - self.fuel_starts
+        return self.engine_work / running if running > 0.0 else math.nan
 
     @property
     def accounted(self):
@@ -242,6 +256,31 @@ class Plant:
 
 def ledger_from_state(state):
     return EnergyLedger(*(float(state[core.S_LEDGER + i]) for i in range(len(core.LEDGER_FIELDS))))
+
+
+# The key of a run bag's custom data that holds the trip's EnergyLedger (JSON, J), written
+# by both engines of the comparison when the trip ends, read by the report.
+LEDGER_KEY = 'phev.energy_ledger_j'
+
+
+def ledger_text(ledger):
+    """An EnergyLedger as the JSON text of a bag's custom data (every field, in J)."""
+    import json
+    from dataclasses import asdict
+
+    return json.dumps({name: round(value, 3) for name, value in asdict(ledger).items()})
+
+
+def ledger_from_text(text):
+    """The EnergyLedger of ``ledger_text``; ValueError if it is not one (a missing field of
+    an older writer reads as 0)."""
+    import json
+
+    values = json.loads(text)
+    if not isinstance(values, dict) or not all(isinstance(values.get(name, 0.0), (int, float))
+                                               for name in core.LEDGER_FIELDS):
+        raise ValueError(f"not an energy ledger: {text[:80]!r}")
+    return EnergyLedger(**{name: float(values.get(name, 0.0)) for name in core.LEDGER_FIELDS})
 
 
 def trip_result(state, dt, capacity_ah, trace=None):

@@ -51,13 +51,16 @@ P_SLOTS = P_GEAR_EFFICIENCY + MAX_GEARS
  S_LAST_VOLTAGE, S_LAST_POWER, S_LAST_MOTOR_TORQUE, S_LAST_BRAKE, S_LAST_FUEL_RATE, S_LAST_ACCELERATION,
  S_DEMAND, S_KICKED_DOWN, S_GRADE, S_AUX, S_SPEED_REFERENCE, S_ENGINE_SPEED, S_MOTOR_SPEED, S_STEPS,
  S_LATITUDE, S_LONGITUDE, S_LEDGER) = range(39)
-# energy ledger entries (EnergyLedger's fields, in its order)
+# energy ledger entries (EnergyLedger's fields, in its order): the balance, then the fuel's
+# chemical energy by what the engine was doing (they sum to fuel_chemical) and its work
 LEDGER_FIELDS = ('fuel_chemical', 'battery_chemical', 'engine_loss', 'battery_resistive_loss', 'aux_and_converter',
                  'motor_loss', 'clutch_loss', 'gearbox_loss', 'final_drive_loss', 'brake_dissipation', 'aero_loss',
-                 'rolling_loss', 'climbing_work', 'kinetic_change')
+                 'rolling_loss', 'climbing_work', 'kinetic_change', 'fuel_standstill', 'fuel_charging',
+                 'fuel_engine_only', 'fuel_assist', 'fuel_starts', 'engine_work')
 (L_FUEL_CHEMICAL, L_BATTERY_CHEMICAL, L_ENGINE_LOSS, L_BATTERY_RESISTIVE_LOSS, L_AUX_AND_CONVERTER, L_MOTOR_LOSS,
  L_CLUTCH_LOSS, L_GEARBOX_LOSS, L_FINAL_DRIVE_LOSS, L_BRAKE_DISSIPATION, L_AERO_LOSS, L_ROLLING_LOSS,
- L_CLIMBING_WORK, L_KINETIC_CHANGE) = range(14)
+ L_CLIMBING_WORK, L_KINETIC_CHANGE, L_FUEL_STANDSTILL, L_FUEL_CHARGING, L_FUEL_ENGINE_ONLY, L_FUEL_ASSIST,
+ L_FUEL_STARTS, L_ENGINE_WORK) = range(20)
 S_SLOTS = S_LEDGER + len(LEDGER_FIELDS)
 
 # --- road layout: [steps, grid_m, grade points, speed.., acceleration.., grade.., latitude..,
@@ -448,6 +451,21 @@ def plant_step(state, data, road, has_command, engine_on_command, engine_torque_
     state[led + L_ROLLING_LOSS] += rolling_used * v_mid * dt
     state[led + L_CLIMBING_WORK] += climbing * v_mid * dt if (v0 > 0.0 or v1 > 0.0) else 0.0
     state[led + L_KINETIC_CHANGE] += 0.5 * equivalent_mass * (v1 * v1 - v0 * v0)
+    if engine_running:
+        # the fuel by what the engine did: a restart, idling at a stop, charging the battery
+        # (the load point shifted up), driving alone, or with the motor assisting
+        start_fuel = data[P_START_FUEL] if starting else 0.0
+        running = (fuel_rate * dt - start_fuel) * FUEL_LHV_J_PER_KG
+        state[led + L_FUEL_STARTS] += start_fuel * FUEL_LHV_J_PER_KG
+        if v0 <= 0.0 and v1 <= 0.0:
+            state[led + L_FUEL_STANDSTILL] += running
+        elif current < 0.0:
+            state[led + L_FUEL_CHARGING] += running
+        elif p_motor > 0.0 and motor_torque > 0.0:
+            state[led + L_FUEL_ASSIST] += running
+        else:
+            state[led + L_FUEL_ENGINE_ONLY] += running
+        state[led + L_ENGINE_WORK] += engine_torque * engine_speed * dt
 
     # battery state and trip figures, then step k+1: driver integral, gear, demand
     state[S_SOC] = soc - current * dt / data[P_CAPACITY_C]
