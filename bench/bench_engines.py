@@ -32,7 +32,9 @@ TRIP = ROOT / 'bags' / 'gothenburg_commute' / 'synthetic_00'
 
 def engine_speeds(root, repeats, ros_seconds):
     from phev_bringup.library_engine import run_library, vehicle_model
-    from phev_bringup.runner import RunSpec, plan_scenario, run_one, shared_parameters
+    from phev_bringup.planning import plan_scenario
+    from phev_bringup.ros_engine import run_one
+    from phev_bringup.run_spec import RunSpec, shared_parameters
 
     scenario, plans = plan_scenario(SCENARIO, root, log=lambda text: None, calibrate=False)
     spec = lambda name, seconds=0.0: RunSpec(name=name, strategy='soc_ref_detailed', trip_bag=str(TRIP),

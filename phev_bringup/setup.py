@@ -19,7 +19,7 @@ setup(
     zip_safe=True,
     maintainer='PHEV energy-management maintainers',
     maintainer_email='maintainers@phev-energy.org',
-    description='Parameter files, launch file, in-process runner composing planner, ECMS and plant nodes, recorder and report.',
+    description='Parameter files, launch file, the comparison engines composing planner, ECMS and plant nodes, recorder and report.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

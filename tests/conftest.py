@@ -37,9 +37,9 @@ def segment_csv(tmp_path):
 
 
 def ros_domain():
-    """A ROS domain no other run on this machine is using (phev_bringup.runner.claim_domain,
+    """A ROS domain no other run on this machine is using (phev_bringup.ros_engine.claim_domain,
     the lock held until the test session ends): runs of the suite side by side, or a
     commute beside it, never hear each other's nodes."""
-    from phev_bringup.runner import claim_domain
+    from phev_bringup.ros_engine import claim_domain
 
     return claim_domain()

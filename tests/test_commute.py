@@ -42,15 +42,18 @@ def commute_run(tmp_path_factory):
 
 
 STRATEGIES = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'soc_ref_detailed_cal',
-              'soc_ref_simplified_cal', 'cost_to_go_cal', 'cdcs')
+              'soc_ref_simplified_cal', 'cost_to_go_cal', 'soc_ref_detailed_preview', 'cdcs')
 
 
-def test_all_eight_strategies_run_and_are_recorded(commute_run):
+def test_every_default_strategy_runs_and_is_recorded(commute_run):
     out, stdout = commute_run
     runs = sorted(p.name for p in (out / 'runs').iterdir())
     assert runs == sorted(f'trip_024_{s}' for s in STRATEGIES)
-    assert '8 of 8 runs complete' in stdout
-    assert '[1 of 8 runs done, ' in stdout and '[8 of 8 runs done, ' in stdout and 's to go]' in stdout   # progress
+    assert '9 of 9 runs complete' in stdout
+    assert '[1 of 9 runs done, ' in stdout and '[9 of 9 runs done, ' in stdout and 's to go]' in stdout   # progress
+    # the preview's plan: the detailed plan calibrated for its ECMS, in a folder of its own
+    assert 'training fuel at x_f' in stdout.split('(ECMS preview)')[0].splitlines()[-1]
+    assert (out / 'plans' / 'detailed_preview' / 'metadata.yaml').is_file()
     # each plan calibrated on the 3 training trips, its grid and scores beside it
     for method in ('detailed', 'simplified', 'dp'):
         assert f'calibrated {method} on 3 training trips: price scale' in stdout
@@ -75,10 +78,10 @@ def test_all_eight_strategies_run_and_are_recorded(commute_run):
         method = topics['/phev/plan'][0].method
         assert method == {'soc_ref_detailed': 0, 'soc_ref_simplified': 1, 'cost_to_go': 2, 'cost_to_go_pi': 2,
                           'soc_ref_detailed_cal': 0, 'soc_ref_simplified_cal': 1, 'cost_to_go_cal': 2,
-                          'cdcs': 0}[name[9:]]
+                          'soc_ref_detailed_preview': 0, 'cdcs': 0}[name[9:]]
         # the plan carries its calibration; the calibrated laws' commands say so in their strategy id
         assert topics['/phev/plan'][0].calibration_trips == 3
-        if name.endswith('_cal'):
+        if name.endswith('_cal') or name.endswith('_preview'):
             assert {c.strategy for c in commands} == {4 if 'soc_ref' in name else 5}
 
 
@@ -124,7 +127,7 @@ def test_report_numbers_match_the_bags(commute_run):
     assert '## Loss ledger' in text and (out / 'fig_ledger.png').stat().st_size > 10000
     lines = (out / 'report.csv').read_text().splitlines()
     header, csv_rows = lines[0].split(','), lines[1:]
-    assert len(csv_rows) == 11
+    assert len(csv_rows) == 12            # 9 strategies, the bound, its replay and the oracle
     bound_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_hindsight_bound,'))
     assert float(bound_row[6]) == pytest.approx(bound['ah_throughput'], rel=1e-6)
     oracle_row = next(row.split(',') for row in csv_rows if row.startswith('trip_024_constant_lambda_oracle'))

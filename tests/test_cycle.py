@@ -86,3 +86,29 @@ def test_bad_cycles_are_named(tmp_path):
     bad.write_text('time_s,speed_kmh\n0,0\n1,abc\n')
     result = run('--file', str(bad))
     assert result.returncode == 2 and 'bad.csv: line 3' in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_the_vehicles_charge_sustaining_lambda_sustains_charge_over_wltc():
+    """CDCS's price of charge (phev_ecms CHARGE_SUSTAINING_LAMBDA): the ECMS at that constant
+    lambda ends WLTC class 3b within 0.002 of the SoC it started from (0.30), charge a bit
+    dearer ends above, a bit cheaper below; the command finds the same lambda."""
+    from phev_core.quasi_static import fit_quasi_static_model
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
+    from phev_bringup.cli.cycle import read_cycle
+    from phev_ecms.controller import EcmsController
+    from phev_ecms.ecms import ECMS
+    from phev_ecms.equivalence import CHARGE_SUSTAINING_LAMBDA, LawSettings
+    from phev_ecms.oracle import ConstantLambdaLaw
+    from phev_plant_sim.plant import PlantConfig, simulate
+
+    assert LawSettings().lambda0 == CHARGE_SUSTAINING_LAMBDA
+    model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
+    trip = read_cycle(WLTC)
+    final = lambda lam: simulate(model.vehicle, trip, EcmsController(ECMS(model), ConstantLambdaLaw(lam)),
+                                 PlantConfig(initial_soc=0.30)).final_soc
+    assert abs(final(CHARGE_SUSTAINING_LAMBDA) - 0.30) <= 0.002
+    assert final(CHARGE_SUSTAINING_LAMBDA - 0.5) > 0.30 > final(CHARGE_SUSTAINING_LAMBDA + 0.5)
+    result = run('--cycle', 'wltc_class3b', '--mode', 'cs-lambda')
+    assert result.returncode == 0, result.stderr
+    found = float(re.search(r'charge-sustaining lambda from SoC 0\.30: (-?[\d.]+) EUR', result.stdout).group(1))
+    assert found == pytest.approx(CHARGE_SUSTAINING_LAMBDA, abs=0.01)

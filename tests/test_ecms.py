@@ -187,3 +187,22 @@ def test_cdcs_depletes_to_the_switch_soc_and_holds_it(model, short_route):
     below = np.flatnonzero(soc <= xf + 0.025)
     assert below.size and below[0] < 0.6 * len(soc)      # depleted in the first part of the trip
     assert np.all(np.abs(soc[below[0]:] - (xf + 0.0125)) < 0.025)   # then held between x_f and x_s
+
+
+def test_the_cdcs_baseline_does_not_move_with_a_plan(model, short_route):
+    """Two plans whose lambda0 differ five-fold (-1.0 and -5.0, as on a 6 km and a 48 km
+    route) give CDCS the same law: the vehicle's price of charge and the plans' x_f; the
+    law's lambda in charge-sustaining operation starts from that price."""
+    from dataclasses import replace
+
+    from phev_ecms.equivalence import CHARGE_SUSTAINING_LAMBDA, LawSettings
+
+    route, trip, x0, xf = short_route
+    plan = compute_plan(model, route, x0, xf, 'detailed')
+    cheap, dear = replace(plan, lambda0=-1.0), replace(plan, lambda0=-5.0)
+    settings = LawSettings()
+    laws = [CDCSLaw.from_plan(p, settings) for p in (cheap, dear)]
+    assert np.array_equal(laws[0].law_data, laws[1].law_data)
+    assert laws[0].lambda0 == CHARGE_SUSTAINING_LAMBDA and laws[0].final_soc == xf
+    # at x_f on the trip's start, the PI's error is zero: lambda is the vehicle's price
+    assert laws[0](0.0, 0.0, xf) == pytest.approx(CHARGE_SUSTAINING_LAMBDA)

@@ -1,6 +1,6 @@
 """The two engines of the comparison give the same run bags: the same 30 s of a real
 hilly_cd validation trip, each law, through the nodes in lockstep with the recorder
-(``runner.run_one``, the ROS engine) and through the compiled loop writing the bag
+(``ros_engine.run_one``, the ROS engine) and through the compiled loop writing the bag
 (``library_engine.run_library``). Every state and command message is equal field by
 field (decoded by rclpy, compared as floats to the last bit), the plans and the bag
 metadata are equal; what differs is said and bounded here: the log times (the recorder
@@ -12,7 +12,10 @@ import yaml
 
 from conftest import BAGS
 from phev_bringup.library_engine import run_library
-from phev_bringup.runner import RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, plan_scenario, run_one, shared_parameters
+from phev_bringup.planning import plan_scenario
+from phev_bringup.ros_engine import run_one
+from phev_bringup.run_spec import RunSpec, shared_parameters
+from phev_bringup.strategies import RUN_STRATEGIES, TABLE3_STRATEGIES
 from phev_core.bag_reader import BagMessages, topic_rows
 from phev_core.topics import STATE
 

@@ -22,7 +22,7 @@ pytest.importorskip('ray')
 pytest.importorskip('pyarrow')
 
 from conftest import ros_domain  # noqa: E402
-from phev_bringup.runner import die_with_parent  # noqa: E402
+from phev_bringup.ros_engine import die_with_parent  # noqa: E402
 from phev_fleet import store  # noqa: E402
 
 

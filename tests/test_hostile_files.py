@@ -14,7 +14,8 @@ from ament_index_python.packages import get_package_prefix
 from conftest import BAGS, real_rows, write_csv
 from phev_bringup.cli.commute import run_trip_names
 from phev_bringup.report import report, write_manifest
-from phev_bringup.runner import RunSpec
+from phev_bringup.strategies import TABLE3_STRATEGIES
+from phev_bringup.run_spec import RunSpec
 from phev_core.bag_types import qos, typestore
 from phev_core.bag_writer import BagWriter
 from phev_core.errors import InputError
@@ -347,7 +348,7 @@ def test_a_full_disk_is_refused_before_the_runs_and_a_report_is_never_left_empty
                              '--out', str(out), '--trips', '1', '--max-duration', '40'], capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-2000:]
-    assert 'needs about' in result.stderr and 'MB for 8 run bags, its disk has' in result.stderr
+    assert 'needs about' in result.stderr and f'MB for {len(TABLE3_STRATEGIES)} run bags, its disk has' in result.stderr
     assert not out.exists()
     # report: its run bags fill the disk; report.md cannot be written: one line, and the report of
     # before stays whole (written to a temporary beside it and moved into place)

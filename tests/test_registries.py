@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ElementTree
 import pytest
 
 from conftest import ROOT
-from phev_bringup.runner import RUN_STRATEGIES
+from phev_bringup.strategies import RUN_STRATEGIES
 from phev_core.plan import PLAN_METHODS
 from phev_ecms.equivalence import LAWS
 from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand
@@ -39,6 +39,21 @@ def test_run_strategies_follow_plans_their_law_accepts():
         law = LAWS[strategy.law]
         assert strategy.plan_method in PLAN_METHODS
         assert not law.plan_methods or strategy.plan_method in law.plan_methods, strategy.name
+
+
+def test_ecms_variants_set_only_parameters_the_ecms_node_declares():
+    from phev_bringup.strategies import CONTROLLERS
+    from phev_ecms.ecms_node import PARAMETERS
+
+    declared = {name: default for name, default, *_ in PARAMETERS}
+    assert CONTROLLERS[''] == ()
+    for controller, parameters in CONTROLLERS.items():
+        for name, value in parameters:
+            assert name in declared and type(value) is type(declared[name]), (controller, name)
+    for strategy in RUN_STRATEGIES.values():
+        assert strategy.controller in CONTROLLERS, strategy.name
+        # a variant's calibrated plan has a folder of its own: one plan, one calibration, one controller
+        assert (strategy.plan_key == strategy.plan_method) == (strategy.controller == ''), strategy.name
 
 
 def test_fleet_strategies_follow_plans_their_law_accepts_under_names_of_their_own():

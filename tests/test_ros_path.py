@@ -26,7 +26,7 @@ from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import PowertrainCommand
 from phev_planner.methods import compute_plan
 from phev_planner.scenario_route import fit_scenario_route
-from phev_bringup.runner import die_with_parent
+from phev_bringup.ros_engine import die_with_parent
 
 
 def executable(package, name):

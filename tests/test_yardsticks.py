@@ -56,9 +56,16 @@ def trip_and_scenario(route, name):
     return trip, scenario
 
 
-def drive(model, trip, scenario, law, trace_every=0):
-    return simulate(model.vehicle, trip, EcmsController(ECMS(model), law), PlantConfig(initial_soc=scenario.initial_soc),
-                    trace_every=trace_every)
+def drive(model, trip, scenario, law, trace_every=0, controller=''):
+    """``trip`` in the plant with the ECMS variant ``controller`` (phev_bringup.strategies.CONTROLLERS)."""
+    from phev_bringup.library_engine import node_defaults
+    from phev_bringup.strategies import CONTROLLERS
+    from phev_ecms.ecms import controller_settings
+    from phev_ecms.ecms_node import PARAMETERS
+
+    period, preview = controller_settings({**node_defaults(PARAMETERS), **dict(CONTROLLERS[controller])}.get)
+    return simulate(model.vehicle, trip, EcmsController(ECMS(model, decision_period_s=period, preview=preview), law),
+                    PlantConfig(initial_soc=scenario.initial_soc), trace_every=trace_every)
 
 
 def cdcs(scenario):
@@ -126,7 +133,7 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
     """Plans from the training trips (all three methods, calibrated), every strategy of the comparison
     driven in the plant on both validation trips (the library loop, the nodes' code): the
     bound burns no more fuel at x_f than any run that ends within the tolerance of x_f."""
-    from phev_bringup.runner import RUN_STRATEGIES, TABLE3_STRATEGIES
+    from phev_bringup.strategies import RUN_STRATEGIES, TABLE3_STRATEGIES
     from phev_core.charge_balance import misses_target
     from phev_ecms.equivalence import LAWS
     from phev_planner.methods import PLANNER_METHODS, compute_plan
@@ -150,7 +157,8 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
         limit = at_target(bound.fuel_kg, bound.final_soc)
         for name in TABLE3_STRATEGIES:
             strategy = RUN_STRATEGIES[name]
-            run = drive(model, trip, scenario, LAWS[strategy.law].from_plan(plans[strategy.plan_method], settings))
+            run = drive(model, trip, scenario, LAWS[strategy.law].from_plan(plans[strategy.plan_method], settings),
+                        controller=strategy.controller)
             if misses_target(run.final_soc, scenario.final_soc):
                 continue
             compared += 1

@@ -243,12 +243,13 @@ def blended_reference(plan, hindsight, blend):
 
 
 def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings(), paper_settings=None,
-                   jobs=2, decision_period_s=2.0, log=None, hindsight=None):
+                   jobs=2, decision_period_s=2.0, log=None, hindsight=None, preview=None):
     """The plan with its calibration (``Plan.calibration``) on ``trips`` (the training
     trips), and the scores of every scale tried [TrialScore], the paper's law first
     (price_scale 0 marks it). ``hindsight``: the trips' HindsightReference on the plan's
     route, when the caller has it (the same for every plan of a scenario); computed here
-    otherwise, where the plan uses it (uses_hindsight)."""
+    otherwise, where the plan uses it (uses_hindsight). ``decision_period_s`` and ``preview``:
+    the ECMS the law is calibrated for (library_engine.drive's)."""
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_plant_sim.plant import PlantConfig
     from phev_bringup.library_engine import drive
@@ -266,7 +267,7 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:       # the compiled loop lets go of the GIL
         def results_of(make_law):
             return list(pool.map(lambda trip: drive(model, trip, make_law(), config, decision_period_s,
-                                                    record=False).result, trips))
+                                                    record=False, preview=preview).result, trips))
 
         paper = score_runs(results_of(lambda: LAWS[PAPER_LAW[plan.method]].from_plan(plan, paper_settings)),
                            plan.final_soc, kg_per_soc, price_scale=0.0, kp=paper_settings.kp)

@@ -72,11 +72,12 @@ class Drive:
     wall_s: float
 
 
-def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=True):
+def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=True, preview=None):
     """Drive ``trip`` with the ECMS following ``law`` (phev_ecms.equivalence), like the
     ECMS and plant nodes in lockstep. ``replan``: (time s, f(state row) -> (law, plan))
     to switch the law at the first state stamped at or after that time. ``record``
-    False: the figures only (Drive.record has no rows)."""
+    False: the figures only (Drive.record has no rows). ``preview``: the engine decision's
+    (phev_ecms.ecms_core.PreviewSettings; None: none, the paper's ECMS)."""
     from phev_ecms import ecms_core
     from phev_ecms.controller import EcmsController
     from phev_ecms.ecms import ECMS
@@ -85,7 +86,7 @@ def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=T
 
     began = time.perf_counter()
     plant = Plant(model.vehicle, trip, config)
-    ecms = ECMS(model, decision_period_s=decision_period_s)
+    ecms = ECMS(model, decision_period_s=decision_period_s, **({} if preview is None else {'preview': preview}))
     rows = np.zeros((plant.steps if record else 0, core.RECORD_COLUMNS))
     dt_ns = int(round(config.dt * 1e9))
     laws = [(0, law.strategy_id, None)]
@@ -103,17 +104,19 @@ def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=T
 
 
 def run_library(spec, shared, progress=None):
-    """One RunSpec (phev_bringup.runner) in the library engine: its run bag in
+    """One RunSpec (phev_bringup.run_spec) in the library engine: its run bag in
     spec.out_dir; returns (TripResult, wall s)."""
     from phev_core.plan import load_plan
     from phev_core.scenario import route_of_trip_bag
     from phev_core.trip import trip_segment, with_jam
     from phev_core.trip_bag import read_trip_bag
+    from phev_ecms.ecms import controller_settings
     from phev_ecms.ecms_node import PARAMETERS as ECMS_PARAMETERS
     from phev_ecms.equivalence import LAWS, LawSettings, plan_refusal, route_refusal
     from phev_plant_sim.plant import LEDGER_KEY, PlantConfig, ledger_text
     from phev_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
-    from phev_bringup.runner import RUN_STRATEGIES, jam_custom_data, run_custom_data
+    from phev_bringup.run_spec import jam_custom_data, run_custom_data
+    from phev_bringup.strategies import RUN_STRATEGIES
 
     began = time.perf_counter()
     ecms_values = {**node_defaults(ECMS_PARAMETERS), **shared.get('ecms', {})}
@@ -123,6 +126,7 @@ def run_library(spec, shared, progress=None):
     if spec.ki is not None:
         ecms_values['ki'] = spec.ki
     strategy = RUN_STRATEGIES[spec.strategy]
+    ecms_values.update(strategy.ecms_parameters)
     model = vehicle_model(spec.vehicle)
     vehicle = model.vehicle
     law_class = LAWS[strategy.law]
@@ -144,8 +148,9 @@ def run_library(spec, shared, progress=None):
     if spec.strategy == 'soc_ref_replan' and jam is not None:
         replan = (jam[1], _replanner(model, plan, spec.final_soc, planner_values['soc_points'], law_class, settings,
                                      progress))
-    run = drive(model, trip, law_class.from_plan(plan, settings), config, ecms_values['decision_period_s'], replan)
-    custom = {**run_custom_data(spec), LEDGER_KEY: ledger_text(run.result.energy)}
+    period, preview = controller_settings(ecms_values.get)
+    run = drive(model, trip, law_class.from_plan(plan, settings), config, period, replan, preview=preview)
+    custom = {**run_custom_data(spec, ecms_values['cdcs_lambda0']), LEDGER_KEY: ledger_text(run.result.energy)}
     if jam is not None:
         custom.update(jam_custom_data(jam))
     write_run_bag(spec.out_dir, run, plan, custom, dt=config.dt)
@@ -258,7 +263,7 @@ def run_all(specs, jobs=2, log=print):
     progress finish their bags (a second or two) and starts no more."""
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
-    from phev_bringup.runner import shared_parameters
+    from phev_bringup.run_spec import shared_parameters
 
     if jobs < 1:
         raise ValueError(f'jobs = {jobs}: at least one run at a time')

@@ -28,7 +28,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from phev_bringup.runner import BOUND_REPLAY_DIR, BOUNDS_DIR, ORACLE_DIR, RUN_STRATEGIES
+from phev_bringup.run_spec import CDCS_LAMBDA0_KEY
+from phev_bringup.strategies import RUN_STRATEGIES
+from phev_bringup.yardsticks import BOUND_REPLAY_DIR, BOUNDS_DIR, ORACLE_DIR
 from phev_core import topics
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_per_unit_soc, misses_target
 from phev_core.errors import InputError
@@ -218,6 +220,12 @@ def read_run(bag_dir, capacity_ah=None):
         own = calibrated if calibrated.size and _follows_calibration(figures.strategy, plan[0]) else \
             np.asarray(plan[0].soc_reference, float)
         figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0, 'soc': own}
+    if CDCS_LAMBDA0_KEY in custom:
+        try:
+            figures.law_lambda0 = float(custom[CDCS_LAMBDA0_KEY])       # the vehicle's price, not the plan's
+        except ValueError:
+            raise InputError(metadata_path, f'custom_data.{CDCS_LAMBDA0_KEY}', custom[CDCS_LAMBDA0_KEY],
+                             'not a number') from None
     if figures.jam is not None:
         t = arrays['time'] - arrays['time'][0]
         after = t >= figures.jam[1]
@@ -654,6 +662,11 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "beyond a causal controller: the whole trip known, a decision every 1 s (the ECMS decides the engine "
              "every 2 s), no engine torque lag, the logged speed itself. Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
              "fuel at x_f and on Ah.",
+             "CDCS (the baseline): charge depleting at lambda 0 down to x_f + 0.025, then charge sustaining with "
+             "the PI on x_f from the vehicle's own price of charge (the ECMS's cdcs_lambda0; -5.41 for the Table 1 "
+             "vehicle: the constant lambda that sustains charge over WLTC class 3b, `cycle --mode cs-lambda`), "
+             "the same on every route and whatever the plan (the paper's CDCS took the detailed plan's lambda0; "
+             "runs without the phev.cdcs_lambda0 key in their bag's custom data were made that way).",
              "Bound replayed: the bound's decisions per 1 s stage (engine on/off, engine torque, inverter idle) "
              "driven feed-forward through the plant at 100 Hz (phev_plant_sim.replay): the motor takes the rest of "
              "each step's demand, the engine torque is sent one torque lag ahead. Its fuel at x_f beside the "

@@ -11,6 +11,15 @@ ecms:
     ki: 0.3
     # the start penalty delta is the vehicle's restart fuel at the fuel price (not a parameter)
     decision_period_s: 2.0
-    cdcs_lambda0: -4.6           # lambda0 of the detailed plans on the real routes (-4.4..-4.7)
+    # engine on/off by a DP over this much of the route ahead, predicted from the plan's
+    # route model and the car's own state (0 = none, the paper's ECMS; the comparison's
+    # soc_ref_detailed_preview strategy sets 30 s with decision_period_s 1.0)
+    preview_horizon_s: 0.0
+    preview_settle_s: 10.0
+    upshift_speed_radps: 230.0     # the car's shift schedule, for the preview's gear prediction
+    downshift_speed_radps: 110.0
+    # CDCS's price of charge: the vehicle's charge-sustaining lambda, not a plan's (another
+    # vehicle: `cycle --cycle wltc_class3b --mode cs-lambda --vehicle FILE`)
+    cdcs_lambda0: -5.41
     final_soc: 0.30
     command_subscribers: 1       # 2 when a recorder records the run: answer states once both readers match

@@ -21,7 +21,11 @@ falsi to 0.01 N m (the piece is found first, one derivative evaluation per kink)
 Engine on/off is decided every ``decision_period`` (2 s, 0.5 Hz, as in the paper) by
 comparing the best "on" and "off" costs over that period, the start penalty delta added
 to "on" when the engine is off (delta = the plant's restart fuel at the fuel price, so
-the ECMS prices a start as the car burns it; not a tuning knob); the decision is held until the next one, except that the
+the ECMS prices a start as the car burns it; not a tuning knob). With a preview
+(``PreviewSettings.horizon_s`` > 0, not in the paper), "off" also pays what ending the
+period with the engine off costs the stages after it: a two-state DP over the route ahead
+as the car predicts it from the plan's route model and its own speed, gear and position
+(ecms_core.preview_advantage). The decision is held until the next one, except that the
 engine is switched on at once when the motor alone cannot meet the demand (and off when
 the engine cannot run in the reported gear).
 
@@ -45,18 +49,32 @@ class Split:
     feasible: bool
 
 
+def controller_settings(get):
+    """(decision period s, PreviewSettings) of ecms_node's parameters (``get(name)`` their values)."""
+    return get('decision_period_s'), core.PreviewSettings(
+        horizon_s=get('preview_horizon_s'), settle_s=get('preview_settle_s'),
+        upshift_speed=get('upshift_speed_radps'), downshift_speed=get('downshift_speed_radps'))
+
+
 class ECMS:
-    def __init__(self, model, step_s=0.01, decision_period_s=2.0):
+    def __init__(self, model, step_s=0.01, decision_period_s=2.0, preview=core.PreviewSettings()):
         self.scalar = model.scalar()
         self.step_s = step_s
         self.decision_period = decision_period_s
-        self.data = core.ecms_data(model, step_s, decision_period_s)
+        self.preview = preview
+        self.data = core.ecms_data(model, step_s, decision_period_s, preview)
         self.state = np.zeros(core.ECMS_STATE_SLOTS)
         self.start_penalty = float(self.data[core.E_START_PENALTY])
         v = model.vehicle
         self.gear_ratios, self.gear_efficiencies = list(v.gear_ratios), list(v.gear_efficiencies)
         self.final_drive_ratio, self.final_drive_efficiency = v.final_drive_ratio, v.final_drive_efficiency
         self.idle_speed = v.engine_idle_speed
+
+    @classmethod
+    def from_parameters(cls, model, get):
+        """The ECMS of ecms_node's parameters (``get(name)`` their values)."""
+        period, preview = controller_settings(get)
+        return cls(model, decision_period_s=period, preview=preview)
 
     @property
     def engine_on(self):

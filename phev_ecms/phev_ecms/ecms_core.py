@@ -12,12 +12,13 @@ loop calls it once per step.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from phev_core.compiled import (CONTROLLER_SIGNATURE, FlatData, battery_power_limits, bisect_right, cell_current,
                                 compiled, compiled_with, locate, pack_table1, table1)
-from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG
+from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, GRAVITY
 
 MAX_GEARS = 8
 (E_STEP, E_START_PENALTY, E_DECISION_PERIOD, E_FUEL_PRICE, E_FINAL_RATIO, E_FINAL_EFFICIENCY, E_GEARS, E_IDLE_SPEED,
@@ -29,7 +30,12 @@ E_GEAR_EFFICIENCY = E_GEAR_RATIO + MAX_GEARS
 # speed returns (QuasiStaticModel.stop_recovery_soc), for the calibrated laws' energy state
 E_METRES_PER_MOTOR_RADIAN = E_GEAR_EFFICIENCY + MAX_GEARS
 E_STOP_RECOVERY = E_METRES_PER_MOTOR_RADIAN + 1
-E_SLOTS = E_STOP_RECOVERY + 1
+# the engine decision's preview (``preview_advantage``): its stages (0: none), the time in
+# which the predicted speed settles from the car's own to the route model's, Eq. 1's
+# road-load terms and the gearbox's shift speeds
+(E_PREVIEW_STAGES, E_PREVIEW_SETTLE, E_MASS, E_DRAG, E_ROLLING, E_EQUIVALENT_MASS, E_WHEEL_RADIUS, E_UPSHIFT,
+ E_DOWNSHIFT) = range(E_STOP_RECOVERY + 1, E_STOP_RECOVERY + 10)
+E_SLOTS = E_DOWNSHIFT + 1
 E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA = range(3)
 ECMS_STATE_SLOTS = 3
 
@@ -38,8 +44,8 @@ LAW_SOC_REFERENCE, LAW_COST_TO_GO, LAW_CDCS, LAW_COST_TO_GO_PI = 0, 1, 2, 3
 # the same arithmetic with a plan's closed-loop calibration (price scale, landing gain)
 LAW_SOC_REFERENCE_CALIBRATED, LAW_COST_TO_GO_CALIBRATED = 4, 5
 (W_KIND, W_KP, W_KI, W_INTEGRAL_LIMIT, W_LAMBDA0, W_FINAL_SOC, W_SWITCH_SOC, W_REFERENCE, W_SLOPE,
- W_LANDING_LENGTH, W_LANDING_MIN, W_GEOMETRY, W_ROUTE_SPEED) = range(13)
-W_SLOTS = 13
+ W_LANDING_LENGTH, W_LANDING_MIN, W_GEOMETRY, W_ROUTE_SPEED, W_PREVIEW_ROUTE) = range(14)
+W_SLOTS = 14
 # route position: the last match and the odometer then, whether there was one, and the
 # position of the last call (for the node's log and the tests)
 I_INTEGRAL, I_LAST_TIME, I_HAS_LAST_TIME, I_ROUTE_POSITION, I_MATCH_ODOMETER, I_HAS_MATCH, I_POSITION = range(7)
@@ -75,7 +81,20 @@ def pack_fuel_rows(speeds, rows, kinks):
     return np.concatenate([[n], np.asarray(speeds, float), np.asarray(starts, float)] + parts)
 
 
-def ecms_data(model, step_s, decision_period_s):
+@dataclass(frozen=True)
+class PreviewSettings:
+    """The engine decision's preview: ``horizon_s`` of the route ahead (0: none, the paper's
+    ECMS) in stages of the decision period; the predicted speed settles from the car's own
+    to the route model's in ``settle_s``; the gearbox shifts up and down at these engine
+    speeds, rad/s (the car's own shift schedule)."""
+
+    horizon_s: float = 0.0
+    settle_s: float = 10.0
+    upshift_speed: float = 230.0
+    downshift_speed: float = 110.0
+
+
+def ecms_data(model, step_s, decision_period_s, preview=PreviewSettings()):
     scalar = model.scalar()
     v = model.vehicle
     if len(v.gear_ratios) > MAX_GEARS:
@@ -90,7 +109,13 @@ def ecms_data(model, step_s, decision_period_s):
                         (E_CURRENT_MIN, v.cell_current_min), (E_CURRENT_MAX, v.cell_current_max),
                         (E_SOC_MIN, v.soc_min), (E_SOC_MAX, v.soc_max), (E_AUX, scalar.aux_battery_power),
                         (E_A0, scalar.a0), (E_A1, scalar.a1),
-                        (E_METRES_PER_MOTOR_RADIAN, v.wheel_radius / v.final_drive_ratio)):
+                        (E_METRES_PER_MOTOR_RADIAN, v.wheel_radius / v.final_drive_ratio),
+                        (E_PREVIEW_STAGES, int(round(preview.horizon_s / decision_period_s))),
+                        (E_PREVIEW_SETTLE, preview.settle_s), (E_MASS, v.mass),
+                        (E_DRAG, 0.5 * v.air_density * v.drag_coefficient * v.frontal_area),
+                        (E_ROLLING, v.rolling_resistance), (E_EQUIVALENT_MASS, v.equivalent_mass),
+                        (E_WHEEL_RADIUS, v.wheel_radius), (E_UPSHIFT, preview.upshift_speed),
+                        (E_DOWNSHIFT, preview.downshift_speed)):
         flat.set(slot, value)
     flat.table(E_STOP_RECOVERY, pack_table1(*model.stop_recovery_table()))
     for g in range(MAX_GEARS):
@@ -344,9 +369,11 @@ def best_split(data, demand, motor_speed, gear, soc, lam, engine_on):
 
 
 @compiled
-def ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam):
+def ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam, advantage=0.0):
     """The command for one step: (engine_on, engine torque, motor torque), the engine
-    decision taken every decision period (ecms.py's docstring). Between decisions only the
+    decision taken every decision period (ecms.py's docstring); ``advantage`` EUR, what
+    the stages after this period save when it ends with the engine on (the preview's,
+    ``preview_advantage``; 0 without one). Between decisions only the
     split of the engine state kept is needed unless it is impossible (the motor alone
     cannot meet the demand, or the engine cannot run in the reported gear), so the other
     is computed only then: the same commands as computing both every step."""
@@ -373,7 +400,7 @@ def ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam):
     else:
         steps = data[E_DECISION_PERIOD] / data[E_STEP]
         start = 0.0 if state[E_ENGINE_ON] != 0.0 else data[E_START_PENALTY]
-        state[E_ENGINE_ON] = 1.0 if (on_feasible and on_cost * steps + start < off_cost * steps) else 0.0
+        state[E_ENGINE_ON] = 1.0 if (on_feasible and on_cost * steps + start < off_cost * steps + advantage) else 0.0
         state[E_NEXT_DECISION] = time_s + data[E_DECISION_PERIOD]
     if state[E_ENGINE_ON] != 0.0:
         return on_on, on_engine, on_motor
@@ -382,7 +409,7 @@ def ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam):
 
 # --- equivalence-factor laws (Eqs. 20-23) ---------------------------------------------------
 def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0.0, switch_soc=0.0,
-             reference=None, slope=None, landing=None, geometry=None, route_speed=None):
+             reference=None, slope=None, landing=None, geometry=None, route_speed=None, preview_route=None):
     """A law's constants; ``reference`` (positions, SoC) the SoC reference, ``slope``
     (positions, grid0, grid step, rows) dJ/dx on the plan's (z, x) grid; ``landing``
     (route length, least remaining distance) in m: the proportional gain grows as
@@ -390,7 +417,9 @@ def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0
     (positions m, latitudes, longitudes in degrees) the route's polyline, for the route
     position from the GPS fix (``route_position``), None: the odometer; ``route_speed``
     (positions, speeds m/s) the route model's speed, for the energy state the landing pull
-    compares (``energy_state_offset``), None: the SoC alone."""
+    compares (``energy_state_offset``), None: the SoC alone; ``preview_route`` (positions,
+    speeds m/s, altitudes m) the route model, for the engine decision's preview
+    (``preview_advantage``), None: no preview."""
     flat = FlatData(W_SLOTS)
     if geometry is None:
         flat.set(W_GEOMETRY, -1.0)
@@ -411,6 +440,11 @@ def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0
         flat.set(W_REFERENCE, -1.0)
     else:
         flat.table(W_REFERENCE, pack_table1(*reference))
+    if preview_route is None:
+        flat.set(W_PREVIEW_ROUTE, -1.0)
+    else:
+        positions, speeds, altitudes = (np.asarray(values, float) for values in preview_route)
+        flat.table(W_PREVIEW_ROUTE, np.concatenate(([positions.size], positions, speeds, altitudes)))
     if route_speed is None:
         flat.set(W_ROUTE_SPEED, -1.0)
     else:
@@ -577,10 +611,101 @@ def law_value(law_state, law_data, data, time_s, odometer, latitude, longitude, 
     return min(slope - _pi(law_state, law_data, time_s, error, position), 0.0)
 
 
+# --- the engine decision's preview ------------------------------------------------------------
+# what a predicted stage costs in an engine state that cannot serve it (beyond the
+# powertrain, or the motor alone short of the demand): more than any stage that can
+PREVIEW_BEYOND_EUR = 1e3
+
+
+@compiled
+def _route_speed_and_grade(law_data, position):
+    """The route model's speed [m/s] at ``position`` (held past its ends) and the road slope
+    [rad] of the segment holding it."""
+    base = int(law_data[W_PREVIEW_ROUTE])
+    n = int(law_data[base])
+    positions, speeds, altitudes = base + 1, base + 1 + n, base + 1 + 2 * n
+    z = min(max(position, law_data[positions]), law_data[positions + n - 1])
+    i = min(max(bisect_right(law_data, positions, n, z) - 1, 0), n - 2)
+    z0, z1 = law_data[positions + i], law_data[positions + i + 1]
+    w = (z - z0) / (z1 - z0) if z1 > z0 else 0.0
+    speed = law_data[speeds + i] + w * (law_data[speeds + i + 1] - law_data[speeds + i])
+    grade = math.atan((law_data[altitudes + i + 1] - law_data[altitudes + i]) / (z1 - z0)) if z1 > z0 else 0.0
+    return speed, grade
+
+
+@compiled
+def _predicted_demand(data, speed0, speed1, period, grade):
+    """Eq. 1's wheel torque [N m] over a stage that runs from ``speed0`` to ``speed1`` [m/s]."""
+    speed = 0.5 * (speed0 + speed1)
+    rolling = data[E_MASS] * GRAVITY * data[E_ROLLING] * math.cos(grade) if speed > 0.0 else 0.0
+    force = (data[E_DRAG] * speed * speed + rolling + data[E_MASS] * GRAVITY * math.sin(grade)
+             + data[E_EQUIVALENT_MASS] * (speed1 - speed0) / period)
+    return data[E_WHEEL_RADIUS] * force
+
+
+@compiled
+def preview_advantage(data, law_data, position, motor_speed, gear, soc, lam):
+    """V_off - V_on [EUR]: what the stages after the current decision period cost less when
+    it ends with the engine on than off, from a two-state DP (engine off / on, the start
+    penalty on each off-to-on switch, no cost beyond the horizon) over the route ahead as
+    the car predicts it. The prediction needs only the plan's route model and the car's
+    own state: from its route position and speed, the speed settles exponentially (``E_PREVIEW_SETTLE``)
+    from its own to the route model's at the position it would reach, the road slope is
+    the route model's, and the gear follows the car's shift schedule (one shift a stage)
+    from the gear it is in. Each stage costs Eq. 19's best split for either engine state
+    at the current price and SoC; a stage nothing can serve costs PREVIEW_BEYOND_EUR."""
+    period = data[E_DECISION_PERIOD]
+    stages = int(data[E_PREVIEW_STAGES])
+    steps = period / data[E_STEP]
+    metres = data[E_METRES_PER_MOTOR_RADIAN]
+    speed = abs(motor_speed) * metres
+    route_speed, _ = _route_speed_and_grade(law_data, position)
+    gap = speed - route_speed
+    settle = max(data[E_PREVIEW_SETTLE], 1e-6)
+    gears = int(data[E_GEARS])
+    # the predicted speeds at the stages' ends, forward; then the DP, backward
+    ends = np.empty(stages + 1)
+    costs_on = np.empty(stages)
+    costs_off = np.empty(stages)
+    ends[0] = speed
+    z = position
+    for j in range(1, stages + 1):
+        ahead, _ = _route_speed_and_grade(law_data, z)
+        ends[j] = max(ahead + gap * math.exp(-j * period / settle), 0.0)
+        z += period * 0.5 * (ends[j] + ends[j - 1])
+    z = position + period * 0.5 * (ends[0] + ends[1])
+    g = gear
+    for j in range(1, stages):
+        stage_length = period * 0.5 * (ends[j] + ends[j + 1])
+        _, grade = _route_speed_and_grade(law_data, z + 0.5 * stage_length)
+        z += stage_length
+        stage_motor_speed = 0.5 * (ends[j] + ends[j + 1]) / metres
+        engine_speed = stage_motor_speed * data[E_GEAR_RATIO + g - 1]
+        if g > 1 and engine_speed < data[E_DOWNSHIFT]:
+            g -= 1
+        elif g < gears and engine_speed > data[E_UPSHIFT]:
+            g += 1
+        demand = _predicted_demand(data, ends[j], ends[j + 1], period, grade)
+        cost_on = best_split(data, demand, stage_motor_speed, g, soc, lam, True)[3] * steps
+        cost_off = best_split(data, demand, stage_motor_speed, g, soc, lam, False)
+        costs_on[j] = cost_on if math.isfinite(cost_on) else PREVIEW_BEYOND_EUR
+        # the motor alone short of the demand: the engine must run
+        costs_off[j] = cost_off[3] * steps if (cost_off[4] and math.isfinite(cost_off[3])) else PREVIEW_BEYOND_EUR
+    start = data[E_START_PENALTY]
+    value_off, value_on = 0.0, 0.0
+    for j in range(stages - 1, 0, -1):
+        run_on, run_off = costs_on[j] + value_on, costs_off[j] + value_off
+        value_off, value_on = min(run_off, run_on + start), min(run_off, run_on)
+    return value_off - value_on
+
+
 @compiled_with(CONTROLLER_SIGNATURE)
 def ecms_controller(state, data, law_state, law_data, time_s, position, latitude, longitude, demand, motor_speed,
                     gear, soc):
     """Law + split for one step (the compiled EcmsController)."""
     lam = law_value(law_state, law_data, data, time_s, position, latitude, longitude, motor_speed, soc)
     state[E_LAST_LAMBDA] = lam
-    return ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam)
+    advantage = 0.0
+    if data[E_PREVIEW_STAGES] > 1.0 and law_data[W_PREVIEW_ROUTE] >= 0.0 and time_s >= state[E_NEXT_DECISION]:
+        advantage = preview_advantage(data, law_data, law_state[I_POSITION], motor_speed, gear, soc, lam)
+    return ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam, advantage)

@@ -70,9 +70,13 @@ class CompiledLaw:
 
     def _compile(self, route=None, **data):
         """The law's arrays; ``route`` (the plan's RouteModel) lends its geometry, so that
-        the law reads the plan at the car's route position (ecms_core.route_position)."""
+        the law reads the plan at the car's route position (ecms_core.route_position), and
+        its speed and altitude profile to the engine decision's preview
+        (ecms_core.preview_advantage, used when the ECMS has one)."""
         if route is not None and route.has_geometry:
             data['geometry'] = (route.boundaries_m, route.boundary_latitude, route.boundary_longitude)
+        if route is not None:
+            data['preview_route'] = (route.boundaries_m, route.boundary_speed, route.boundary_altitude)
         self.law_data = core.law_data(self.strategy_id, **data)
         self.law_state = np.zeros(core.LAW_STATE_SLOTS)
 
@@ -104,13 +108,21 @@ class CompiledLaw:
         return float(self.law_state[core.I_INTEGRAL])
 
 
+# The Table 1 vehicle's charge-sustaining price of charge, EUR per unit SoC: the constant
+# lambda with which this ECMS ends WLTC class 3b where it started, at x_f = 0.30
+# (`cycle --cycle wltc_class3b --mode cs-lambda`: -5.413, within 0.0005 of x_f;
+# tests/test_cycle.py holds it). CDCS sustains charge from it on every route, whatever plan.
+CHARGE_SUSTAINING_LAMBDA = -5.41
+
+
 @dataclass(frozen=True)
 class LawSettings:
-    """What a law takes besides the plan: the PI gains and CDCS's values without a plan."""
+    """What a law takes besides the plan: the PI gains, CDCS's charge-sustaining price and
+    its x_f without a plan."""
 
     kp: float = 600.0
     ki: float = 0.3
-    lambda0: float = -4.6          # EUR per unit SoC, CDCS's lambda0 when no plan gives one
+    lambda0: float = CHARGE_SUSTAINING_LAMBDA   # EUR per unit SoC, where CDCS's PI starts
     final_soc: float = 0.30        # CDCS's x_f when no plan gives one
 
 
@@ -133,13 +145,17 @@ class SoCReferenceLaw(CompiledLaw):
 class CDCSLaw(CompiledLaw):
     name = 'cdcs'
     strategy_id = 2                # PowertrainCommand.STRATEGY_CDCS
-    plan_methods = ()              # needs no plan; takes x_f and lambda0 from any plan it gets
+    plan_methods = ()              # needs no plan; takes only x_f from any plan it gets
 
     @classmethod
     def from_plan(cls, plan, settings):
-        lambda0 = plan.lambda0 if plan is not None and plan.lambda0 < 0 else settings.lambda0
+        """The baseline does not move with a plan: its price of charge is the vehicle's
+        (``settings.lambda0``, CHARGE_SUSTAINING_LAMBDA by default), never a plan's lambda0
+        (the paper's CDCS took the detailed plan's: -0.97 on a 6 km route, where one trip's
+        CDCS burnt 25 % less than at -5.3, so the baseline moved with the plan); a plan gives
+        it x_f."""
         final_soc = plan.final_soc if plan is not None else settings.final_soc
-        return cls(final_soc, lambda0, settings.kp, settings.ki)
+        return cls(final_soc, settings.lambda0, settings.kp, settings.ki)
 
     def __init__(self, final_soc, lambda0, kp, ki, integral_limit=50.0, margin=0.025):
         self.final_soc, self.switch_soc = final_soc, final_soc + margin

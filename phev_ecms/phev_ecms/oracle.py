@@ -37,9 +37,12 @@ class ConstantLambdaLaw(CompiledLaw):
     name = 'constant_lambda'
     strategy_id = core.LAW_SOC_REFERENCE
 
-    def __init__(self, lambda0):
+    def __init__(self, lambda0, route=None):
+        """``route``: a route model (phev_core.route_model.RouteModel) for an ECMS with a
+        preview of the route ahead (ecms_core.preview_advantage); its price stays lambda0."""
         self.lambda0 = float(lambda0)
-        self._compile(kp=0.0, ki=0.0, integral_limit=0.0, lambda0=self.lambda0, reference=([0.0, 1.0], [0.0, 0.0]))
+        self._compile(route, kp=0.0, ki=0.0, integral_limit=0.0, lambda0=self.lambda0,
+                      reference=([0.0, 1.0], [0.0, 0.0]))
 
 
 @dataclass(frozen=True)
@@ -64,16 +67,17 @@ class OracleResult:
 
 
 def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE, lambda_range=(-30.0, 0.0),
-                           lambda_resolution=1e-4, max_runs=40, lambda_guess=-5.5, first_step=0.25):
+                           lambda_resolution=1e-4, max_runs=40, lambda_guess=-5.5, first_step=0.25, route=None):
     """The oracle of one trip. ``drive(law)`` runs the trip in the plant with the ECMS
     following ``law`` and returns its result (fuel_kg, final_soc, ah_throughput,
-    mean_c_rate, engine_starts, cost_eur, speed_rms_error_mps, as phev_plant_sim's TripResult)."""
+    mean_c_rate, engine_starts, cost_eur, speed_rms_error_mps, as phev_plant_sim's TripResult).
+    ``route``: the route model the laws lend an ECMS with a preview (ConstantLambdaLaw)."""
     start = time.perf_counter()
     runs = []
 
     def run(lam):
         """The trip at ``lam``: its result and its miss, final SoC - x_f."""
-        result = drive(ConstantLambdaLaw(lam))
+        result = drive(ConstantLambdaLaw(lam, route))
         runs.append((lam, result))
         return result, result.final_soc - final_soc
 

@@ -13,7 +13,7 @@ import math
 import time
 from pathlib import Path
 
-from phev_bringup.runner import RunStrategy
+from phev_bringup.strategies import RunStrategy
 
 # The strategies fleet_eval drives (the commute's RunStrategy record: results' name, law, plan
 # method, label), where the commuter has a plan of the method (fleet_plan --methods) and, for a

@@ -16,8 +16,11 @@ import time
 from pathlib import Path
 
 from phev_bringup.report import report, write_manifest
-from phev_bringup.runner import (DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES, RunSpec, Yardsticks,
-                                 plan_scenario, run_all)
+from phev_bringup.planning import plan_scenario
+from phev_bringup.ros_engine import run_all
+from phev_bringup.run_spec import RunSpec
+from phev_bringup.strategies import DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES
+from phev_bringup.yardsticks import Yardsticks
 from phev_core.errors import InputError, WriteError, load_yaml_mapping
 from phev_core.output import ReplacedOutput, check_free_space
 from phev_core.scenario import check_soc_window, load_scenario
@@ -100,10 +103,10 @@ def _compare(args, out, strategies, disturbance, log, replaced):
     try:
         from phev_ecms.equivalence import LAWS
 
-        # the plans the strategies follow (CDCS: the detailed plan's lambda0 and x_f), each
+        # the plans the strategies follow (CDCS: the detailed plan's x_f only), each
         # calibrated in closed loop on the training trips when a strategy follows it calibrated
         methods = {RUN_STRATEGIES[s].plan_method for s in strategies}
-        calibrate = {RUN_STRATEGIES[s].plan_method for s in strategies if LAWS[RUN_STRATEGIES[s].law].needs_calibration}
+        calibrate = {RUN_STRATEGIES[s].plan_key for s in strategies if LAWS[RUN_STRATEGIES[s].law].needs_calibration}
         scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle, calibrate=calibrate,
                                         jobs=args.jobs, methods=methods)
         if disturbance:
@@ -111,7 +114,7 @@ def _compare(args, out, strategies, disturbance, log, replaced):
                 f"{disturbance[2]:.0f} W extra aux load")
         names = run_trip_names(trips)
         specs = [RunSpec(name=f"{names[trip]}_{strategy}", strategy=strategy, trip_bag=str(trip),
-                         plan_bag=str(plans[RUN_STRATEGIES[strategy].plan_method]),
+                         plan_bag=str(plans[RUN_STRATEGIES[strategy].plan_key]),
                          out_dir=str(out / 'runs' / f"{names[trip]}_{strategy}"),
                          initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
                          disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)

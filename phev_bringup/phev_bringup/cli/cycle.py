@@ -8,6 +8,10 @@
 - ``--mode cs`` (charge sustaining): the ECMS under the CDCS law at x_f from three start
   SoCs (x_f - 0.02, x_f, x_f + 0.02); fuel regressed on the net battery energy over the
   three runs and read at zero net energy (SAE J1711's SoC correction), in l/100 km.
+- ``--mode cs-lambda``: the vehicle's charge-sustaining price of charge, the constant
+  lambda with which the ECMS ends the cycle where it started, at x_f (found as the
+  constant-lambda oracle finds lambda*, phev_ecms.oracle, to within 0.0005 of x_f): what
+  CDCS sustains charge from (the ECMS's ``cdcs_lambda0``, phev_ecms.equivalence).
 
 Both print the speed-trace error (RMS of the plant's speed against the cycle). Cycles are
 CSV files of ``time_s,speed_kmh`` (shipped: ``cycles/`` of this package, with provenance),
@@ -27,6 +31,7 @@ from phev_core.errors import InputError
 from phev_core.quasi_static import FUEL_DENSITY_KG_PER_L, fit_quasi_static_model
 from phev_core.trip import Trip
 from phev_core.vehicle import default_vehicle_path, load_vehicle
+from phev_ecms.equivalence import LawSettings
 from phev_plant_sim.plant import PlantConfig, simulate
 from phev_plant_sim.rule_controller import RuleController
 
@@ -107,6 +112,22 @@ def charge_sustaining(model, trip, final_soc, lambda0, kp, ki):
                   'l_per_100km': float(intercept) / FUEL_DENSITY_KG_PER_L / km * 100.0, 'km': km}
 
 
+CS_LAMBDA_TOLERANCE = 0.0005
+
+
+def charge_sustaining_lambda(model, trip, final_soc):
+    """The constant lambda with which the ECMS ends ``trip`` at the SoC it started from,
+    ``final_soc``: the oracle's search from x_f to x_f (OracleResult)."""
+    from phev_ecms.controller import EcmsController
+    from phev_ecms.ecms import ECMS
+    from phev_ecms.oracle import constant_lambda_oracle
+
+    config = PlantConfig(initial_soc=final_soc)
+    return constant_lambda_oracle(
+        lambda law: simulate(model.vehicle, trip, EcmsController(ECMS(model), law), config), final_soc, trip.name,
+        tolerance=CS_LAMBDA_TOLERANCE)
+
+
 def build_parser():
     parser = argparse.ArgumentParser(
         prog='cycle', description=__doc__.split('\n\n')[0] + ' Charge-depleting Wh/km or charge-sustaining, '
@@ -115,10 +136,12 @@ def build_parser():
     source.add_argument('--cycle', help="a shipped cycle by name (see --list)")
     source.add_argument('--file', help='a cycle CSV with the columns time_s,speed_kmh')
     source.add_argument('--list', action='store_true', help='list the shipped cycles')
-    parser.add_argument('--mode', choices=('cd', 'cs'), default='cd', help='charge depleting or charge sustaining')
+    parser.add_argument('--mode', choices=('cd', 'cs', 'cs-lambda'), default='cd',
+                        help="charge depleting, charge sustaining, or the vehicle's charge-sustaining lambda")
     parser.add_argument('--vehicle', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
     parser.add_argument('--final-soc', type=float, default=0.30, help='x_f of the charge-sustaining runs')
-    parser.add_argument('--lambda0', type=float, default=-4.6, help='CDCS lambda0, EUR per unit SoC')
+    parser.add_argument('--lambda0', type=float, default=LawSettings().lambda0,
+                        help="CDCS's charge-sustaining lambda0, EUR per unit SoC (default: the vehicle's)")
     parser.add_argument('--kp', type=float, default=600.0)
     parser.add_argument('--ki', type=float, default=0.3)
     return parser
@@ -153,6 +176,13 @@ def main(argv=None):
               f"battery terminals (aux included), SoC used {r['soc_used']:.3f}")
         print(f"  speed trace: RMS error {r['speed_rms_kmh']:.2f} km/h, shortfall {r['shortfall_s']:.1f} s; "
               f"engine starts {r['engine_starts']} (fuel {r['fuel_kg'] * 1e3:.1f} g: where the motor alone could not)")
+        return 0
+    if args.mode == 'cs-lambda':
+        found = charge_sustaining_lambda(model, trip, args.final_soc)
+        print(f"  charge-sustaining lambda from SoC {args.final_soc:.2f}: {found.lambda_star:.3f} EUR per unit SoC "
+              f"(final SoC {found.final_soc:.4f}{'' if found.within_tolerance else ', NOT within '}"
+              f"{'' if found.within_tolerance else CS_LAMBDA_TOLERANCE}; fuel {found.fuel_kg * 1e3:.1f} g, "
+              f"{found.runs} runs)")
         return 0
     runs, fit = charge_sustaining(model, trip, args.final_soc, args.lambda0, args.kp, args.ki)
     for run in runs:
