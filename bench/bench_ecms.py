@@ -62,6 +62,44 @@ def library_step(model, states):
     return np.array(times) / 1000.0
 
 
+def controller_steps(model, states, preview):
+    """Per state, the law + split + engine decision as the node calls it (ecms_core.ecms_controller
+    from Python), the SoC-reference law on the hilly_cd route model at lambda0 -4.6; with
+    ``preview`` the soc_ref_detailed_preview strategy's ECMS (30 s, engine every 1 s), else the
+    paper's (2 s). Returns (step times us, horizon-solve times us: preview_advantage alone, at
+    every decision)."""
+    from phev_bringup.library_engine import node_defaults
+    from phev_bringup.strategies import CONTROLLERS
+    from phev_ecms import ecms_core
+    from phev_ecms.ecms import ECMS, controller_settings
+    from phev_ecms.ecms_node import PARAMETERS
+    from phev_planner.scenario_route import fit_scenario_route
+
+    _, fit = fit_scenario_route(ROOT / 'bags' / 'hilly_cd' / 'scenario.yaml')
+    route = fit.model
+    period, settings = controller_settings({**node_defaults(PARAMETERS),
+                                            **dict(CONTROLLERS['preview' if preview else ''])}.get)
+    ecms = ECMS(model, decision_period_s=period, preview=settings)
+    law = ecms_core.law_data(ecms_core.LAW_SOC_REFERENCE, lambda0=-4.6, reference=([0.0, 1.0], [0.3, 0.3]),
+                             preview_route=(route.boundaries_m, route.boundary_speed, route.boundary_altitude))
+    law_state = np.zeros(ecms_core.LAW_STATE_SLOTS)
+    clock = time.perf_counter_ns
+    steps, solves = [], []
+    for state in states:
+        args = (float(state.time_s), float(state.position_m), float('nan'), float('nan'),
+                float(state.wheel_torque_demand_nm), float(state.motor_speed_radps), int(state.gear), float(state.soc))
+        due = state.time_s >= ecms.state[ecms_core.E_NEXT_DECISION]
+        start = clock()
+        ecms_core.ecms_controller(ecms.state, ecms.data, law_state, law, *args)
+        steps.append(clock() - start)
+        if preview and due:
+            start = clock()
+            ecms_core.preview_advantage(ecms.data, law, float(state.position_m), float(state.motor_speed_radps),
+                                        int(state.gear), float(state.soc), -4.6)
+            solves.append(clock() - start)
+    return np.array(steps) / 1000.0, np.array(solves) / 1000.0
+
+
 def compiled_step(model, states):
     """Median cost of one ECMS step inside compiled code: a compiled loop over the states,
     timed per step with numba's clock-free approach (the whole loop, repeated; the
@@ -284,6 +322,8 @@ def collect(quick=False):
     step = library_step(model, states)
     inside, inside_low, inside_high = compiled_step(model, states)
     grid = grid_baseline(model, states)
+    preview_steps, solves = controller_steps(model, states, preview=True)
+    paper_steps, _ = controller_steps(model, states, preview=False)
     events = node_round_trip('events', 500 if quick else 3000)
     single = node_round_trip('single', 500 if quick else 3000)
     duration = 60 if quick else 300
@@ -300,6 +340,13 @@ def collect(quick=False):
          f'numpy grid of 200 points: median {np.median(grid):.0f} us'),
         ('the same inside compiled code (mean per step)', f'{inside:.2f} us (7 repeats: {inside_low:.2f}-{inside_high:.2f})',
          'median <= 5 us', '-'),
+        (f'ECMS with a 30 s preview, law + split + engine decision from Python ({len(preview_steps)} states)',
+         f'median {np.median(preview_steps):.1f} us, p99 {np.percentile(preview_steps, 99):.1f} us, '
+         f'max {preview_steps.max():.0f} us', 'median < 20 us, p99 < 1 ms',
+         f'the paper\'s ECMS the same way: median {np.median(paper_steps):.1f} us, '
+         f'p99 {np.percentile(paper_steps, 99):.1f} us'),
+        (f"the preview's horizon solve (30 stages, {len(solves)} decisions)",
+         f'median {np.median(solves):.0f} us, p99 {np.percentile(solves, 99):.0f} us', '< 5 ms', '-'),
         ('ECMS node, state in -> command out', f'median {np.median(events):.0f} us, p99 {np.percentile(events, 99):.0f} us',
          '(100 Hz: < 10 ms)', f'SingleThreadedExecutor: median {np.median(single):.0f} us'),
         ('full stack lockstep, one process (plant + ECMS + recorder)', f'{recorded:.0f}x real time ({sim:.0f} s in '

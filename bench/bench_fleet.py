@@ -86,7 +86,7 @@ def measure(fleet, cpus, tasks_noop):
     from phev_fleet.ray_support import run_tasks, start_ray
 
     shutil.rmtree(fleet / 'plans', ignore_errors=True)
-    items = plan_items(fleet, ('detailed', 'dp'))
+    items = plan_items(fleet, [('detailed', 'detailed', ''), ('dp', 'dp', '')])
     started = time.perf_counter()
     ray = start_ray(argparse.Namespace(address=None, cpus=cpus))
     init_s = time.perf_counter() - started

@@ -54,6 +54,11 @@ def test_every_default_strategy_runs_and_is_recorded(commute_run):
     # the preview's plan: the detailed plan calibrated for its ECMS, in a folder of its own
     assert 'training fuel at x_f' in stdout.split('(ECMS preview)')[0].splitlines()[-1]
     assert (out / 'plans' / 'detailed_preview' / 'metadata.yaml').is_file()
+    # on the training trips' objective (the calibration's: fuel at x_f plus the penalty of a
+    # miss), the preview's best is no worse than the paper ECMS's best with the same plan
+    best = lambda name: min(float(row.split(',')[2]) for row in
+                            (out / 'plans' / f'{name}_calibration.csv').read_text().splitlines()[1:])
+    assert best('detailed_preview') <= best('detailed')
     # each plan calibrated on the 3 training trips, its grid and scores beside it
     for method in ('detailed', 'simplified', 'dp'):
         assert f'calibrated {method} on 3 training trips: price scale' in stdout

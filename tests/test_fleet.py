@@ -246,6 +246,26 @@ def test_evaluation_and_report(fleet):
     shutil.rmtree(fleet / 'results')
 
 
+def test_the_preview_controller_s_plan_and_its_strategy(fleet):
+    """fleet_plan --methods detailed_preview: each commuter's detailed plan calibrated for the
+    ECMS with a preview, indexed under its own key beside the plans kept; fleet_eval then
+    drives the preview strategy with it."""
+    if not (fleet / store.PLAN_INDEX).exists():
+        pytest.skip('needs the plans of the tests above')
+    out = fleet_command('fleet_plan', '--fleet', str(fleet), '--methods', 'detailed_preview')
+    assert '3 of 4 plans ok (0 already there), 1 failed' in out and '(and 8 of other methods, kept)' in out
+    index = {(row['commuter_id'], row['method']): row for row in store.read_table(fleet / store.PLAN_INDEX)}
+    for commuter in ('c000000', 'c000001', 'c000002'):
+        preview, paper = (load_plan(fleet / index[commuter, key]['path']) for key in ('detailed_preview', 'detailed'))
+        assert preview.method == paper.method == 'detailed' and preview.calibration.trips == 5
+        assert preview.lambda0 == pytest.approx(paper.lambda0, rel=1e-9)     # the same plan, its own calibration
+    out = fleet_command('fleet_eval', '--fleet', str(fleet), '--trips', '1', '--no-bound')
+    runs = store.read_table(fleet / 'results' / 'runs.parquet')
+    assert {row['commuter_id'] for row in runs if row['strategy'] == 'soc_reference_preview'} == \
+        {'c000000', 'c000001', 'c000002'}
+    shutil.rmtree(fleet / 'results')
+
+
 def test_unknown_plan_methods_are_named_in_one_line(tmp_path):
     from ament_index_python.packages import get_package_prefix
 

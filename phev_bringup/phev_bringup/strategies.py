@@ -56,6 +56,20 @@ def plan_key(method, controller=''):
     return method if not controller else f"{method}_{controller}"
 
 
+def parse_plan_keys(text, methods, option='--methods'):
+    """[(plan key, method, controller)] of a comma-separated option value: planner methods
+    (``methods``) or plan keys of a method and an ECMS variant (``detailed_preview``);
+    InputError naming the unknown ones."""
+    from phev_core.errors import InputError
+
+    keys = {plan_key(method, controller): (method, controller) for method in methods for controller in CONTROLLERS}
+    asked = [key.strip() for key in text.split(',') if key.strip()]
+    unknown = [key for key in asked if key not in keys]
+    if unknown or not asked:
+        raise InputError(option, 'methods', text, f"unknown {unknown}; expected some of {sorted(keys)}")
+    return [(key, *keys[key]) for key in asked]
+
+
 # In the report's order.
 RUN_STRATEGIES = {s.name: s for s in (
     RunStrategy('soc_ref_detailed', 'soc_reference', 'detailed', 'SoC-ref detailed'),

@@ -16,8 +16,9 @@ from pathlib import Path
 from phev_bringup.strategies import RunStrategy
 
 # The strategies fleet_eval drives (the commute's RunStrategy record: results' name, law, plan
-# method, label), where the commuter has a plan of the method (fleet_plan --methods) and, for a
-# calibrated law, its calibration. The name is the law's, but for a law that follows two plan
+# method, label, ECMS variant), where the commuter has the plan (fleet_plan --methods: the
+# method's, or for an ECMS variant its plan key, detailed_preview) and, for a calibrated law,
+# its calibration. The name is the law's, but for a law that follows two plan
 # methods; CDCS takes x_f and lambda0 from the detailed plan.
 STRATEGIES = (RunStrategy('cdcs', 'cdcs', None, 'CDCS'),
               RunStrategy('soc_reference', 'soc_reference', 'detailed', 'SoC-ref detailed'),
@@ -28,17 +29,22 @@ STRATEGIES = (RunStrategy('cdcs', 'cdcs', None, 'CDCS'),
                           'SoC-ref simplified, calibrated'),
               RunStrategy('cost_to_go_calibrated', 'cost_to_go_calibrated', 'dp', 'DP cost-to-go, calibrated'),
               RunStrategy('cost_to_go_expected_calibrated', 'cost_to_go_calibrated', 'dp_expected',
-                          'DP expected cost-to-go, calibrated'))
+                          'DP expected cost-to-go, calibrated'),
+              RunStrategy('soc_reference_preview', 'soc_reference_calibrated', 'detailed',
+                          'SoC-ref detailed, calibrated, 30 s preview', 'preview'))
 ORACLE = 'constant_lambda_oracle'
 
 
 def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
-    """(run rows, summary rows) of one commuter. ``plan_paths``: method -> plan bag (relative to ``fleet``)."""
+    """(run rows, summary rows) of one commuter. ``plan_paths``: plan key -> plan bag (relative to ``fleet``)."""
     from phev_core.plan import load_plan
     from phev_core.charge_balance import kg_per_unit_soc
     from phev_core.scenario import load_scenario
     from phev_core.trip_bag import read_trip_bag
-    from phev_bringup.library_engine import drive as drive_trip
+    from phev_bringup.library_engine import drive as drive_trip, node_defaults
+    from phev_bringup.run_spec import shared_parameters
+    from phev_ecms.ecms import controller_settings
+    from phev_ecms.ecms_node import PARAMETERS
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig
@@ -55,18 +61,25 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     settings = LawSettings(final_soc=scenario.final_soc)
     runs = []
     config = PlantConfig(initial_soc=scenario.initial_soc)
-    drive = lambda trip, law: drive_trip(model, trip, law, config, record=False).result      # the commute's library engine
+    ecms_values = {**node_defaults(PARAMETERS), **shared_parameters().get('ecms', {})}
+    controllers = {s.controller: controller_settings({**ecms_values, **s.ecms_parameters}.get) for s in STRATEGIES}
+
+    def drive(trip, law, controller=''):
+        """``trip`` in the commute's library engine, with the ECMS variant ``controller``."""
+        period, preview = controllers[controller]
+        return drive_trip(model, trip, law, config, period, record=False, preview=preview).result
+
     for bag in scenario.validation[:trips]:
         trip = read_trip_bag(bag)
         for strategy in STRATEGIES:
-            method = strategy.plan_method
-            if method is not None and method not in plans:
+            key = strategy.plan_key if strategy.plan_method is not None else None
+            if key is not None and key not in plans:
                 continue
-            if LAWS[strategy.law].needs_calibration and plans[method].calibration is None:
+            if LAWS[strategy.law].needs_calibration and plans[key].calibration is None:
                 continue
-            law = LAWS[strategy.law].from_plan(plans.get(method, plans['detailed']), settings)
+            law = LAWS[strategy.law].from_plan(plans.get(key, plans['detailed']), settings)
             began = time.perf_counter()
-            result = drive(trip, law)
+            result = drive(trip, law, strategy.controller)
             runs.append(_run_row(commuter, trip.name, strategy.name, result.fuel_kg, result.final_soc,
                                  result.ah_throughput, scenario.final_soc, kg_per_soc, time.perf_counter() - began))
         oracle = constant_lambda_oracle(lambda law: drive(trip, law), scenario.final_soc, trip.name)

@@ -33,17 +33,18 @@ def plan_dir(fleet, commuter_id, method):
     return Path(fleet) / 'plans' / shard(commuter_id) / commuter_id / method
 
 
-def stored_or_computed_plan(fleet, commuter_id, method, model, soc_points=400, log=None, refine=None):
+def stored_or_computed_plan(fleet, commuter_id, method, model, soc_points=400, log=None, refine=None, key=None):
     """(plan, computed): the commuter's stored ``method`` plan, or, if it is missing or not a
     valid plan bag, the plan computed from the commuter's training trips and scenario window
     and stored; ``refine(plan, scenario)`` -> plan, if given, comes between (fleet_plan's
     closed-loop calibration, which needs the plant and the ECMS this layer does not import). The bag is written in a sibling folder and renamed, so a process killed while
-    writing leaves no half bag where a reader looks."""
+    writing leaves no half bag where a reader looks. ``key``: the plan's folder name, if not
+    the method's (a plan calibrated for an ECMS variant, phev_bringup.strategies.plan_key)."""
     from phev_core.plan import load_plan
     from phev_planner.methods import compute_plan
     from phev_planner.scenario_route import fit_scenario_route
 
-    path = plan_dir(fleet, commuter_id, method)
+    path = plan_dir(fleet, commuter_id, key or method)
     scenario_path = commuter_dir(fleet, commuter_id) / 'scenario.yaml'
     if path.exists():
         try:

@@ -20,7 +20,8 @@ def build_parser():
     parser = argparse.ArgumentParser(prog='fleet_plan', description=__doc__.split('\n\n')[0].replace('\n', ' '))
     parser.add_argument('--fleet', required=True, help='fleet folder made by fleet_synth')
     parser.add_argument('--methods', default=','.join(DEFAULT_METHODS),
-                        help='plan methods, comma-separated (default %(default)s; also simplified)')
+                        help='plan methods, comma-separated (default %(default)s; also simplified, dp_expected, '
+                             'and detailed_preview: the detailed plan calibrated for the ECMS with a preview)')
     add_ray_arguments(parser)
     return parser
 
@@ -29,15 +30,23 @@ def bag_size(path):
     return sum(f.stat().st_size for f in Path(path).iterdir() if f.is_file())
 
 
-def calibrated(plan, scenario):
-    """The plan calibrated in closed loop on the commuter's training trips (phev_bringup.calibration)."""
+def calibrated(plan, scenario, controller=''):
+    """The plan calibrated in closed loop on the commuter's training trips (phev_bringup.calibration)
+    for the ECMS variant ``controller`` (phev_bringup.strategies.CONTROLLERS)."""
     from phev_bringup.calibration import CalibrationSettings, calibrate_plan
+    from phev_bringup.library_engine import node_defaults
+    from phev_bringup.run_spec import shared_parameters
+    from phev_bringup.strategies import CONTROLLERS
     from phev_core.trip_bag import read_trip_bag
+    from phev_ecms.ecms import controller_settings
+    from phev_ecms.ecms_node import PARAMETERS
     from phev_fleet.ray_support import vehicle_model
 
+    values = {**node_defaults(PARAMETERS), **shared_parameters().get('ecms', {}), **dict(CONTROLLERS[controller])}
+    period, preview = controller_settings(values.get)
     trips = [read_trip_bag(bag) for bag in scenario.training]
     plan, _ = calibrate_plan(vehicle_model(), plan, trips, scenario.initial_soc, CalibrationSettings.from_config(),
-                             jobs=1)
+                             jobs=1, decision_period_s=period, preview=preview)
     return plan
 
 
@@ -47,32 +56,37 @@ def plan_commuter(item):
     from phev_planner.plan_store import stored_or_computed_plan
 
     row = dict(item['row'])
-    plan, computed = stored_or_computed_plan(item['fleet'], row['commuter_id'], row['method'], vehicle_model(),
-                                             refine=calibrated)
+    plan, computed = stored_or_computed_plan(item['fleet'], row['commuter_id'], item['planner_method'], vehicle_model(),
+                                             refine=lambda plan, scenario: calibrated(plan, scenario,
+                                                                                      item['controller']),
+                                             key=row['method'])
     return dict(row, status='ok', reason='', predicted_cost_eur=plan.predicted_cost_eur,
                 predicted_fuel_kg=plan.predicted_fuel_kg, solve_time_s=plan.solve_time_s,
                 size_bytes=bag_size(Path(item['fleet']) / item['path']), path=item['path'], skipped=not computed)
 
 
-def plan_items(fleet, methods, manifest=None):
-    """The task items: one per commuter of the manifest that synthesised ok, and method,
-    the longest routes first."""
+def plan_items(fleet, keys, manifest=None):
+    """The task items: one per commuter of the manifest that synthesised ok, and plan key
+    ((key, planner method, ECMS variant), parse_plan_keys), the longest routes first."""
     manifest = store.read_table(Path(fleet) / store.MANIFEST) if manifest is None else manifest
-    return longest_first([dict(row={'commuter_id': c['commuter_id'], 'method': method}, scenario=c['scenario'],
-                               fleet=str(fleet), distance_km=c['distance_km'],
-                               path=str(store.plan_dir(fleet, c['commuter_id'], method).relative_to(fleet)))
-                          for c in manifest if c['status'] == 'ok' for method in methods],
+    return longest_first([dict(row={'commuter_id': c['commuter_id'], 'method': key}, scenario=c['scenario'],
+                               fleet=str(fleet), distance_km=c['distance_km'], planner_method=method,
+                               controller=controller,
+                               path=str(store.plan_dir(fleet, c['commuter_id'], key).relative_to(fleet)))
+                          for c in manifest if c['status'] == 'ok' for key, method, controller in keys],
                          lambda item: item['distance_km'])
 
 
 def main(argv=None):
+    from phev_bringup.strategies import parse_plan_keys
     from phev_core.errors import InputError
-    from phev_planner.methods import parse_methods
+    from phev_planner.methods import PLANNER_METHODS
 
     args = build_parser().parse_args(argv)
     fleet = Path(args.fleet)
     try:
-        methods = parse_methods(args.methods)
+        keys = parse_plan_keys(args.methods, PLANNER_METHODS)
+        methods = [key for key, _, _ in keys]
     except InputError as error:
         print(f"fleet_plan: error: {error}", file=sys.stderr)
         return 2
@@ -81,7 +95,7 @@ def main(argv=None):
         print(f"fleet_plan: error: {fleet / store.MANIFEST}: no fleet manifest (run fleet_synth first)",
               file=sys.stderr)
         return 2
-    items = plan_items(fleet, methods, manifest)
+    items = plan_items(fleet, keys, manifest)
     previous = {(row['commuter_id'], row['method']): row for row in store.read_table(fleet / store.PLAN_INDEX)}
     rows = run_on_ray(args, plan_commuter, items, 'fleet_plan')
     for row in rows:     # a plan kept from an earlier run keeps the compute time it cost then
