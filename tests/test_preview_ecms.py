@@ -120,26 +120,3 @@ def test_a_climb_ahead_keeps_the_engine_on_that_the_paper_would_stop(model):
                                                     0.0, math.nan, math.nan, flat, 15.0 / metres, gear, soc)[0])
     assert decisions == {'paper': False, 'preview, climb': True, 'preview, flat': False}
 
-
-def test_off_the_route_the_engine_is_decided_as_the_paper_does(model):
-    """The climb of the test above on a route with geometry: with the car's GPS fix on the
-    route the preview keeps the engine on; with a fix 1 km beside it (a detour: the road
-    ahead is not the route's) the decision is the paper's, and it stops the engine."""
-    lam, gear, soc = -5.0, 4, 0.45
-    metres = model.vehicle.wheel_radius / model.vehicle.final_drive_ratio
-    flat = float(model.wheel_torque_demand(15.0, 0.0, 0.0))
-    positions = np.array([0.0, 150.0, 3000.0])
-    latitude = 57.70 + positions / core.METRES_PER_DEGREE             # due north
-    longitude = np.full(3, 11.97)
-    law = core.law_data(core.LAW_SOC_REFERENCE, lambda0=lam, reference=([0.0, 1.0], [0.3, 0.3]),
-                        geometry=(positions, latitude, longitude),
-                        preview_route=(positions, np.full(3, 15.0), np.array([0.0, 0.0, 0.06 * 2850.0])))
-    east = 1000.0 / (core.METRES_PER_DEGREE * math.cos(math.radians(57.70)))
-    decisions = {}
-    for name, fix_longitude in (('on the route', 11.97), ('1 km beside it', 11.97 + east)):
-        ecms = ECMS(model, decision_period_s=1.0, preview=core.PreviewSettings(horizon_s=30.0))
-        ecms.state[core.E_ENGINE_ON] = 1.0
-        law_state = np.zeros(core.LAW_STATE_SLOTS)
-        decisions[name] = bool(core.ecms_controller(ecms.state, ecms.data, law_state, law, 0.0, 0.0, 57.70,
-                                                    fix_longitude, flat, 15.0 / metres, gear, soc)[0])
-    assert decisions == {'on the route': True, '1 km beside it': False}

@@ -615,9 +615,6 @@ def law_value(law_state, law_data, data, time_s, odometer, latitude, longitude, 
 # what a predicted stage costs in an engine state that cannot serve it (beyond the
 # powertrain, or the motor alone short of the demand): more than any stage that can
 PREVIEW_BEYOND_EUR = 1e3
-# the odometer run since the GPS fix last matched the route beyond which the car is off it
-# and decides without a preview (about 2 s at 100 km/h; the match runs at every step)
-PREVIEW_OFF_ROUTE_M = 50.0
 
 
 @compiled
@@ -644,16 +641,6 @@ def _predicted_demand(data, speed0, speed1, period, grade):
     force = (data[E_DRAG] * speed * speed + rolling + data[E_MASS] * GRAVITY * math.sin(grade)
              + data[E_EQUIVALENT_MASS] * (speed1 - speed0) / period)
     return data[E_WHEEL_RADIUS] * force
-
-
-@compiled
-def on_route(law_state, law_data, odometer):
-    """Whether the car is on its plan's route: without geometry, always (the odometer is the
-    position); with it, when the GPS fix matched the route within the last PREVIEW_OFF_ROUTE_M
-    of odometer. Off the route (a detour) the route model ahead is not the road ahead."""
-    if law_data[W_GEOMETRY] < 0.0:
-        return True
-    return law_state[I_HAS_MATCH] != 0.0 and odometer - law_state[I_MATCH_ODOMETER] <= PREVIEW_OFF_ROUTE_M
 
 
 @compiled
@@ -719,7 +706,6 @@ def ecms_controller(state, data, law_state, law_data, time_s, position, latitude
     lam = law_value(law_state, law_data, data, time_s, position, latitude, longitude, motor_speed, soc)
     state[E_LAST_LAMBDA] = lam
     advantage = 0.0
-    if data[E_PREVIEW_STAGES] > 1.0 and law_data[W_PREVIEW_ROUTE] >= 0.0 and time_s >= state[E_NEXT_DECISION] \
-            and on_route(law_state, law_data, position):
+    if data[E_PREVIEW_STAGES] > 1.0 and law_data[W_PREVIEW_ROUTE] >= 0.0 and time_s >= state[E_NEXT_DECISION]:
         advantage = preview_advantage(data, law_data, law_state[I_POSITION], motor_speed, gear, soc, lam)
     return ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam, advantage)
