@@ -1,5 +1,6 @@
 # One-step set-up, build, test and run of the PHEV discharge-strategy workspace.
 #   make test   create .venv, colcon build, colcon test (the whole pytest suite) and colcon test-result
+#   make test-fast  the suite without its end-to-end modules, for a quick loop
 #   make run    the main job: the strategy comparison on the default scenario (SCENARIO=...)
 # Every target re-uses what is already done: a second call with nothing changed is quick.
 
@@ -18,7 +19,7 @@ ROS_ENV := source $(VENV)/bin/activate && export AMENT_PREFIX_PATH="$$VIRTUAL_EN
 	export ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} && \
 	source install/setup.bash
 
-.PHONY: all venv build test run bags bench lock clean
+.PHONY: all venv build test test-fast run bags bench lock clean
 
 all: build
 
@@ -45,6 +46,11 @@ test: build
 	$(ROS_ENV) && colcon test --packages-select phev_tests --event-handlers console_direct+ summary- \
 	  $(if $(PYTEST_ARGS),--pytest-args $(foreach arg,$(PYTEST_ARGS),' $(arg)')) && \
 	  colcon test-result --test-result-base build/phev_tests --verbose
+
+# The developer's loop: the suite without the end-to-end modules (pytest marker end_to_end),
+# straight through pytest; `make test` (what CI runs) runs them all.
+test-fast: build
+	$(ROS_ENV) && python -m pytest -q -m 'not end_to_end' $(PYTEST_ARGS)
 
 bags: build
 	$(ROS_ENV) && bash bags/import_motives.sh && \

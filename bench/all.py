@@ -1,5 +1,5 @@
 """make bench: every benchmark of the project in one table (figure, value, budget from
-DESIGN.md, in-run baseline), with the machine it ran on."""
+docs/architecture.md, "Performance budgets"; in-run baseline), with the machine it ran on."""
 
 import argparse
 import os

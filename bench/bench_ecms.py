@@ -11,7 +11,7 @@
    SingleThreadedExecutor).
 3. Full stack in lockstep over real topics: planner, plant, ECMS (SoC reference) and
    recorder nodes in one process, as a multiple of real time (reported, not budgeted:
-   DESIGN.md's speed budget is the library engine's); the same without the recorder as
+   the speed budget is the library engine's); the same without the recorder as
    the baseline.
 4. The same stack as separate processes through their executables (the ROS-path
    test's setup), plant log "controller ready" to "trip finished" (reported too).

@@ -1,4 +1,4 @@
-"""Engine benchmarks (the engines issue).
+"""Engine benchmarks: the library and ROS engines of the comparison.
 
 1. Library engine: one run of the comparison (SoC-ref detailed on a whole synthetic
    commute trip) including the run bag, as a multiple of real time (budget >= 5000x per
@@ -9,7 +9,7 @@
    oracles included, the report) on this built tree, wall time (budget < 60 s), once
    with --quick, else 3 times: as `make run` does it (eight strategies, the three plans
    calibrated on the training trips), and, as the baseline, the paper's five strategies
-   alone (no calibration: what the engines issue's budget was set for).
+   alone (no calibration: what the engines' budget was set for).
 
 Usage: python bench/bench_engines.py [--quick]   (workspace sourced)
 """

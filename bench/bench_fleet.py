@@ -4,7 +4,7 @@ through the same runner) against the plan task's cost, memory per worker (peak R
 Ray worker process while planning, and Ray's own processes), and the projection for
 100 000 commuters on C cores from those figures.
 
-No budget in DESIGN.md for these: the figures are for the README's projection.
+No budget for these: the figures are for the README's projection.
 
 Usage: python bench/bench_fleet.py [--quick]   (workspace sourced; RAY_AUTH_MODE=disabled is set)
 """

@@ -1,4 +1,4 @@
-"""Planner benchmarks on a ~50 km route with N ~ 500 segments (DESIGN.md budgets).
+"""Planner benchmarks on a ~50 km route with N ~ 500 segments (the budgets of docs/architecture.md, "Performance budgets").
 
 The route: the expressway commute there and back (A -> B -> A, 48-49 km), each way
 fitted from its training trips and joined. Figures: one convex solve per model (median

@@ -1,4 +1,4 @@
-"""One table for every benchmark: figure, value, budget (DESIGN.md), in-run baseline."""
+"""One table for every benchmark: figure, value, budget (docs/architecture.md, "Performance budgets"), in-run baseline."""
 
 
 def print_table(rows):

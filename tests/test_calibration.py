@@ -1,4 +1,4 @@
-"""Plans calibrated in closed loop on the training trips (the plans issue): the landing
+"""Plans calibrated in closed loop on the training trips: the landing
 gain and the calibrated laws against hand calculations, the calibration carried by the
 plan message and bag (and refused when malformed), and the calibration on the real
 hilly_cd training trips: it picks the scale of least objective, and the law it yields

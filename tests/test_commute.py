@@ -15,6 +15,9 @@ from conftest import BAGS
 from phev_core.trip_bag import read_trip_bag
 from phev_bringup.report import read_run
 
+# end to end: the executables as separate processes (`make test-fast` leaves them out)
+pytestmark = pytest.mark.end_to_end
+
 COMMUTE = Path(get_package_prefix('phev_bringup')) / 'lib' / 'phev_bringup' / 'commute'
 SCENARIO = BAGS / 'hilly_cd' / 'scenario.yaml'
 

@@ -19,6 +19,9 @@ from phev_bringup.strategies import RUN_STRATEGIES, TABLE3_STRATEGIES
 from phev_core.bag_reader import BagMessages, topic_rows
 from phev_core.topics import STATE
 
+# end to end: the executables as separate processes (`make test-fast` leaves them out)
+pytestmark = pytest.mark.end_to_end
+
 SECONDS = 30.0
 
 

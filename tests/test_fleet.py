@@ -25,6 +25,9 @@ from conftest import ros_domain  # noqa: E402
 from phev_bringup.ros_engine import die_with_parent  # noqa: E402
 from phev_fleet import store  # noqa: E402
 
+# end to end: the executables as separate processes (`make test-fast` leaves them out)
+pytestmark = pytest.mark.end_to_end
+
 
 def fleet_command(name, *args, timeout=600):
     from ament_index_python.packages import get_package_prefix

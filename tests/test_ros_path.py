@@ -28,6 +28,9 @@ from phev_planner.methods import compute_plan
 from phev_planner.scenario_route import fit_scenario_route
 from phev_bringup.ros_engine import die_with_parent
 
+# end to end: the executables as separate processes (`make test-fast` leaves them out)
+pytestmark = pytest.mark.end_to_end
+
 
 def executable(package, name):
     return str(Path(get_package_prefix(package)) / 'lib' / package / name)

@@ -1,9 +1,9 @@
-"""Closed-loop calibration of a plan on the training trips (the plans issue): the price of
+"""Closed-loop calibration of a plan on the training trips: the price of
 charge a plan hands the ECMS, tuned so that the ECMS following it in the plant burns the
 least fuel at x_f on the trips the route model was fitted to.
 
 Why: a plan prices charge on the planning model, which books net charge close to, but
-not as, the plant does (the yardstick issue's model check); the paper's laws (Eqs.
+not as, the plant does (phev_plant_sim.model_check); the paper's laws (Eqs.
 20-22) then follow the plan's SoC shape with stiff feedback, so a plan that prices
 charge a few per cent too cheaply spends it early and the feedback runs the engine late.
 The calibrated laws (phev_ecms.equivalence ``*_calibrated``) take the plan's price
@@ -28,7 +28,7 @@ constant lambda that lands it on x_f, chosen in hindsight, its SoC taken at the 
 the trip the route's boundaries mark, averaged over the trips whose run ends within
 x_f +- 0.005): x_cal = (1 - w) x_plan + w x_hindsight, w = ``reference_blend``. Why: the
 plans take their SoC shape from the planning model on the mean route, and that shape, not
-the price, decides the calibrated laws' fuel (the plans issue); on the synthetic commute
+the price, decides the calibrated laws' fuel; on the synthetic commute
 the calibrated detailed law spent on the motorway charge that the constant-lambda oracle
 keeps for the city (docs/architecture.md, "Calibrated plans"). The paper's laws keep the plan's own reference, and so does the
 calibrated DP law (blended_reference says why). Objective, the honest one: the mean

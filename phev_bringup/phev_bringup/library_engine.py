@@ -1,5 +1,5 @@
 """The library engine: a run of the comparison in the compiled closed loop, writing the
-run bag the ROS engine's recorder writes (design decision of the engines issue).
+run bag the ROS engine's recorder writes.
 
 The nodes in lockstep are a deterministic closed loop of the same compiled code: the
 plant node steps ``plant_core.plant_step``, the ECMS node calls

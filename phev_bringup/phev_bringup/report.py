@@ -489,13 +489,13 @@ def targets_text(runs, table, trips):
     strategy beats CDCS on charge-corrected fuel on every trip; >= 70 % of the hindsight
     bound's fuel saving and >= 60 % of its Ah saving; the SoC-reference and cost-to-go
     results within 1.5 % of each other (the paper: 5.45 vs 5.41 kg), the paper's laws and
-    the calibrated ones each; and the plans issue's: every trip within 0.005 of x_f, >= 80 %
+    the calibrated ones each; and the calibrated plans' own: every trip within 0.005 of x_f, >= 80 %
     of the constant-lambda oracle's saving per route and >= 60 % on every trip."""
     if 'cdcs' not in table:
         return ''
     cdcs = {r.trip: r.fuel_corrected_kg for r in runs if r.strategy == 'cdcs' and r.trip in trips}
     oracle = {r.trip: r.fuel_corrected_kg for r in runs if r.strategy == ORACLE and r.trip in trips}
-    lines = ['', '', '## Targets (the paper\'s claim; the plans issue: >= 80 % of the oracle\'s saving)', '']
+    lines = ['', '', '## Targets (the paper\'s claim; the calibrated plans\': >= 80 % of the oracle\'s saving)', '']
     for strategy in (s for s in PRECOMPUTED if s in table):
         row = table[strategy]
         mine = {r.trip: r.fuel_corrected_kg for r in runs if r.strategy == strategy and r.trip in trips}

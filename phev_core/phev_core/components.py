@@ -280,6 +280,3 @@ class Battery:
         """Pack power delivered at cell current ``current`` (Eq. 10)."""
         return pack_power(ocv, current, self.cells, self.resistance)
 
-    def power_limits(self, ocv):
-        """Pack power range (Eq. 7) at cell OCV ``ocv``."""
-        return battery_power_limits(ocv, self.cells, self.resistance, self.current_min, self.current_max)

@@ -1,5 +1,2 @@
 """phev_ecms: the ECMS torque split (paper Sec. 5.1, Eq. 19) and its equivalence-factor
-laws (Eqs. 20-23), and the 100 Hz ECMS node.
-
-Empty until its issue lands: no code here pretends to control yet.
-"""
+laws (Eqs. 20-23), the constant-lambda oracle, and the 100 Hz ECMS node."""

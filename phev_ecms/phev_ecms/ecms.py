@@ -80,10 +80,6 @@ class ECMS:
     def engine_on(self):
         return bool(self.state[core.E_ENGINE_ON])
 
-    @property
-    def next_decision(self):
-        return float(self.state[core.E_NEXT_DECISION])
-
     def best_split(self, demand, motor_speed, gear, soc, lam, engine_on):
         """Minimise Eq. 19 (without the start penalty) for a fixed engine state."""
         return Split(*core.best_split(self.data, float(demand), float(motor_speed), int(gear), float(soc),

@@ -1,5 +1,2 @@
 """phev_plant_sim: the forward plant (driver, longitudinal dynamics, gearbox, engine,
-motor and battery maps) that replays trips, and the plant node.
-
-Empty until its issue lands: no code here pretends to simulate yet.
-"""
+motor and battery maps) that replays trips, and the plant node."""

@@ -42,7 +42,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from phev_core.command import Command
 from phev_core.components import Battery, Engine, Motor
 from phev_core.quasi_static import energy_cost_eur
 from phev_core.road import GradeProfile, SpeedReference
@@ -237,10 +236,6 @@ class Plant:
         k = int(values[core.S_K])
         fields = {name: core.FIELD_KINDS.get(name, float)(values[slot]) for name, slot in core.SNAPSHOT_SLOTS.items()}
         return PlantSnapshot(step=k, time_s=k * self.config.dt, trip_finished=k >= self.steps - 1, **fields)
-
-    def limp_home_command(self):
-        """Engine off, the motor meeting the driver's demand (clipped by step())."""
-        return Command(False, 0.0, core.limp_home_motor_torque(self.state, self.data))
 
     def step(self, command, extra_faults=0):
         """Apply ``command`` (None: none arrived) within every limit and integrate from step

@@ -46,7 +46,7 @@ def summary_line(values):
 
 
 def target_line(rows, median_target=4.0, helped_target=80.0):
-    """The plans issue's fleet target: the precomputed strategy with the best median saving
+    """The calibrated plans' fleet target: the precomputed strategy with the best median saving
     (one strategy for the whole fleet, not the best per commuter), its median and share of
     commuters helped, among those whose CDCS run burns fuel, each with its verdict."""
     candidates = []
