@@ -374,3 +374,32 @@ def test_the_foxglove_layout_names_fields_the_run_and_bound_bags_hold(commute_ru
         samples = [(t, store.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages()]
     assert [t for t, _ in samples] == [i * 10_000_000_000 for i in range(len(bound['soc']))]
     assert [x for _, x in samples] == bound['soc']
+
+
+def test_the_results_page_shows_the_report_s_figures(commute_run, tmp_path):
+    """tools/results.py on a commute output: each strategy's change against CDCS and its
+    share of the bound's saving are the report's own cells (one place computes a share)."""
+    import sys
+
+    out, _ = commute_run
+    page = tmp_path / 'results.md'
+    tool = Path(__file__).resolve().parents[1] / 'tools' / 'results.py'
+    result = subprocess.run([sys.executable, str(tool), '--out-root', str(out.parent), '--routes', out.name,
+                             '--output', str(page)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report_rows = {cells[1].strip(): [c.strip() for c in cells[1:-1]] for cells in
+                   (line.split('|') for line in (out / 'report.md').read_text().splitlines()) if len(cells) > 17}
+    header = report_rows['strategy']
+    change, bound = header.index('fuel at x_f vs CDCS'), header.index("share of the bound's fuel saving")
+    text = page.read_text()
+    sections = text.split('## ')
+    fuel = next(s for s in sections if s.startswith('Fuel at x_f against CDCS'))
+    shares = next(s for s in sections if s.startswith("Share of the hindsight bound's saving"))
+    for label in ('SoC-ref detailed, calibrated', 'SoC-ref detailed, calibrated, 30 s preview'):
+        row = report_rows[label]
+        assert f"| {label} | {row[change]} |" in fuel
+        assert f"| {label} | {row[bound]} |" in shares
+    # with nothing to read: one line, exit 2
+    empty = subprocess.run([sys.executable, str(tool), '--out-root', str(tmp_path / 'none'), '--output',
+                            str(page)], capture_output=True, text=True, timeout=120)
+    assert empty.returncode == 2 and 'results: error: no commute output under' in empty.stderr
