@@ -719,6 +719,16 @@ def write_csv(path, runs):
                                else [''] * (len(EnergyLedger.__dataclass_fields__) + 1)))
 
 
+# fig_soc.png: one colour and line style per strategy (the paper's laws solid, the calibrated
+# ones dashed in their plan's colour, the preview thick, CDCS and the yardsticks their own)
+SOC_STYLES = {'soc_ref_detailed': ('C0', '-', 0.9), 'soc_ref_simplified': ('C1', '-', 0.9),
+              'cost_to_go': ('C2', '-', 0.9), 'cost_to_go_pi': ('C4', '-', 0.9), 'soc_ref_replan': ('C5', '-', 0.9),
+              'soc_ref_detailed_cal': ('C0', '--', 1.1), 'soc_ref_simplified_cal': ('C1', '--', 1.1),
+              'cost_to_go_cal': ('C2', '--', 1.1), 'cost_to_go_expected_cal': ('C8', '--', 1.1),
+              'soc_ref_detailed_preview': ('C6', '-', 1.8), 'cdcs': ('C3', ':', 1.4),
+              ORACLE: ('C7', '-.', 1.1), BOUND_REPLAY: ('0.35', ':', 1.1), BOUND: ('k', '--', 1.4)}
+
+
 def plot_figures(out_dir, runs):
     import matplotlib
     matplotlib.use('Agg')
@@ -752,15 +762,18 @@ def plot_figures(out_dir, runs):
     finish(fig, ax, out_dir / 'fig_soc_reference.png', 8, xlabel='distance [km]', ylabel='SoC',
            title="SoC references of the plans (dashed: what the calibrated laws pull to)")
 
-    fig, ax = plt.subplots(figsize=(11, 5))
-    colours = {'soc_ref_detailed': 'C0', 'soc_ref_simplified': 'C1', 'cost_to_go': 'C2', 'cdcs': 'C3',
-               'soc_ref_replan': 'C4', 'cost_to_go_pi': 'C5', BOUND: 'k', ORACLE: 'C7'}
-    for strategy in TABLE_ORDER:
-        for index, run in enumerate(r for r in runs if r.strategy == strategy and r.trace):
-            ax.plot(run.trace['position_km'], run.trace['soc'], color=colours.get(strategy, 'C6'), lw=0.9, alpha=0.8,
-                    ls='--' if strategy == BOUND else '-', label=STRATEGY_LABELS[strategy] if index == 0 else None)
-    finish(fig, ax, out_dir / 'fig_soc.png', 8, xlabel='distance [km]', ylabel='SoC',
-           title='simulated SoC per strategy (all validation trips)')
+    soc_trips = sorted({r.trip for r in runs if r.trace})
+    fig, axes = plt.subplots(max(1, len(soc_trips)), 1, figsize=(11, 1.0 + 3.0 * max(1, len(soc_trips))), squeeze=False)
+    for ax, trip in zip(axes[:, 0], soc_trips):
+        for strategy in TABLE_ORDER:
+            for run in (r for r in runs if r.strategy == strategy and r.trip == trip and r.trace):
+                colour, style, width = SOC_STYLES.get(strategy, ('C9', '-', 0.9))
+                ax.plot(run.trace['position_km'], run.trace['soc'], color=colour, ls=style, lw=width, alpha=0.85,
+                        label=STRATEGY_LABELS[strategy])
+        ax.set_title(f'{trip}: simulated SoC per strategy', fontsize=9)
+        ax.set_ylabel('SoC')
+    axes[-1, 0].set_xlabel('distance [km]')
+    finish(fig, axes[0, 0], out_dir / 'fig_soc.png', 7)       # the legend on the first panel
     plot_ledger(out_dir, runs, finish, plt)
 
 
