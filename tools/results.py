@@ -40,7 +40,7 @@ def shown(path):
 
 def cell(value, unit='%', digits=1):
     return '-' if value is None or not math.isfinite(value) else f"{value:+.{digits}f} {unit}" if unit == '%' \
-        else f"{value:.0f} %"
+        else f"{round(value):.0f} %"
 
 
 def route_rows(out_dir):
