@@ -736,7 +736,8 @@ def plot_figures(out_dir, runs):
 
     def finish(fig, ax, path, legend_size, **labels):
         ax.set(**labels)
-        ax.legend(fontsize=legend_size)
+        if ax.get_legend_handles_labels()[0]:             # a folder of runs without traces has no lines
+            ax.legend(fontsize=legend_size)
         fig.tight_layout()
         try:
             write_atomically(path, lambda temporary: fig.savefig(temporary, dpi=110, format='png'))
