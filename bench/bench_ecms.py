@@ -17,7 +17,8 @@
    test's setup), plant log "controller ready" to "trip finished" (reported too).
 5. The same four executables in real time (the plant on its 10 ms deadlines) with a busy
    process beside them: the plant's own summary (mean period of its publish times,
-   lateness behind the deadlines, overruns); baseline the same without the busy process.
+   lateness behind the deadlines, overruns); baseline the same without the busy process;
+   and with the ECMS of the soc_ref_detailed_preview strategy (a 30 s preview, engine every 1 s).
 
 Usage: python bench/bench_ecms.py [--quick]   (workspace sourced)
 """
@@ -260,10 +261,11 @@ def two_process_round_trip(domain=232, rounds=5000):
         pong.wait(timeout=10)
 
 
-def separate_processes(duration_s, domain=231, mode='lockstep', busy=False):
+def separate_processes(duration_s, domain=231, mode='lockstep', busy=False, ecms_parameters=()):
     """Planner, ECMS, plant and recorder as four processes (their executables); ``mode``
-    the plant's; ``busy``: a fifth process spins on a core meanwhile. Returns (speed-up,
-    simulated s, wall s, the plant's realtime summary line or '')."""
+    the plant's; ``busy``: a fifth process spins on a core meanwhile; ``ecms_parameters``:
+    'name:=value' items for the ECMS node. Returns (speed-up, simulated s, wall s, the
+    plant's realtime summary line or '')."""
     import os
     import re
     import subprocess
@@ -283,7 +285,7 @@ def separate_processes(duration_s, domain=231, mode='lockstep', busy=False):
     processes = [start('phev_bringup', 'recorder', f'out:={out}', sim_time),
                  start('phev_planner', 'planner_node', f"scenario:={ROOT / 'bags' / 'hilly_cd' / 'scenario.yaml'}",
                        sim_time),
-                 start('phev_ecms', 'ecms_node', sim_time, 'command_subscribers:=2')]
+                 start('phev_ecms', 'ecms_node', sim_time, 'command_subscribers:=2', *ecms_parameters)]
     if busy:
         processes.append(subprocess.Popen([sys.executable, '-c', 'while True: pass']))
     plant = start('phev_plant_sim', 'plant_node', f"trip_bag:={ROOT / 'bags' / 'hilly_cd' / 'trip_024'}",
@@ -333,6 +335,11 @@ def collect(quick=False):
     realtime_s = 20 if quick else 60
     *_, realtime_busy = separate_processes(realtime_s, domain=228, mode='realtime', busy=True)
     *_, realtime_idle = separate_processes(realtime_s, domain=229, mode='realtime')
+    from phev_bringup.strategies import CONTROLLERS
+
+    preview = [f'{name}:={value}' for name, value in CONTROLLERS['preview']]
+    *_, realtime_preview = separate_processes(realtime_s, domain=227, mode='realtime', busy=True,
+                                              ecms_parameters=preview)
     floor = two_process_round_trip()
     rows = [
         (f'ECMS library step ({len(step)} real states), from Python',
@@ -355,6 +362,8 @@ def collect(quick=False):
          'reported (no budget)', f'bare two-process round trip {floor:.0f} us = {10000 / floor:.0f}x'),
         (f'realtime, 4 executables, {realtime_s} s of trip, a busy process beside', realtime_busy,
          'mean period within 0.1 % of 10 ms, p99 lateness < 2 ms, 0 skipped', f'no busy process: {realtime_idle}'),
+        (f'the same with the ECMS deciding over a 30 s preview ({", ".join(preview)})', realtime_preview,
+         'mean period within 0.1 % of 10 ms, p99 lateness < 2 ms, 0 skipped', 'the row above'),
     ]
     return rows
 
