@@ -69,17 +69,14 @@ def controller_steps(model, states, preview):
     ``preview`` the soc_ref_detailed_preview strategy's ECMS (30 s, engine every 1 s), else the
     paper's (2 s). Returns (step times us, horizon-solve times us: preview_advantage alone, at
     every decision)."""
-    from phev_bringup.library_engine import node_defaults
-    from phev_bringup.strategies import CONTROLLERS
+    from phev_bringup.run_spec import ecms_variant_settings
     from phev_ecms import ecms_core
-    from phev_ecms.ecms import ECMS, controller_settings
-    from phev_ecms.ecms_node import PARAMETERS
+    from phev_ecms.ecms import ECMS
     from phev_planner.scenario_route import fit_scenario_route
 
     _, fit = fit_scenario_route(ROOT / 'bags' / 'hilly_cd' / 'scenario.yaml')
     route = fit.model
-    period, settings = controller_settings({**node_defaults(PARAMETERS),
-                                            **dict(CONTROLLERS['preview' if preview else ''])}.get)
+    period, settings = ecms_variant_settings('preview' if preview else '')
     ecms = ECMS(model, decision_period_s=period, preview=settings)
     law = ecms_core.law_data(ecms_core.LAW_SOC_REFERENCE, lambda0=-4.6, reference=([0.0, 1.0], [0.3, 0.3]),
                              preview_route=(route.boundaries_m, route.boundary_speed, route.boundary_altitude))

@@ -60,5 +60,6 @@ def test_the_graph_search_finds_a_planted_circle():
 
 def test_no_module_of_the_project_imports_itself_back_through_others():
     graph = module_imports()
-    assert 'phev_bringup.ros_engine' in graph and 'phev_bringup.library_engine' in graph['phev_bringup.ros_engine']
+    # an import inside a function is seen: the ROS engine imports the recorder only in _run_one
+    assert 'phev_bringup.ros_engine' in graph and 'phev_bringup.recorder' in graph['phev_bringup.ros_engine']
     assert find_cycle(graph) is None, ' -> '.join(find_cycle(graph))

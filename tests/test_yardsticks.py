@@ -58,12 +58,9 @@ def trip_and_scenario(route, name):
 
 def drive(model, trip, scenario, law, trace_every=0, controller=''):
     """``trip`` in the plant with the ECMS variant ``controller`` (phev_bringup.strategies.CONTROLLERS)."""
-    from phev_bringup.library_engine import node_defaults
-    from phev_bringup.strategies import CONTROLLERS
-    from phev_ecms.ecms import controller_settings
-    from phev_ecms.ecms_node import PARAMETERS
+    from phev_bringup.run_spec import ecms_variant_settings
 
-    period, preview = controller_settings({**node_defaults(PARAMETERS), **dict(CONTROLLERS[controller])}.get)
+    period, preview = ecms_variant_settings(controller)
     return simulate(model.vehicle, trip, EcmsController(ECMS(model, decision_period_s=period, preview=preview), law),
                     PlantConfig(initial_soc=scenario.initial_soc), trace_every=trace_every)
 

@@ -31,10 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def measure_trip(model, route_model, trip, scenario, horizons, predicted_horizons, log):
-    from phev_bringup.library_engine import drive, node_defaults
-    from phev_bringup.strategies import CONTROLLERS
-    from phev_ecms.ecms import controller_settings
-    from phev_ecms.ecms_node import PARAMETERS
+    from phev_bringup.library_engine import drive
+    from phev_bringup.run_spec import ecms_variant_settings
     from phev_bringup.yardsticks import plant_bound, replay_bound
     from phev_ecms.equivalence import CDCSLaw, LawSettings
     from phev_ecms.oracle import constant_lambda_oracle
@@ -62,7 +60,7 @@ def measure_trip(model, route_model, trip, scenario, horizons, predicted_horizon
             lambda law: drive(model, trip, law, config, decision_period_s=period, record=False).result, xf, trip.name)
         record(f'oracle_{period:g}s', oracle.fuel_kg, oracle.final_soc, started)
     # the ECMS of the soc_ref_detailed_preview strategy (causal but for lambda*)
-    period, preview = controller_settings({**node_defaults(PARAMETERS), **dict(CONTROLLERS['preview'])}.get)
+    period, preview = ecms_variant_settings('preview')
     started = time.monotonic()
     oracle = constant_lambda_oracle(
         lambda law: drive(model, trip, law, config, decision_period_s=period, record=False, preview=preview).result,
@@ -173,6 +171,19 @@ def write(out, results, horizons, predicted_horizons, kg_per_soc, seconds):
     Path(out).write_text('\n'.join(lines) + '\n')
 
 
+def whole_seconds(text, option, least):
+    """The comma-separated whole seconds of an option, each >= ``least``; None (and one
+    line on stderr naming the option and the value) where they are not."""
+    try:
+        values = [int(h) for h in text.split(',')]
+        if all(h >= least for h in values):
+            return values
+    except ValueError:
+        pass
+    print(f"decompose: error: {option} {text!r}: expected whole seconds >= {least}, comma-separated", file=sys.stderr)
+    return None
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--routes', nargs='*', help='scenario folders under bags/ (default: every shipped one)')
@@ -189,21 +200,9 @@ def main(argv=None):
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_ecms.equivalence import LawSettings
 
-    try:
-        horizons = [int(h) for h in args.horizons.split(',')]
-        if any(h < 0 for h in horizons):
-            raise ValueError
-    except ValueError:
-        print(f"decompose: error: --horizons {args.horizons!r}: expected whole seconds >= 0, comma-separated",
-              file=sys.stderr)
-        return 2
-    try:
-        predicted_horizons = [int(h) for h in args.predicted.split(',')] if args.predicted.strip() else []
-        if any(h < 2 for h in predicted_horizons):
-            raise ValueError
-    except ValueError:
-        print(f"decompose: error: --predicted {args.predicted!r}: expected whole seconds >= 2, comma-separated",
-              file=sys.stderr)
+    horizons = whole_seconds(args.horizons, '--horizons', 0)
+    predicted_horizons = whole_seconds(args.predicted, '--predicted', 2) if args.predicted.strip() else []
+    if horizons is None or predicted_horizons is None:
         return 2
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
     began = time.monotonic()

@@ -53,11 +53,6 @@ def vehicle_model(vehicle=''):
         return _models[key]
 
 
-def node_defaults(parameters):
-    """name -> default of a node's PARAMETERS table (the one place the defaults live)."""
-    return {name: default for name, default, *_ in parameters}
-
-
 @dataclass
 class Drive:
     """A trip driven in the compiled loop: the plant's figures, the record (row k: the
@@ -86,7 +81,7 @@ def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=T
 
     began = time.perf_counter()
     plant = Plant(model.vehicle, trip, config)
-    ecms = ECMS(model, decision_period_s=decision_period_s, **({} if preview is None else {'preview': preview}))
+    ecms = ECMS(model, decision_period_s=decision_period_s, preview=preview or ecms_core.PreviewSettings())
     rows = np.zeros((plant.steps if record else 0, core.RECORD_COLUMNS))
     dt_ns = int(round(config.dt * 1e9))
     laws = [(0, law.strategy_id, None)]
@@ -115,7 +110,7 @@ def run_library(spec, shared, progress=None):
     from phev_ecms.equivalence import LAWS, LawSettings, plan_refusal, route_refusal
     from phev_plant_sim.plant import LEDGER_KEY, PlantConfig, ledger_text
     from phev_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
-    from phev_bringup.run_spec import jam_custom_data, run_custom_data
+    from phev_bringup.run_spec import jam_custom_data, node_defaults, run_custom_data
     from phev_bringup.strategies import RUN_STRATEGIES
 
     began = time.perf_counter()

@@ -19,12 +19,9 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
-    from phev_ecms.ecms import controller_settings
-    from phev_ecms.ecms_node import PARAMETERS as ECMS_PARAMETERS
     from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line, hindsight_line,
                                           hindsight_reference, uses_hindsight, write_calibration_scores)
-    from phev_bringup.library_engine import node_defaults
-    from phev_bringup.run_spec import shared_parameters
+    from phev_bringup.run_spec import ecms_variant_settings
     from phev_bringup.strategies import CONTROLLERS, plan_key
 
     model = fit_quasi_static_model(load_vehicle(vehicle or default_vehicle_path()))
@@ -46,14 +43,13 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
         plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, method)
         log(f"plan {method}: predicted cost {plan.predicted_cost_eur:.3f} EUR, {plan.solve_time_s:.2f} s, "
             f"{plan.size_bytes} bytes")
-        ecms_values = {**node_defaults(ECMS_PARAMETERS), **shared_parameters().get('ecms', {})}
         for controller in CONTROLLERS:
             key = plan_key(method, controller)
-            if key not in calibrated and (controller or key in paths):
-                continue
+            if controller and key not in calibrated:
+                continue                # a variant's plan exists only calibrated for it
             result = plan
             if key in calibrated:
-                period, preview = controller_settings({**ecms_values, **dict(CONTROLLERS[controller])}.get)
+                period, preview = ecms_variant_settings(controller)
                 started = time.monotonic()
                 result, trials = calibrate_plan(model, plan, training, scenario.initial_soc, settings, jobs=jobs,
                                                 decision_period_s=period, hindsight=hindsight, preview=preview)

@@ -659,8 +659,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "motor loss map with the idle inverter, nonlinear OCV, aux and converter; phev_planner.plant_physics). "
              "The engine runs in the plant's own gear of each stage (the shift schedule on this trip, "
              "phev_plant_sim.replay.gear_schedule): no controller in the plant chooses its gear. Its freedoms "
-             "beyond a causal controller: the whole trip known, a decision every 1 s (the ECMS decides the engine "
-             "every 2 s), no engine torque lag, the logged speed itself. Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
+             "beyond a causal controller: the whole trip known, a decision every 1 s (the paper's ECMS decides the "
+             "engine every 2 s, the preview ECMS every 1 s), no engine torque lag, the logged speed itself. Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
              "fuel at x_f and on Ah.",
              "CDCS (the baseline): charge depleting at lambda 0 down to x_f + 0.025, then charge sustaining with "
              "the PI on x_f from the vehicle's own price of charge (the ECMS's cdcs_lambda0; -5.41 for the Table 1 "

@@ -16,7 +16,7 @@ import traceback
 from dataclasses import replace
 from pathlib import Path
 
-from phev_bringup.run_spec import run_custom_data, jam_custom_data, shared_parameters
+from phev_bringup.run_spec import jam_custom_data, node_defaults, run_custom_data, shared_parameters
 from phev_bringup.strategies import RUN_STRATEGIES
 
 
@@ -62,7 +62,6 @@ def _run_one(spec, progress, stop):
     from rclpy.signals import SignalHandlerOptions
 
     from phev_bringup.recorder import RecorderNode
-    from phev_bringup.library_engine import node_defaults
     from phev_ecms.ecms_node import PARAMETERS as ECMS_PARAMETERS, EcmsNode
     from phev_planner.planner_node import PlannerNode
     from phev_core.node_support import make_executor

@@ -1,5 +1,6 @@
 """What one run of the comparison is (RunSpec), the node parameters both engines share
-(config/commute.yaml) and the custom data every run bag carries (what the report reads back).
+(the nodes' defaults, config/commute.yaml, an ECMS variant's) and the custom data every run
+bag carries (what the report reads back).
 """
 
 import os
@@ -17,6 +18,24 @@ def shared_parameters():
     path = Path(get_package_share_directory('phev_bringup')) / 'config' / 'commute.yaml'
     data = yaml.safe_load(path.read_text())
     return {node: values.get('ros__parameters', {}) for node, values in data.items()}
+
+
+def node_defaults(parameters):
+    """name -> default of a node's PARAMETERS table (the one place the defaults live)."""
+    return {name: default for name, default, *_ in parameters}
+
+
+def ecms_variant_settings(controller=''):
+    """(decision period s, PreviewSettings) of the ECMS variant ``controller``
+    (strategies.CONTROLLERS): the ECMS node's defaults, then config/commute.yaml's ECMS
+    parameters, then the variant's; what the engines drive a strategy of that variant with
+    and its plan is calibrated for."""
+    from phev_bringup.strategies import CONTROLLERS
+    from phev_ecms.ecms import controller_settings
+    from phev_ecms.ecms_node import PARAMETERS
+
+    values = {**node_defaults(PARAMETERS), **shared_parameters().get('ecms', {}), **dict(CONTROLLERS[controller])}
+    return controller_settings(values.get)
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,6 @@ class ECMS:
         self.scalar = model.scalar()
         self.step_s = step_s
         self.decision_period = decision_period_s
-        self.preview = preview
         self.data = core.ecms_data(model, step_s, decision_period_s, preview)
         self.state = np.zeros(core.ECMS_STATE_SLOTS)
         self.start_penalty = float(self.data[core.E_START_PENALTY])

@@ -624,13 +624,10 @@ def _route_speed_and_grade(law_data, position):
     base = int(law_data[W_PREVIEW_ROUTE])
     n = int(law_data[base])
     positions, speeds, altitudes = base + 1, base + 1 + n, base + 1 + 2 * n
-    z = min(max(position, law_data[positions]), law_data[positions + n - 1])
-    i = min(max(bisect_right(law_data, positions, n, z) - 1, 0), n - 2)
-    z0, z1 = law_data[positions + i], law_data[positions + i + 1]
-    w = (z - z0) / (z1 - z0) if z1 > z0 else 0.0
+    i, w = locate(law_data, positions, n, position)
     speed = law_data[speeds + i] + w * (law_data[speeds + i + 1] - law_data[speeds + i])
-    grade = math.atan((law_data[altitudes + i + 1] - law_data[altitudes + i]) / (z1 - z0)) if z1 > z0 else 0.0
-    return speed, grade
+    rise = law_data[altitudes + i + 1] - law_data[altitudes + i]
+    return speed, math.atan(rise / (law_data[positions + i + 1] - law_data[positions + i]))
 
 
 @compiled

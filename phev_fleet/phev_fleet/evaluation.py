@@ -41,10 +41,8 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     from phev_core.charge_balance import kg_per_unit_soc
     from phev_core.scenario import load_scenario
     from phev_core.trip_bag import read_trip_bag
-    from phev_bringup.library_engine import drive as drive_trip, node_defaults
-    from phev_bringup.run_spec import shared_parameters
-    from phev_ecms.ecms import controller_settings
-    from phev_ecms.ecms_node import PARAMETERS
+    from phev_bringup.library_engine import drive as drive_trip
+    from phev_bringup.run_spec import ecms_variant_settings
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig
@@ -61,8 +59,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     settings = LawSettings(final_soc=scenario.final_soc)
     runs = []
     config = PlantConfig(initial_soc=scenario.initial_soc)
-    ecms_values = {**node_defaults(PARAMETERS), **shared_parameters().get('ecms', {})}
-    controllers = {s.controller: controller_settings({**ecms_values, **s.ecms_parameters}.get) for s in STRATEGIES}
+    controllers = {controller: ecms_variant_settings(controller) for controller in {s.controller for s in STRATEGIES}}
 
     def drive(trip, law, controller=''):
         """``trip`` in the commute's library engine, with the ECMS variant ``controller``."""
@@ -72,7 +69,7 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     for bag in scenario.validation[:trips]:
         trip = read_trip_bag(bag)
         for strategy in STRATEGIES:
-            key = strategy.plan_key if strategy.plan_method is not None else None
+            key = strategy.plan_key            # None for CDCS, which takes no plan
             if key is not None and key not in plans:
                 continue
             if LAWS[strategy.law].needs_calibration and plans[key].calibration is None:

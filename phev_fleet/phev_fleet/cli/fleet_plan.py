@@ -34,16 +34,11 @@ def calibrated(plan, scenario, controller=''):
     """The plan calibrated in closed loop on the commuter's training trips (phev_bringup.calibration)
     for the ECMS variant ``controller`` (phev_bringup.strategies.CONTROLLERS)."""
     from phev_bringup.calibration import CalibrationSettings, calibrate_plan
-    from phev_bringup.library_engine import node_defaults
-    from phev_bringup.run_spec import shared_parameters
-    from phev_bringup.strategies import CONTROLLERS
+    from phev_bringup.run_spec import ecms_variant_settings
     from phev_core.trip_bag import read_trip_bag
-    from phev_ecms.ecms import controller_settings
-    from phev_ecms.ecms_node import PARAMETERS
     from phev_fleet.ray_support import vehicle_model
 
-    values = {**node_defaults(PARAMETERS), **shared_parameters().get('ecms', {}), **dict(CONTROLLERS[controller])}
-    period, preview = controller_settings(values.get)
+    period, preview = ecms_variant_settings(controller)
     trips = [read_trip_bag(bag) for bag in scenario.training]
     plan, _ = calibrate_plan(vehicle_model(), plan, trips, scenario.initial_soc, CalibrationSettings.from_config(),
                              jobs=1, decision_period_s=period, preview=preview)
