@@ -248,8 +248,9 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     trips), and the scores of every scale tried [TrialScore], the paper's law first
     (price_scale 0 marks it). ``hindsight``: the trips' HindsightReference on the plan's
     route, when the caller has it (the same for every plan of a scenario); computed here
-    otherwise, where the plan uses it (uses_hindsight). ``decision_period_s`` and ``preview``:
-    the ECMS the law is calibrated for (library_engine.drive's)."""
+    otherwise, where the plan uses it (uses_hindsight), with the paper's ECMS.
+    ``decision_period_s`` and ``preview``: the ECMS the law is calibrated for
+    (library_engine.drive's)."""
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_plant_sim.plant import PlantConfig
     from phev_bringup.library_engine import drive
@@ -261,7 +262,8 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     kg_per_soc = kg_per_unit_soc(plan.lambda0)
     law_class = LAWS[CALIBRATED_LAW[plan.method]]
     if hindsight is None and uses_hindsight(plan.method, settings.reference_blend):
-        hindsight = hindsight_reference(model, plan.route, trips, initial_soc, plan.final_soc, jobs, decision_period_s)
+        # the paper ECMS's hindsight runs, whatever ECMS the law is calibrated for (as plan_scenario's)
+        hindsight = hindsight_reference(model, plan.route, trips, initial_soc, plan.final_soc, jobs)
     reference = blended_reference(plan, hindsight, settings.reference_blend)
 
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:       # the compiled loop lets go of the GIL
