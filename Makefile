@@ -63,8 +63,12 @@ run: bags
 	$(ROS_ENV) && python tools/ros2run.py phev_core trip_summary bags && \
 	  python tools/ros2run.py phev_bringup commute --scenario $(SCENARIO) --out $(RUN_OUT) --force
 
+# pipefail: a benchmark that fails fails the target (the filter of the nodes' log lines
+# would hide its status otherwise)
+BENCH_REPEAT ?= 3
 bench: build
-	$(ROS_ENV) && python bench/all.py 2>&1 | grep -v '^\[INFO\]\|^\[WARN\]'
+	set -o pipefail && $(ROS_ENV) && python bench/all.py --repeat $(BENCH_REPEAT) --write docs/benchmarks.md 2>&1 | \
+	  grep -v '^\[INFO\]\|^\[WARN\]'
 
 # Re-resolve requirements.txt from requirements.in in a scratch venv.
 lock:

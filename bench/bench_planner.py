@@ -145,7 +145,7 @@ def collect(quick=False):
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.convex import ConvexPlanner
     from phev_planner.dp import DPProblem
-    from phev_planner.methods import PLANNER_METHODS, compute_plan
+    from phev_planner.methods import compute_plan
 
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
     route = round_trip_route(segment_m=98.0, grid_m=9.8)
@@ -182,7 +182,7 @@ def collect(quick=False):
     rows.append(canonicalisation_row())
     rows.append(hindsight_row(model))
     start = time.perf_counter()
-    for method in PLANNER_METHODS:
+    for method in ('detailed', 'simplified', 'dp'):     # dp_expected needs trips' speeds: not a route's plan
         compute_plan(model, route, x0, xf, method)
     rows.append(('whole plan (detailed + simplified + dp)', f'{time.perf_counter() - start:.2f} s', '< 10 s', '-'))
     return rows

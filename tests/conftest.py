@@ -1,6 +1,9 @@
 """Shared fixtures: project paths and short real trip segments."""
 
+import atexit
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -11,6 +14,11 @@ BAGS = ROOT / 'bags'
 
 # Tests talk over DDS only on this machine.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+# The commutes the tests run share one cache of plans and yardsticks (phev_core.cache), of
+# this session only: never the user's, and what one test computes another reuses.
+_CACHE = tempfile.mkdtemp(prefix='phev-test-cache-')
+os.environ['PHEV_CACHE_DIR'] = _CACHE
+atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 
 
 def write_csv(path, rows, header='t_s,speed_kmh,latitude_deg,longitude_deg,altitude_m',

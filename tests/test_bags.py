@@ -51,7 +51,7 @@ def test_scenarios_are_valid_and_keep_to_their_route():
 
 
 def scenario_text(**changes):
-    data = {'route_id': 'r', 'training': ['a'], 'validation': ['a'], 'initial_soc': 0.5, 'final_soc': 0.3}
+    data = {'route_id': 'r', 'training': ['a'], 'validation': ['b'], 'initial_soc': 0.5, 'final_soc': 0.3}
     data.update(changes)
     return yaml.safe_dump({k: v for k, v in data.items() if v is not None})
 
@@ -64,11 +64,13 @@ def scenario_text(**changes):
     ({'final_soc': 'low'}, 'final_soc', 'low', 'strictly between 0 and 1'),
     ({'final_soc': 0.6}, 'final_soc', 0.6, 'must be below initial_soc'),
     ({'validation': 'a'}, 'validation', 'a', 'expected a list'),
+    ({'validation': ['b', 'a']}, 'validation', 'a', 'is listed under training too'),
 ])
 def test_bad_scenario_names_file_key_and_value(tmp_path, changes, key, value, words):
     trip = read_trip_csv(write_csv(tmp_path / 'a.csv', [[0, 1, 43, 125, 200], [1, 2, 43, 125, 200]]))
     from phev_core.trip_bag import write_trip_bag
     write_trip_bag(trip, tmp_path / 'a')
+    write_trip_bag(trip, tmp_path / 'b')
     path = tmp_path / 'scenario.yaml'
     path.write_text(scenario_text(**changes))
     with pytest.raises(InputError) as caught:

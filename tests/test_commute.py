@@ -158,6 +158,19 @@ def test_report_numbers_match_the_bags(commute_run):
         assert float(cells[12]) == pytest.approx(np.sqrt(np.mean((speed - reference) ** 2)) * 3.6, rel=1e-3, abs=1e-4)
 
 
+def test_a_second_commute_reuses_the_plans_and_yardsticks_and_reports_the_same(commute_run, tmp_path):
+    out, stdout = commute_run
+    again = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'again'), '--trips',
+                            '1', '--max-duration', '40'], capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-3000:]
+    cache = os.environ['PHEV_CACHE_DIR']
+    assert f"cache {cache}: reused plan 4 of 4, yardsticks 1 of 1" in again.stdout
+    assert 'closed-loop runs' in again.stdout and again.stdout.count("[cached]") >= 4 + 3
+    assert (tmp_path / 'again' / 'report.csv').read_text() == (out / 'report.csv').read_text()
+    for name in ('detailed_calibration.csv', 'detailed_preview_calibration.csv'):
+        assert (tmp_path / 'again' / 'plans' / name).read_text() == (out / 'plans' / name).read_text()
+
+
 def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
     out, _ = commute_run
     result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out)],
@@ -183,7 +196,10 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
             result.stderr
         assert 'Traceback' not in result.stderr and not (tmp_path / 'w').exists()
     # argument values out of range: one line each from the parser, before anything runs
-    for flag, value, text in (('--max-duration', '-5', 'expected seconds >= 0'), ('--max-duration', 'nan', 'expected'),
+    for flag, value, text in (('--max-duration', '-5', 'expected at least 0 (0 = whole trips)'),
+                              ('--max-duration', 'nan', 'expected a finite number'),
+                              ('--kp', 'nan', 'expected a finite number'), ('--kp', 'inf', 'expected a finite'),
+                              ('--kp', '-5', 'expected at least 0'), ('--ki', 'nan', 'expected a finite number'),
                               ('--trips', '-1', 'at least 0'), ('--jobs', '0', 'at least 1')):
         result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'), flag, value],
                                 capture_output=True, text=True, timeout=120)
@@ -271,37 +287,45 @@ def test_standstill_is_inserted_at_the_slowest_nearby_point():
     assert rates.min() >= -1.5 - 1e-9 and rates.max() <= 1.0 + 1e-9          # brake 1.5, launch 1.0 m/s^2
 
 
-def test_ctrl_c_of_the_library_engine_ends_with_130_and_no_worker_left(tmp_path):
-    """Ctrl-C reaches the whole process group (commute and its yardstick workers): commute
-    says it was interrupted and exits 130; no worker prints a traceback or outlives it. The
-    default scenario's first trip (its plans are calibrated on 5 training trips, its bound
-    takes seconds): 3 s after its first plan the commute is surely at work (hilly_cd's
-    whole commute now ends within seconds of it)."""
-    import os
-    import signal
-
+@pytest.mark.parametrize('signum, to_group, code, words', [
+    (signal.SIGINT, True, 130, 'commute: interrupted'),
+    (signal.SIGTERM, False, 143, 'commute: stopped by SIGTERM'),
+    (signal.SIGKILL, False, -signal.SIGKILL, None)])
+def test_a_stopped_commute_ends_its_workers(tmp_path, signum, to_group, code, words):
+    """Ctrl-C reaches the whole process group (commute and its yardstick workers); SIGTERM
+    or SIGKILL reach commute alone, as `kill` or a job scheduler sends them. Commute says
+    it stopped and exits 128 + the signal (SIGKILL: it cannot); no worker prints a traceback
+    or outlives it. The default scenario's first trip, uncached (its plans are calibrated on
+    5 training trips, its bound takes seconds): 3 s after its first plan the commute is
+    surely at work."""
     out = tmp_path / 'out'
     process = subprocess.Popen([str(COMMUTE), '--scenario', str(BAGS / 'gothenburg_commute' / 'scenario.yaml'),
-                                '--out', str(out), '--trips', '1'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, start_new_session=True, preexec_fn=interruptible)
+                                '--out', str(out), '--trips', '1', '--no-cache'], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=interruptible)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (out / 'plans').is_dir():
         time.sleep(0.2)
     time.sleep(3.0)                                 # the yardstick workers are at work
-    os.killpg(process.pid, signal.SIGINT)
+    workers = subprocess.run(['pgrep', '-g', str(process.pid)], capture_output=True, text=True).stdout.split()
+    assert len(workers) >= 2, 'no yardstick worker was running'
+    if to_group:
+        os.killpg(process.pid, signum)
+    else:
+        os.kill(process.pid, signum)
     _, err = process.communicate(timeout=60)
-    assert process.returncode == 130, err[-3000:]
-    assert 'Traceback' not in err and 'commute: interrupted' in err, err[-4000:]
+    assert process.returncode == code, err[-3000:]
+    assert 'Traceback' not in err, err[-4000:]
+    if words:
+        assert words in err, err[-4000:]
     deadline = time.monotonic() + 10.0             # nothing of the group is left (a terminated
     while time.monotonic() < deadline:             # worker may show as a zombie until init reaps it)
-        try:
-            os.killpg(process.pid, 0)
-        except ProcessLookupError:
+        left = subprocess.run(['ps', '-o', 'pid=,stat=', '-g', str(process.pid)], capture_output=True, text=True)
+        if all(line.split()[1].startswith('Z') for line in left.stdout.splitlines() if line.strip()):
             break
         time.sleep(0.2)
     else:
         left = subprocess.run(['ps', '-o', 'pid,stat,cmd', '-g', str(process.pid)], capture_output=True, text=True)
-        pytest.fail(f"processes of commute's group left 10 s after Ctrl-C:\n{left.stdout}")
+        pytest.fail(f"processes of commute's group left 10 s after {signal.Signals(signum).name}:\n{left.stdout}")
 
 
 def interruptible():
@@ -314,21 +338,55 @@ def interruptible():
 
 
 def layout_paths(layout):
-    """Every message path a Foxglove layout names (series, x axes, raw-message topics)."""
+    """Every message path a Foxglove layout names: (panel, role, path), role 'y' for a
+    plotted or state series, 'x' for a plot's x axis, 'raw' for a raw-message topic."""
     for panel, config in layout['configById'].items():
         for series in config.get('paths', []):
-            yield panel, series['value']
+            yield panel, 'y', series['value']
         if 'xAxisPath' in config:
-            yield panel, config['xAxisPath']['value']
+            yield panel, 'x', config['xAxisPath']['value']
         if 'topicPath' in config:
-            yield panel, config['topicPath']
+            yield panel, 'raw', config['topicPath']
 
 
-def test_the_foxglove_layout_names_fields_the_run_and_bound_bags_hold(commute_run):
-    """phev_bringup's Foxglove layout: each panel of its tree configured and each configured
-    panel placed; each message path a topic of the run bag or of the bound's bag beside it,
-    with that type, and a numeric or boolean field of its message definition (an array for
-    the plan panel's x and y); the bound's bag holds the bound's SoC trajectory."""
+def evaluate_message_path(path, messages_by_topic):
+    """A Foxglove message path (``/topic.field.field`` with an optional ``[:]`` or ``[n]``
+    after a field; Foxglove's message-path syntax, the subset the layout uses) evaluated on
+    the first message of its topic, as Studio does for the current message: the value, or
+    the list a ``[:]`` yields. The topic is the longest prefix that names a topic (topic
+    names hold '/', fields hold '.')."""
+    import re
+
+    grammar = re.compile(r'^(?P<topic>/[A-Za-z0-9_/]+)(?P<fields>(\.[A-Za-z_][A-Za-z0-9_]*(\[(:|\d+)\])?)*)$')
+    match = grammar.match(path)
+    assert match, f"{path}: not a message path"
+    topic = match['topic']
+    assert topic in messages_by_topic, f"{path}: topic {topic} is not in the bags ({sorted(messages_by_topic)})"
+    value = messages_by_topic[topic][0]
+    for name, index in re.findall(r'\.([A-Za-z_][A-Za-z0-9_]*)(?:\[(:|\d+)\])?', match['fields']):
+        assert hasattr(value, name), f"{path}: {type(value).__name__} has no field {name}"
+        value = getattr(value, name)
+        if index == ':':
+            value = list(value)
+        elif index:
+            value = value[int(index)]
+    return value
+
+
+def is_number(value):
+    import numbers
+
+    return isinstance(value, (numbers.Real, bool, np.bool_)) and not isinstance(value, (str, bytes))
+
+
+def test_the_foxglove_layout_s_paths_yield_what_its_panels_plot(commute_run):
+    """phev_bringup's Foxglove layout, each message path evaluated by the message-path
+    syntax against a real run bag and the bound's bag beside it: a time plot's series and
+    a state-transition's values are numbers per message (a path to an array or a message
+    plots nothing); the plan panel plots an array against an array of the same length (its
+    x axis 'currentCustom': the current message's path); the raw panel's topic has
+    messages. Each panel of the tree is configured and titled the way Studio reads a title;
+    every recorded topic is shown; the bound's bag holds the bound's SoC trajectory."""
     import json
 
     from ament_index_python.packages import get_package_share_directory
@@ -343,37 +401,52 @@ def test_the_foxglove_layout_names_fields_the_run_and_bound_bags_hold(commute_ru
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node['first']) + leaves(node['second'])
     assert sorted(leaves(layout['layout'])) == sorted(layout['configById'])
-    recorded = {}
+    store = typestore()
+    messages = {}
     for bag in (out / 'runs' / 'trip_024_soc_ref_detailed', out / 'bounds' / 'trip_024'):
         with Reader(bag) as reader:
-            recorded.update({c.topic: c.msgtype for c in reader.connections})
-    store = typestore()
-    numeric = {'bool', 'uint8', 'int8', 'uint16', 'int16', 'uint32', 'int32', 'uint64', 'int64', 'float32', 'float64'}
-    named = set()
-    for panel, path in layout_paths(layout):
-        topic, _, fields = path.partition('.')
-        assert topic in recorded, f"{panel}: {topic} is in neither bag ({sorted(recorded)})"
-        named.add(topic)
-        if not fields:
+            for connection, _, raw in reader.messages():
+                if len(messages.setdefault(connection.topic, [])) < 3:
+                    messages[connection.topic].append(store.deserialize_cdr(raw, connection.msgtype))
+    shown = set()
+    for panel, role, path in layout_paths(layout):
+        config = layout['configById'][panel]
+        kind = panel.split('!')[0]
+        assert config.get('foxglovePanelTitle'), f"{panel}: no foxglovePanelTitle (the title Studio shows)"
+        if role == 'raw':
+            assert path in messages and messages[path], f"{panel}: {path} has no messages"
+            assert config.get('expansion', 'all') in ('all', 'none'), f"{panel}: expansion {config['expansion']!r}"
+            shown.add(path)
             continue
-        msgtype = recorded[topic]
-        for depth, field in enumerate(fields.split('.')):
-            definitions = dict(store.fielddefs[msgtype][1])
-            assert field in definitions, f"{panel}: {msgtype} has no field {field} ({path})"
-            kind, detail = definitions[field]
-            if kind.name == 'NAME':
-                msgtype = detail
-                continue
-            base = detail[0] if kind.name == 'BASE' else detail[0][1][0]
-            assert depth == len(fields.split('.')) - 1 and base in numeric, f"{panel}: {path} is not a number"
-            assert (kind.name == 'SEQUENCE') == panel.startswith('Plot!reference'), path
-    assert named == set(recorded)                    # every recorded topic is shown
+        value = evaluate_message_path(path, messages)
+        shown.add(path.split('.')[0])
+        if kind == 'Plot' and config.get('xAxisVal') == 'currentCustom':
+            assert isinstance(value, list) and value and all(is_number(v) for v in value), \
+                f"{panel}: {path} yields {type(value).__name__}, not an array of numbers"
+            x = evaluate_message_path(config['xAxisPath']['value'], messages)
+            assert isinstance(x, list) and len(x) == len(value), f"{panel}: x and y arrays differ in length"
+        else:
+            assert kind in ('Plot', 'StateTransitions') and config.get('xAxisVal', 'timestamp') == 'timestamp'
+            assert is_number(value), f"{panel}: {path} yields {type(value).__name__}, not a number"
+    assert shown == set(messages)                    # every recorded topic is shown
     # the bound's bag: its SoC every 10 s of sim time, the trajectory of bounds/trip_024.json
     bound = yaml.safe_load((out / 'bounds' / 'trip_024.json').read_text())
     with Reader(out / 'bounds' / 'trip_024') as reader:
         samples = [(t, store.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages()]
     assert [t for t, _ in samples] == [i * 10_000_000_000 for i in range(len(bound['soc']))]
     assert [x for _, x in samples] == bound['soc']
+
+
+def test_the_message_path_evaluator_refuses_what_studio_would_not_plot():
+    """The test's evaluator itself: the three paths the layout once held plot nothing."""
+    from types import SimpleNamespace
+
+    messages = {'/phev/hindsight/soc': [SimpleNamespace(data=0.5)],
+                '/phev/plan': [SimpleNamespace(soc_reference=np.array([0.5, 0.4]))]}
+    assert not is_number(evaluate_message_path('/phev/hindsight/soc', messages))
+    assert not is_number(evaluate_message_path('/phev/plan.soc_reference', messages))
+    assert evaluate_message_path('/phev/plan.soc_reference[:]', messages) == [0.5, 0.4]
+    assert evaluate_message_path('/phev/hindsight/soc.data', messages) == 0.5
 
 
 def test_the_results_page_shows_the_report_s_figures(commute_run, tmp_path):

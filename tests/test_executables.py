@@ -69,3 +69,33 @@ def test_import_trip_reports_bad_input_without_traceback(tmp_path):
     assert f"{bad}: speed_kmh = 'x': not a number on line 3" in result.stderr
     assert not (tmp_path / 'out').exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ['bad.csv']
+
+
+FLEET = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet'
+
+
+@pytest.mark.parametrize('package, executable, flag, value, text', [
+    ('phev_bringup', 'cycle', '--kp', 'nan', 'expected a finite number'),
+    ('phev_bringup', 'cycle', '--final-soc', '1.5', 'expected below 1'),
+    ('phev_bringup', 'cycle', '--lambda0', 'inf', 'expected a finite number'),
+    ('phev_bringup', 'calibrate', '--jobs', '0', 'at least 1'),
+    ('phev_core', 'import_trip', '--max-gap', '0', 'expected above 0'),
+    ('phev_core', 'synth_trips', '--trips', '0', 'at least 1'),
+    ('phev_core', 'synth_trips', '--initial-soc', 'nan', 'expected a finite number'),
+    ('phev_planner', 'plan', '--soc-points', '1', 'at least 2'),
+    ('phev_planner', 'plan', '--segment-m', 'inf', 'expected a finite number'),
+    ('phev_planner', 'route_fit', '--grid-m', '-1', 'expected above 0'),
+    ('phev_fleet', 'fleet_eval', '--trips', '0', 'at least 1'),
+    ('phev_fleet', 'fleet_eval', '--trips', '-4', 'at least 1'),
+    ('phev_fleet', 'fleet_eval', '--cpus', '-1', 'at least 1'),
+    ('phev_fleet', 'fleet_synth', '--cpus', '0', 'at least 1'),
+    ('phev_fleet', 'fleet_synth', '--commuters', '2.5', "'2.5' is not a whole number"),
+])
+def test_a_numeric_option_out_of_range_is_refused_in_one_line(package, executable, flag, value, text):
+    """NaN, infinite, negative or zero where it means nothing: the parser's one line names the
+    option and the value (exit 2), before anything runs."""
+    path = Path(get_package_prefix(package)) / 'lib' / package / executable
+    result = subprocess.run([str(path), flag, value], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert f"argument {flag}" in result.stderr and text in result.stderr, result.stderr
+    assert 'Traceback' not in result.stderr

@@ -22,7 +22,7 @@ pytest.importorskip('ray')
 pytest.importorskip('pyarrow')
 
 from conftest import ros_domain  # noqa: E402
-from phev_bringup.ros_engine import die_with_parent  # noqa: E402
+from phev_core.processes import die_with_parent  # noqa: E402
 from phev_fleet import store  # noqa: E402
 
 # end to end: the executables as separate processes (`make test-fast` leaves them out)
@@ -281,15 +281,46 @@ def test_unknown_plan_methods_are_named_in_one_line(tmp_path):
         assert f"{name}: error: --methods: methods = 'detailed,convexx': unknown ['convexx']" in result.stderr
 
 
+def test_a_rerun_into_another_fleet_or_a_cut_table_is_refused_in_one_line(fleet, tmp_path):
+    """fleet_synth with another seed into an existing fleet would describe one fleet over the
+    trip bags of another; a truncated manifest or an empty plan index is named, never a
+    pyarrow traceback. Nothing is touched."""
+    from ament_index_python.packages import get_package_prefix
+
+    def failing(name, *args):
+        executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / name
+        result = subprocess.run([str(executable), *args], capture_output=True, text=True, timeout=120,
+                                env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
+        assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-3000:]
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+        return result.stderr
+
+    manifest = (fleet / store.MANIFEST).read_bytes()
+    error = failing('fleet_synth', '--commuters', '4', '--seed', '99', '--out', str(fleet))
+    assert f"{fleet / store.MANIFEST}: seed = 7: the fleet in {fleet} was made with another seed than --seed 99" in error
+    error = failing('fleet_synth', '--commuters', '4', '--seed', '7', '--final-soc', '0.25', '--out', str(fleet))
+    assert "initial_soc, final_soc = (0.85, 0.3): the fleet" in error and '--final-soc 0.25' in error
+    assert (fleet / store.MANIFEST).read_bytes() == manifest
+    cut = tmp_path / 'cut'
+    (cut / 'plans').mkdir(parents=True)
+    (cut / store.MANIFEST).write_bytes(manifest[:len(manifest) // 2])
+    error = failing('fleet_eval', '--fleet', str(cut))
+    assert f"{cut / store.MANIFEST}: file" in error and 'is not a readable Parquet table' in error
+    (cut / store.MANIFEST).write_bytes(manifest)
+    (cut / store.PLAN_INDEX).write_bytes(b'')
+    error = failing('fleet_eval', '--fleet', str(cut))
+    assert f"{cut / store.PLAN_INDEX}: file" in error and 'is not a readable Parquet table' in error
+
+
 def test_fleet_synth_refuses_a_commuter_count_beyond_its_ids_at_once(tmp_path):
     from ament_index_python.packages import get_package_prefix
 
     executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_synth'
-    for count in ('100000000000', '0'):
+    for count, limit in (('100000000000', 'at most 1000000'), ('0', 'at least 1')):
         result = subprocess.run([str(executable), '--commuters', count, '--out', str(tmp_path / 'f')],
                                 capture_output=True, text=True, timeout=120)
         assert result.returncode == 2 and 'Traceback' not in result.stderr
-        assert f"fleet_synth: error: --commuters = {count}: expected 1 to 1000000 (commuter ids c000000..c999999)" \
+        assert f"fleet_synth: error: argument --commuters: {count}: {limit} (commuter ids c000000..c999999)" \
             in result.stderr
         assert not (tmp_path / 'f').exists()          # refused before any work
 

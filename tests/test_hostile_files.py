@@ -66,6 +66,35 @@ def test_commute_force_refuses_a_folder_it_did_not_write(tmp_path):
     assert (out / 'chapter1.tex').read_text() == 'months of work'
 
 
+def test_two_commutes_on_one_output_the_second_is_refused_and_nothing_is_lost(tmp_path):
+    """Two `commute --force` on one --out at once: the output is locked before anything is
+    moved, so the second is refused in one line and touches nothing; the first replaces
+    the earlier output and completes."""
+    out = tmp_path / 'out'
+    out.mkdir()
+    (out / '.phev_output').write_text('written by phev_bringup commute\n')
+    (out / 'report.md').write_text('the earlier report')
+    command = [executable('phev_bringup', 'commute'), '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'),
+               '--out', str(out), '--force', '--trips', '1', '--max-duration', '30', '--strategies', 'cdcs',
+               '--no-bound', '--no-cache']
+    first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lock = tmp_path / '.out.lock'
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (lock.is_file() and lock.read_text().strip()):
+        time.sleep(0.02)
+    assert lock.is_file(), 'the first commute never locked its output'
+    second = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert second.returncode == 2 and 'Traceback' not in second.stderr
+    assert f"is being written by another run (pid {first.pid}, phev_bringup commute)" in second.stderr, second.stderr
+    assert len(second.stderr.strip().splitlines()) == 1
+    stdout, stderr = first.communicate(timeout=300)
+    assert first.returncode == 0, stderr[-3000:]
+    assert '1 of 1 runs complete' in stdout
+    assert 'the earlier report' not in (out / 'report.md').read_text()
+    assert (out / 'runs' / 'trip_024_cdcs' / 'metadata.yaml').is_file()
+    assert not lock.exists() and sorted(p.name for p in tmp_path.iterdir()) == ['out']   # nothing left beside it
+
+
 def test_import_force_replaces_bags_only(tmp_path):
     csv = write_csv(tmp_path / 'trip.csv', segment_rows())
     folder = tmp_path / 'photos'
@@ -131,6 +160,10 @@ def test_a_bag_with_a_time_jump_is_not_trained_on_or_driven(tmp_path):
     (b'a: &x ["lol","lol","lol"]\nb: &y [*x,*x,*x,*x]\nc: [*y,*y,*y,*y]\n', 'aliases are not accepted'),
     (b'\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR', 'not UTF-8 text'),
     (b'route_id: x\n' + b'#' * (2 << 20), 'larger than'),
+    (b'route_id: x\ninitial_soc: 0.5\nfinal_soc: 0.3\ninitial_soc: 0.9\n',
+     r"key 'initial_soc' is given twice \(lines 2 and 4\)"),
+    (b'route_id: ' + b'[' * 5000 + b']' * 5000 + b'\n', 'nested too deeply'),
+    (b'route_id: x\ninitial_soc: ' + b'7' * 5000 + b'\n', 'holds a value that cannot be read'),
 ])
 def test_hostile_yaml_is_refused_at_once(tmp_path, content, words):
     path = tmp_path / 'scenario.yaml'
@@ -139,6 +172,41 @@ def test_hostile_yaml_is_refused_at_once(tmp_path, content, words):
     with pytest.raises(InputError, match=words):
         load_scenario(path)
     assert time.monotonic() - start < 2.0
+
+
+def test_a_parked_training_trip_is_named_not_divided_by(tmp_path):
+    """A training trip of 0 m (a parked car's log): route_fit and commute name it in one line;
+    commute leaves no output folder behind."""
+    import yaml
+
+    trip = read_trip_bag(BAGS / 'hilly_cd' / 'trip_021')
+    count = 200
+    parked = Trip('trip_parked', np.arange(count, dtype=float), np.zeros(count), np.full(count, trip.latitude_deg[0]),
+                  np.full(count, trip.longitude_deg[0]), np.full(count, trip.altitude_m[0]), trip.start_time_ns,
+                  trip.source)
+    write_trip_bag(parked, tmp_path / 'trip_parked')
+    shutil.copytree(BAGS / 'hilly_cd' / 'trip_024', tmp_path / 'trip_024')
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(yaml.safe_dump({'route_id': 'hilly_cd', 'training': ['trip_parked'], 'validation': ['trip_024'],
+                                        'initial_soc': 0.4, 'final_soc': 0.3}))
+    for command in ([executable('phev_planner', 'route_fit'), '--scenario', str(scenario)],
+                    [executable('phev_bringup', 'commute'), '--scenario', str(scenario), '--out', str(tmp_path / 'o'),
+                     '--no-cache']):
+        result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-3000:]
+        assert f"{tmp_path / 'trip_parked'}: length = '0 m': the trip drives less than 100 m" in result.stderr
+    assert not (tmp_path / 'o').exists()
+
+
+def test_a_csv_cell_of_megabytes_is_named_by_its_line(tmp_path):
+    rows = segment_rows(5)
+    rows[2][4] = '7' * (10 << 20)
+    csv = write_csv(tmp_path / 'huge.csv', rows)
+    result = subprocess.run([executable('phev_core', 'import_trip'), str(csv), '-o', str(tmp_path / 'bag')],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-2000:]
+    assert f"{csv}: row = 'line 5': cannot be read: field larger than field limit" in result.stderr
+    assert not (tmp_path / 'bag').exists()
 
 
 def test_same_named_trips_get_unique_run_names():
@@ -187,8 +255,50 @@ def test_report_refuses_runs_of_two_routes_and_lists_what_never_ran(tmp_path):
     assert 'NEVER RAN: trip_x_soc_ref_detailed' in text and 'NEVER RAN' in (partial / 'report.md').read_text()
 
 
+def test_a_run_bag_is_written_under_a_temporary_name_and_a_cut_one_is_never_reported(tmp_path, monkeypatch):
+    """The library engine writes a run bag beside its name and renames it when closed: a
+    write stopped part-way (Ctrl-C here; a SIGKILL leaves the hidden folder) leaves nothing
+    under the run's name, and the report takes a hidden, cut bag for a run that never ran."""
+    from phev_bringup.library_engine import drive, vehicle_model, write_run_bag
+    from phev_core.bag_writer import BagWriter as Writer
+    from phev_core.trip import trip_segment
+    from phev_ecms.equivalence import LAWS, LawSettings
+    from phev_plant_sim.plant import PlantConfig
+
+    trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 20.0)
+    run = drive(vehicle_model(), trip, LAWS['cdcs'].from_plan(None, LawSettings()), PlantConfig(initial_soc=0.4))
+    route = RouteModel('hilly_cd', np.array([0.0, 100.0]), np.array([10.0, 10.0]), np.array([0.0, 0.0]))
+    plan = Plan('hilly_cd', 'detailed', route, 0.4, 0.3, soc_reference=np.array([0.4, 0.3]), lambda0=-5.0)
+    runs = tmp_path / 'out' / 'runs'
+    seen = []
+    real_rows = Writer.write_rows
+
+    def cut(self, rows):
+        seen.append((self.path.name, self.file_name, (self.path / 'metadata.yaml').is_file()))
+        real_rows(self, rows)
+        raise KeyboardInterrupt
+    monkeypatch.setattr(Writer, 'write_rows', cut)
+    with pytest.raises(KeyboardInterrupt):
+        write_run_bag(runs / 'trip_x_cdcs', run, plan, {})
+    assert seen and seen[0][0].startswith('.trip_x_cdcs.writing-') and seen[0][1] == 'trip_x_cdcs_0.mcap'
+    assert seen[0][2] and list(runs.iterdir()) == []
+    monkeypatch.setattr(Writer, 'write_rows', real_rows)
+    bag = write_run_bag(runs / 'trip_x_cdcs', run, plan, {})
+    assert sorted(p.name for p in runs.iterdir()) == ['trip_x_cdcs'] and (bag / 'trip_x_cdcs_0.mcap').is_file()
+    assert [p.name for p in (bag / 'metadata.yaml', ) if 'trip_x_cdcs_0.mcap' in p.read_text()] == ['metadata.yaml']
+    # what a SIGKILL of the writer leaves: a hidden, unclosed bag beside the runs
+    tiny_run_bag(runs / '.trip_x_soc_ref_detailed.writing-99', 'hilly_cd', 'trip_x_soc_ref_detailed')
+    specs = [RunSpec(name=f'trip_x_{s}', strategy=s, trip_bag='trip_x', plan_bag='', out_dir='', initial_soc=0.4)
+             for s in ('cdcs', 'soc_ref_detailed')]
+    write_manifest(tmp_path / 'out', 'hilly_cd', specs)
+    text, reported, _ = report(tmp_path / 'out')
+    assert [r.name for r in reported] == ['trip_x_cdcs'] and 'NEVER RAN: trip_x_soc_ref_detailed' in text
+
+
 @pytest.mark.parametrize('arguments, words', [
     (['-p', 'initial_soc:=1.5'], 'parameter: Parameter initial_soc out of range Min: 0.0, Max: 1.0, value: 1.5'),
+    (['-p', 'initial_soc:=0.95', '-p', f"trip_bag:={BAGS / 'hilly_cd' / 'trip_024'}"],
+     "parameter: initial_soc = 0.95: outside the vehicle's SoC window battery.soc_min..soc_max = 0.25..0.9"),
     (['-p', 'initial_soc:=abc'], "parameter: Trying to set parameter 'initial_soc' to 'abc' of type 'STRING', "
                                  "expecting type 'DOUBLE'"),
     (['--params-file', '/nonexistent/plant.yaml'], "bad ROS arguments: Couldn't parse params file"),
@@ -244,7 +354,7 @@ def test_scenario_fields_of_the_wrong_kind_are_named(tmp_path, key, value, words
 
 
 def trip_route(tmp_path, edit_metadata=None, garble=None):
-    """A route folder with one trip bag (a real 300 s segment): ``edit_metadata`` (dict ->
+    """A route folder with a trip bag trip_a (a real 300 s segment) and its copy trip_b to train on: ``edit_metadata`` (dict ->
     None) edits its metadata.yaml, ``garble`` (message index, bytes) replaces the raw CDR of
     that /vehicle/twist message. Returns (the route folder, the bag)."""
     import yaml
@@ -270,7 +380,8 @@ def trip_route(tmp_path, edit_metadata=None, garble=None):
         metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())
         edit_metadata(metadata['rosbag2_bagfile_information'])
         (bag / 'metadata.yaml').write_text(yaml.safe_dump(metadata))
-    (route / 'scenario.yaml').write_text('route_id: route\ntraining: [trip_a]\nvalidation: [trip_a]\n'
+    write_trip_bag(trip, route / 'trip_b')                   # the untouched training trip
+    (route / 'scenario.yaml').write_text('route_id: route\ntraining: [trip_b]\nvalidation: [trip_a]\n'
                                          'initial_soc: 0.4\nfinal_soc: 0.3\n')
     return route, bag
 

@@ -26,7 +26,7 @@ from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import PowertrainCommand
 from phev_planner.methods import compute_plan
 from phev_planner.scenario_route import fit_scenario_route
-from phev_bringup.ros_engine import die_with_parent
+from phev_core.processes import die_with_parent
 
 # end to end: the executables as separate processes (`make test-fast` leaves them out)
 pytestmark = pytest.mark.end_to_end
@@ -97,11 +97,11 @@ def kill_left(processes):
             process.kill()
 
 
-def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=(), logs=None):
+def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=(), logs=None, plant_code=0):
     """The four executables as separate processes; returns the plant's and the ECMS's
     stderr (``logs``, a dict, gets every node's). ``passive_listener``: the recorder is started first and the plant is not told
     of it (state_subscribers 1), as a user's own `ros2 bag record` or Foxglove would be.
-    ``plant_args``: more of the plant's parameters."""
+    ``plant_args``: more of the plant's parameters; ``plant_code``: the plant's exit code."""
     root, bag, plan_bag, trip = inputs
     sim_time = 'true' if mode == 'lockstep' else 'false'
     recorder_args = ('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', f'use_sim_time:={sim_time}')
@@ -119,7 +119,7 @@ def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=
                     '-p', f'use_sim_time:={sim_time}')
     try:
         plant_out, plant_err = plant.communicate(timeout=150)
-        assert plant.returncode == 0, plant_err[-3000:]
+        assert plant.returncode == plant_code, plant_err[-3000:]
         try:
             _, recorder.stderr_text = recorder.communicate(timeout=20)   # stops after the last state, bag closed
         except subprocess.TimeoutExpired:
@@ -336,6 +336,27 @@ def test_a_second_controller_on_the_domain_is_named_by_the_plant(inputs, tmp_pat
     assert len(warning) == 1, plant_err[-3000:]
     assert '2 nodes publish' in warning[0] and '/stray_ecms' in warning[0] and '/ecms' in warning[0]
     assert f'ROS domain {domain}?' in warning[0]
+
+
+def test_a_second_controller_that_answers_fails_the_run(inputs, tmp_path):
+    """An ECMS left running on the domain that answers every state too: each step then has
+    a stale command (the second answer to a step already driven), and the run is not the
+    controller's. The plant drives to the end, then fails (exit 1) in one line that says
+    how many steps and names the publishers."""
+    domain = ros_domain()
+    other = start('phev_ecms', 'ecms_node', domain, '-r', '__node:=left_running_ecms', '-p', 'strategy:=cdcs',
+                  '-p', 'use_sim_time:=true', '-p', 'command_subscribers:=1')
+    try:
+        time.sleep(2.0)
+        plant_err, _ = run_stack(inputs, 'lockstep', domain, tmp_path / 'two_answering', plant_code=1)
+    finally:
+        stop(other, signal.SIGINT)
+    errors = [line for line in plant_err.splitlines() if line.startswith('plant_node: error:')]
+    assert len(errors) == 1, plant_err[-3000:]
+    steps = inputs[3].duration_s * 100
+    unanswered, total = (int(n) for n in errors[0].split('error: ')[1].split(' steps')[0].split(' of '))
+    assert abs(total - steps) <= 1 and unanswered > 0.05 * total     # past the plant's tolerance (MAX_UNANSWERED_SHARE)
+    assert '/left_running_ecms' in errors[0] and f'ROS domain {domain}?' in errors[0] and 'Traceback' not in plant_err
 
 
 def test_a_plan_of_another_route_is_refused_and_every_command_flagged(inputs, tmp_path):

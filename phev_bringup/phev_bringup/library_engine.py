@@ -24,6 +24,7 @@ MCAP records, phev_core.cdr_layout and phev_core.bag_writer.write_rows); ``run_a
 runs ``jobs`` of them at a time on threads (the compiled loop releases the GIL).
 """
 
+import os
 import shutil
 import threading
 import time
@@ -210,12 +211,17 @@ def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
     states, commands, stamps = run_messages(run, dt)
     recorded = {topic.absolute: (topic.type, topic.bag_qos()) for topic in topics.RUN_TOPICS}
     custom = {**custom_data, 'phev.engine': ENGINE_NAME, topics.TIME_BASE_KEY: topics.TIME_BASE_SIM}
+    out_dir = Path(out_dir)
+    if out_dir.exists():
+        raise InputError(out_dir, 'out', str(out_dir), 'exists already: a run never overwrites a bag')
+    # written under a temporary name and renamed once closed: a kill while it is written
+    # leaves no cut bag under the run's name
+    writing = out_dir.with_name(f'.{out_dir.name}.writing-{os.getpid()}')
     try:
         # a finished run goes in whole: 1 MiB chunks (mcap's own default), where a recorder's
         # small ones are about what a kill can lose; a reader then has 16x fewer chunks to walk
-        writer = BagWriter(out_dir, recorded, custom, chunk_bytes=ROWS_CHUNK_BYTES, library='phev_bringup library engine')
-    except FileExistsError:
-        raise InputError(out_dir, 'out', str(out_dir), 'exists already: a run never overwrites a bag') from None
+        writer = BagWriter(writing, recorded, custom, chunk_bytes=ROWS_CHUNK_BYTES, library='phev_bringup library engine',
+                           bag_name=out_dir.name)
     except OSError as error:
         raise InputError(out_dir, 'out', str(out_dir), f"cannot create the bag: {error.strerror or error}") from None
     try:
@@ -232,10 +238,14 @@ def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
                     replanned.stamp_ns = int(stamps[end])
                     writer.write(topics.PLAN.absolute, replanned.serialize(), int(stamps[end]))
                 begin = end
+        os.rename(writing, out_dir)
     except OSError as error:             # a full disk: no cut bag is left for a reader to trip on
-        shutil.rmtree(out_dir, ignore_errors=True)
+        shutil.rmtree(writing, ignore_errors=True)
         raise WriteError(out_dir, 'out', str(out_dir), f"the run bag cannot be written ({error.strerror or error}); "
                                                        f"the partial bag is removed") from None
+    except BaseException:                # interrupted: nothing half-written stays
+        shutil.rmtree(writing, ignore_errors=True)
+        raise
     return Path(out_dir)
 
 

@@ -831,7 +831,9 @@ def report(out_dir, capacity_ah=None, scenario='', yardsticks_ready=None):
     table). ``yardsticks_ready``: called after the run bags are read and before the bounds
     and oracles are (commute's yardsticks may still be computing meanwhile)."""
     runs_dir = Path(out_dir) / 'runs'
-    bags = sorted(p for p in runs_dir.iterdir() if (p / 'metadata.yaml').is_file()) if runs_dir.is_dir() else []
+    # a hidden folder is a bag still being written (or left by a killed writer), not a run
+    bags = sorted(p for p in runs_dir.iterdir() if (p / 'metadata.yaml').is_file() and not p.name.startswith('.')) \
+        if runs_dir.is_dir() else []
     if not bags:
         raise InputError(out_dir, 'runs', str(runs_dir), 'no run bags to report on')
     from concurrent.futures import ThreadPoolExecutor

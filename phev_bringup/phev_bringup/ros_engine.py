@@ -18,6 +18,7 @@ from pathlib import Path
 
 from phev_bringup.run_spec import jam_custom_data, node_defaults, run_custom_data, shared_parameters
 from phev_bringup.strategies import RUN_STRATEGIES
+from phev_core.processes import die_with_parent
 
 
 DOMAIN_RANGE = range(30, 100)
@@ -135,6 +136,8 @@ def _run_one(spec, progress, stop):
         plant.run_to_end(executor, stop=stop)
         if not plant.done:
             raise RuntimeError(f"interrupted at step {plant.plant.k} of {steps}; the bag is closed up to there")
+        if plant.failure():
+            raise RuntimeError(plant.failure())
         recorder.bag.custom_data[LEDGER_KEY] = ledger_text(plant.plant.ledger)     # as the library engine
         for _ in range(50):                     # let the recorder take the last messages
             executor.spin_once(timeout_sec=0.01)
@@ -172,19 +175,6 @@ def make_replanner(context, after_s, final_soc, log=None):
             future.add_done_callback(lambda f: log(f"re-plan after the jam: {f.result().message}"))
     node.create_subscription(PlantState, topics.STATE.name, on_state, topics.STATE.qos_profile())
     return node
-
-
-def die_with_parent():
-    """Linux: SIGTERM this process when its parent dies, even by SIGKILL (a commute's
-    worker then closes its bag like on any SIGTERM; a node a test started does not outlive
-    the test run to answer the next run's plant on the same domain)."""
-    import ctypes
-    import signal
-
-    try:
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)     # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
 
 
 def _worker(spec, queue):

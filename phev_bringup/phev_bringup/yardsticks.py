@@ -15,8 +15,10 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
+from phev_core.cache import ENTRY_FILE, Cache, bag_fingerprint, fingerprint
 from phev_core.errors import InputError, WriteError
 from phev_core.output import write_atomically
+from phev_core.processes import worker_initializer
 from phev_plant_sim.plant import PlantConfig
 
 
@@ -50,6 +52,13 @@ def replay_bound(vehicle, trip, bound, config):
 BOUNDS_DIR = 'bounds'
 ORACLE_DIR = 'oracle'
 BOUND_REPLAY_DIR = 'bound_replay'
+YARDSTICK_KIND = 'yardsticks'
+
+
+def yardstick_files(name):
+    """The files and folders one trip's yardsticks write, relative to the output folder."""
+    return (f"{BOUNDS_DIR}/{name}.json", f"{BOUNDS_DIR}/{name}.error", f"{BOUNDS_DIR}/{name}",
+            f"{ORACLE_DIR}/{name}.json", f"{BOUND_REPLAY_DIR}/{name}.json")
 
 
 def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_path, threads=1):
@@ -127,45 +136,72 @@ class Yardsticks:
     it); the constant-lambda oracle (phev_ecms.oracle) into out_dir/oracle/<trip>.json.
     Each trip is logged as it finishes; ``wait()`` returns when all have."""
 
-    def __init__(self, scenario, trips, out_dir, log=print, vehicle='', max_duration_s=0.0, jobs=2):
+    def __init__(self, scenario, trips, out_dir, log=print, vehicle='', max_duration_s=0.0, jobs=2, cache=None):
         from concurrent.futures import ProcessPoolExecutor
 
-        folder = Path(out_dir) / BOUNDS_DIR
+        from phev_core.vehicle import default_vehicle_path, load_vehicle
+
+        self.out_dir = Path(out_dir)
+        folder = self.out_dir / BOUNDS_DIR
         folder.mkdir(parents=True, exist_ok=True)
+        self.cache = cache or Cache(None)
         self.started, self.total, self.done, self.log = time.monotonic(), len(trips), 0, log
         self.lock = threading.Lock()
-        log(f"hindsight bounds and constant-lambda oracles: {len(trips)} trips, {jobs} at a time")
-        threads = max(1, (os.cpu_count() or 1) // max(1, min(jobs, len(trips))))     # the cores shared out
+        vehicle_data = fingerprint(load_vehicle(vehicle or default_vehicle_path())) if self.cache.enabled else None
+        keys = {trip: self.cache.key(YARDSTICK_KIND, {
+            'trip': bag_fingerprint(trip), 'name': Path(trip).name, 'initial_soc': scenario.initial_soc,
+            'final_soc': scenario.final_soc, 'vehicle': vehicle_data, 'max_duration_s': float(max_duration_s)})
+            for trip in trips} if self.cache.enabled else {}
+        hits = {trip: self.cache.lookup(YARDSTICK_KIND, keys[trip]) for trip in keys}
+        missing = [trip for trip in trips if not hits.get(trip)]
+        log(f"hindsight bounds and constant-lambda oracles: {len(trips)} trips"
+            + (f", {len(trips) - len(missing)} from the cache" if len(missing) < len(trips) else '')
+            + (f", {jobs} at a time" if missing else ''))
+        for trip in trips:
+            if hits.get(trip):
+                entry_folder, entry = hits[trip]
+                self.cache.restore(entry_folder, {name: name for name in entry['files'] if name != ENTRY_FILE},
+                                   self.out_dir)
+                self.done += 1
+                for line in entry['log']:
+                    log(f"{line} [cached]")
+        threads = max(1, (os.cpu_count() or 1) // max(1, min(jobs, len(missing))))     # the cores shared out
         # the workers leave Ctrl-C (SIGINT goes to the whole process group) to the parent,
         # which ends them (``cancel``): no worker traceback on the user's terminal
         self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context('spawn'),
-                                        initializer=_ignore_sigint)
+                                        initializer=worker_initializer)
         self.futures = []
-        for trip in trips:
+        for trip in missing:
             future = self.pool.submit(_bound_job, str(trip), scenario.initial_soc, scenario.final_soc, vehicle,
                                       max_duration_s, str(folder / f"{Path(trip).name}.json"), threads)
-            future.add_done_callback(lambda done, name=Path(trip).name: self._finished(name, done))
+            future.add_done_callback(lambda done, name=Path(trip).name, key=keys.get(trip): self._finished(name, done,
+                                                                                                           key))
             self.futures.append(future)
 
-    def _finished(self, name, future):
+    def _finished(self, name, future, key):
         if future.cancelled() or future.exception() is not None:
             return                                  # wait() raises it
         bound, reason, oracle, replay = future.result()
+        lines = [f"  constant-lambda oracle {name}: lambda* {oracle.lambda_star:.3f} EUR per unit SoC, fuel "
+                 f"{oracle.fuel_kg:.3f} kg, final SoC {oracle.final_soc:.4f}"
+                 f"{'' if oracle.within_tolerance else ' (no constant lambda lands within 0.002 of x_f)'} "
+                 f"({oracle.runs} runs, {oracle.seconds:.1f} s)"]
+        if bound is None:
+            lines.append(f"  hindsight bound {name}: none ({reason})")
+        else:
+            lines.append(f"  hindsight bound {name}: {bound.stages} stages of 1 s, fuel {bound.fuel_kg:.3f} kg, "
+                         f"{bound.ah_throughput:.1f} Ah, final SoC {bound.final_soc:.3f} ({bound.solve_time_s:.1f} s)")
+            lines.append(f"  the bound replayed in the plant {name}: fuel {replay['fuel_kg']:.3f} kg, final SoC "
+                         f"{replay['final_soc']:.3f}, {replay['ah_throughput']:.1f} Ah ({replay['seconds']:.1f} s)")
         with self.lock:
             self.done += 1
-            log = self.log
-            log(f"  constant-lambda oracle {name}: lambda* {oracle.lambda_star:.3f} EUR per unit SoC, fuel "
-                f"{oracle.fuel_kg:.3f} kg, final SoC {oracle.final_soc:.4f}"
-                f"{'' if oracle.within_tolerance else ' (no constant lambda lands within 0.002 of x_f)'} "
-                f"({oracle.runs} runs, {oracle.seconds:.1f} s)")
-            if bound is None:
-                log(f"  hindsight bound {name}: none ({reason})")
-            else:
-                log(f"  hindsight bound {name}: {bound.stages} stages of 1 s, fuel {bound.fuel_kg:.3f} kg, "
-                    f"{bound.ah_throughput:.1f} Ah, final SoC {bound.final_soc:.3f} ({bound.solve_time_s:.1f} s; "
-                    f"{self.done} of {self.total} yardsticks, {time.monotonic() - self.started:.0f} s)")
-                log(f"  the bound replayed in the plant {name}: fuel {replay['fuel_kg']:.3f} kg, final SoC "
-                    f"{replay['final_soc']:.3f}, {replay['ah_throughput']:.1f} Ah ({replay['seconds']:.1f} s)")
+            for line in lines:
+                self.log(line)
+            self.log(f"  {self.done} of {self.total} yardsticks, {time.monotonic() - self.started:.0f} s")
+        if key is not None:
+            files = {relative: self.out_dir / relative for relative in yardstick_files(name)
+                     if (self.out_dir / relative).exists()}
+            self.cache.store(YARDSTICK_KIND, key, files, description={'trip': name}, log_lines=lines)
 
     def wait(self):
         """Block until every trip's yardsticks are written; a worker's error is raised here."""
@@ -189,9 +225,3 @@ class Yardsticks:
         # find it closed half-way ('Bad file descriptor' traceback after 'commute: interrupted')
         if manager is not None:
             manager.join(timeout=5.0)
-
-
-def _ignore_sigint():
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)

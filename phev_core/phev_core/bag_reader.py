@@ -35,7 +35,7 @@ class BagMessages:
                 files = [self.path / name for name in info.get('relative_file_paths') or []]
                 if files and all(f.is_file() for f in files):
                     return files
-            except (yaml.YAMLError, KeyError, TypeError):
+            except (yaml.YAMLError, KeyError, TypeError, ValueError, RecursionError):
                 pass
         return sorted(self.path.glob('*.mcap'))
 

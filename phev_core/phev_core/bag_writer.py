@@ -66,9 +66,12 @@ def _yaml_text(data):
 class BagWriter:
     """Writes serialized (CDR) messages of known types into a rosbag2 MCAP directory."""
 
-    def __init__(self, path, topics, custom_data=None, chunk_bytes=CHUNK_BYTES, library='phev_core bag_writer'):
+    def __init__(self, path, topics, custom_data=None, chunk_bytes=CHUNK_BYTES, library='phev_core bag_writer',
+                 bag_name=None):
         """``topics``: topic name -> (type name, QoS as phev_core.bag_types.qos). ``path``
-        must not exist yet (callers decide what may be replaced)."""
+        must not exist yet (callers decide what may be replaced). ``bag_name``: the name the
+        MCAP file is named after, where the bag is written under a temporary folder name and
+        renamed once closed (default: the folder's)."""
         from mcap.records import Channel, Header, Schema
         from mcap.data_stream import RecordBuilder
         from rosbags.rosbag2.metadata import dump_qos_v9
@@ -77,7 +80,7 @@ class BagWriter:
 
         self.path = Path(path)
         self.path.mkdir(parents=True, exist_ok=False)
-        self.file_name = mcap_file_name(self.path)
+        self.file_name = mcap_file_name(bag_name or self.path)
         self.stream = open(self.path / self.file_name, 'wb')
         self.chunk_bytes = chunk_bytes
         self._records = RecordBuilder()

@@ -27,6 +27,24 @@ class WriteError(InputError):
     """An output that could not be written (a full disk, permissions): the file, and why."""
 
 
+def one_line_errors(program):
+    """A decorator for a command's main(argv): an InputError ends it with one line
+    '<program>: error: ...' on stderr and exit status 2, never a traceback."""
+    import functools
+    import sys
+
+    def decorate(main):
+        @functools.wraps(main)
+        def guarded(argv=None):
+            try:
+                return main(argv)
+            except InputError as error:
+                print(f"{program}: error: {error}", file=sys.stderr)
+                return 2
+        return guarded
+    return decorate
+
+
 MAX_YAML_BYTES = 1 << 20
 
 
@@ -40,7 +58,7 @@ def load_yaml_mapping(path, what):
 
     import yaml
 
-    class NoAliasLoader(yaml.SafeLoader):
+    class StrictLoader(yaml.SafeLoader):
         def compose_node(self, parent, index):
             if self.check_event(yaml.AliasEvent):
                 event = self.peek_event()
@@ -48,19 +66,36 @@ def load_yaml_mapping(path, what):
                                      "accepted in this file")
             return super().compose_node(parent, index)
 
+        def construct_mapping(self, node, deep=False):
+            # a key given twice is a mistake, not an override (YAML 1.2 forbids it; PyYAML keeps the last)
+            seen = {}
+            for key_node, _ in node.value:
+                if isinstance(key_node, yaml.ScalarNode):
+                    line = key_node.start_mark.line + 1
+                    if key_node.value in seen:
+                        raise yaml.YAMLError(f"key {key_node.value!r} is given twice (lines {seen[key_node.value]} and "
+                                             f"{line}); which one is meant?")
+                    seen[key_node.value] = line
+            return super().construct_mapping(node, deep)
+
     path = Path(path)
     try:
         size = path.stat().st_size
         if size > MAX_YAML_BYTES:
             raise InputError(path, 'file', f'{size} bytes', f"larger than {MAX_YAML_BYTES} bytes")
         text = path.read_bytes().decode('utf-8')
-        data = yaml.load(text, Loader=NoAliasLoader)
+        data = yaml.load(text, Loader=StrictLoader)
     except OSError as error:
         raise InputError(path, 'file', str(path), f"cannot be read: {error.strerror or error}") from None
     except UnicodeDecodeError as error:
         raise InputError(path, 'file', str(path), f"not UTF-8 text (byte {error.start})") from None
     except yaml.YAMLError as error:
         raise InputError(path, 'file', str(path), f"not valid YAML: {error}") from None
+    except RecursionError:
+        raise InputError(path, 'file', str(path), "nested too deeply to be read (lists or mappings inside "
+                                                  "each other thousands of levels deep)") from None
+    except ValueError as error:        # an integer of thousands of digits (Python's limit on int(str))
+        raise InputError(path, 'file', str(path), f"holds a value that cannot be read: {error}") from None
     if not isinstance(data, dict):
         raise InputError(path, 'file', data, f"expected a mapping of {what}")
     return data

@@ -165,7 +165,8 @@ def parameter_problem(error):
 def run_node(executable, docstring, table, node_class, args=None, finished=None):
     """main() of a node: --help from the parameter table, a one-line error for bad input
     (exit 2), spin until SIGINT/SIGTERM or until ``finished(node)``, clean shutdown
-    (StopSignals: the spin returns, the node's ``close()`` runs; no traceback)."""
+    (StopSignals: the spin returns, the node's ``close()`` runs; no traceback). A node
+    whose ``failure()`` names a reason at the end fails the run with it in one line (exit 1)."""
     import sys
 
     import rclpy
@@ -199,14 +200,19 @@ def run_node(executable, docstring, table, node_class, args=None, finished=None)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
+            # a node that ran to its end but whose result cannot stand says why (exit 1)
+            failure = node.failure() if hasattr(node, 'failure') and (finished is None or finished(node)) else None
+            if failure:
+                print(f"{executable}: error: {failure}", file=sys.stderr, flush=True)
             if hasattr(node, 'close'):
                 node.close()
             executor.shutdown()
             node.destroy_node()
             rclpy.try_shutdown()
+    code = 1 if failure else 0
     if args is None:                     # the executable itself (argv): everything is closed, leave now
-        exit_now(0)
-    return 0
+        exit_now(code)
+    return code
 
 
 def exit_now(code):

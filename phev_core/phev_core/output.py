@@ -1,8 +1,11 @@
 """Output folders the project writes, replaced only with --force and only when the
 project wrote them: a rosbag2 bag (metadata.yaml with rosbag2_bagfile_information), or a
 folder that carries the project's marker file. The old output is moved aside first and
-deleted only once the new one is complete; on a failure it is put back."""
+deleted only once the new one is complete; on a failure it is put back. A run holds an
+exclusive lock on its output (a lock file beside it) from before anything is moved until it
+ends, so a second run on the same output is refused before it touches anything."""
 
+import fcntl
 import os
 import shutil
 from pathlib import Path
@@ -39,10 +42,62 @@ class ReplacedOutput:
     on any other exit (Ctrl-C) both are kept and ``aside`` says where the old one is."""
 
     def __init__(self, path, force, kind='folder', tool=''):
-        self.path, self.force, self.kind, self.tool = Path(path), force, kind, tool
+        self.path, self.force, self.kind, self.tool = Path(path).absolute(), force, kind, tool
         self.aside = None
+        self.lock = None
 
     def __enter__(self):
+        here = Path.cwd().resolve()
+        if self.path.resolve() == here or self.path.resolve() in here.parents:
+            raise InputError(self.path, 'output', str(self.path), "is the current folder or holds it, which a run "
+                                                                  "never replaces; name a folder inside it (e.g. ./out)")
+        self._take_lock()
+        try:
+            return self._replace()
+        except BaseException:
+            self._release_lock()
+            raise
+
+    def _take_lock(self):
+        """Lock the output against a second run: an flock on .<name>.lock beside it, which
+        the kernel drops when the process ends, however it ends. The file is removed on
+        release; a lock taken on a file that was removed meanwhile is taken again."""
+        path = self.path
+        lock_path = path.with_name(f'.{path.name}.lock')
+        while True:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                lock = open(lock_path, 'a+')
+            except OSError as error:
+                raise InputError(path, 'output', str(path), f"cannot be locked ({lock_path}: "
+                                                            f"{error.strerror or error})") from None
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                lock.seek(0)
+                holder = lock.read().strip() or 'another process'
+                lock.close()
+                raise InputError(path, 'output', str(path), f"is being written by another run ({holder}); wait "
+                                                            "for it to end or choose another output") from None
+            try:
+                same = os.fstat(lock.fileno()).st_ino == os.stat(lock_path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            lock.close()                 # the holder removed it between our open and flock
+        lock.truncate(0)
+        lock.write(f"pid {os.getpid()}{f', {self.tool}' if self.tool else ''}\n")
+        lock.flush()
+        self.lock, self.lock_path = lock, lock_path
+
+    def _release_lock(self):
+        if self.lock is not None:
+            self.lock_path.unlink(missing_ok=True)     # before the flock drops: no one waits on a removed file
+            self.lock.close()
+            self.lock = None
+
+    def _replace(self):
         path = self.path
         if path.exists() or path.is_symlink():
             if not self.force:
@@ -77,14 +132,17 @@ class ReplacedOutput:
             self.aside = None
 
     def __exit__(self, kind, error, traceback):
-        if kind is None:
-            if self.aside is not None:
-                shutil.rmtree(self.aside, ignore_errors=True)
-                self.aside = None
-        elif issubclass(kind, InputError):
-            if self.kind == 'folder' or self.aside is not None:
-                shutil.rmtree(self.path, ignore_errors=True)
-            self._restore()
+        try:
+            if kind is None:
+                if self.aside is not None:
+                    shutil.rmtree(self.aside, ignore_errors=True)
+                    self.aside = None
+            elif issubclass(kind, InputError):
+                if self.kind == 'folder' or self.aside is not None:
+                    shutil.rmtree(self.path, ignore_errors=True)
+                self._restore()
+        finally:
+            self._release_lock()
         return False
 
 

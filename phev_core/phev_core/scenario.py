@@ -66,6 +66,11 @@ def load_scenario(path):
         raise InputError(path, 'training', data['training'], "at least one training trip is needed")
     if not validation:
         raise InputError(path, 'validation', data['validation'], "at least one validation trip is needed")
+    both = [entry for entry, bag in zip(data['validation'], validation) if bag in set(training)]
+    if both:
+        # a plan tuned on a trip and judged on it flatters itself
+        raise InputError(path, 'validation', both[0], "is listed under training too; a validation trip must not be "
+                                                      "one the plans were fitted and calibrated on")
 
     socs = {}
     for key in ('initial_soc', 'final_soc'):

@@ -219,7 +219,8 @@ def bag_custom_data(path):
         return {}
     try:
         info = yaml.load(metadata_path.read_text(encoding='utf-8'), Loader=metadata_loader())
-    except (yaml.YAMLError, UnicodeDecodeError, OSError) as error:
+    except (yaml.YAMLError, UnicodeDecodeError, OSError, ValueError, RecursionError) as error:
+        # ValueError: an integer of thousands of digits; RecursionError: nesting thousands deep
         raise InputError(metadata_path, 'file', str(metadata_path),
                          f"not a readable rosbag2 metadata file ({type(error).__name__})") from None
     info = info.get('rosbag2_bagfile_information') if isinstance(info, dict) else None

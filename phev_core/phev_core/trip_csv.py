@@ -77,6 +77,20 @@ def parse_start_time(source, text, utc_offset):
     return (delta.days * 86400 + delta.seconds) * 1_000_000_000 + delta.microseconds * 1000
 
 
+def _cells(path, rows):
+    """The cells of each (line number, line) row; a cell beyond the csv module's field limit
+    (128 KiB: no number is that long) is an InputError naming its line."""
+    reader = csv.reader(line for _, line in rows)
+    for number, _ in rows:
+        try:
+            cells = next(reader)
+        except StopIteration:          # a quoted cell ran over several lines
+            return
+        except csv.Error as error:
+            raise InputError(path, 'row', f"line {number}", f"cannot be read: {error}") from None
+        yield cells
+
+
 def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto', plausibility=PLAUSIBLE):
     """Read and check one CSV trip log.
 
@@ -98,7 +112,11 @@ def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto', pla
     if not data:
         raise InputError(path, 'header', '', "empty file: no header line and no data rows")
     header_number, header_line = data[0]
-    header = [column.strip() for column in next(csv.reader([header_line]))]
+    try:
+        header = [column.strip() for column in next(csv.reader([header_line]))]
+    except csv.Error as error:             # a cell beyond the csv module's field limit (128 KiB)
+        raise InputError(path, 'header', header_line[:60] + '...', f"cannot be read on line {header_number}: "
+                                                                   f"{error}") from None
     rows = data[1:]
     if not rows:
         raise InputError(path, 'rows', 0, f"no data rows after the header on line {header_number}")
@@ -116,7 +134,7 @@ def read_trip_csv(path, layout=MOTIVES_LAYOUT, name=None, start_time='auto', pla
 
     raw = {field: np.empty(len(rows)) for field in fields}
     line_numbers = np.array([number for number, _ in rows])
-    for row_index, (number, cells) in enumerate(zip(line_numbers, csv.reader(line for _, line in rows))):
+    for row_index, (number, cells) in enumerate(zip(line_numbers, _cells(path, rows))):
         for field, column_index in index.items():
             if column_index >= len(cells):
                 raise InputError(path, fields[field], '', f"cell missing on line {number}")

@@ -33,10 +33,19 @@ def write_table(rows, path, schema_names):
 
 
 def read_table(path):
-    """A Parquet file as a list of dicts ([] if it does not exist)."""
+    """A Parquet file as a list of dicts ([] if it does not exist); a file that is not a
+    readable table (cut short, empty, another format) is an InputError naming it."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
+
+    from phev_core.errors import InputError
 
     path = Path(path)
     if not path.exists():
         return []
-    return pq.read_table(path).to_pylist()
+    try:
+        return pq.read_table(path).to_pylist()
+    except (pa.ArrowException, OSError) as error:
+        raise InputError(path, 'file', str(path), f"is not a readable Parquet table ({str(error).splitlines()[0]}); "
+                                                  "written by a run that was cut short? Run the command that "
+                                                  "writes it again") from None

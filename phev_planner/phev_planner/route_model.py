@@ -46,10 +46,20 @@ class RouteFit:
     trip_names: tuple
 
 
+# A training trip shorter than this drove no route (a parked car's log, a test of the logger).
+MIN_TRIP_LENGTH_M = 100.0
+
+
 def check_same_route(trips, tolerance_m=1000.0):
-    """Trips of one route start and end at the same places (within ``tolerance_m``)."""
+    """Trips of one route start and end at the same places (within ``tolerance_m``), and
+    each drives at least MIN_TRIP_LENGTH_M."""
     if not trips:
         raise InputError('training trips', 'trips', 0, 'at least one usable trip is needed')
+    for trip in trips:
+        if not trip.length_m >= MIN_TRIP_LENGTH_M:
+            raise InputError(trip.source or trip.name, 'length', f"{trip.length_m:.0f} m",
+                             f"the trip drives less than {MIN_TRIP_LENGTH_M:.0f} m (a parked car's log?); a training "
+                             "trip must drive the route")
     first = trips[0]
     for trip in trips[1:]:
         for label, i in (('start', 0), ('end', -1)):

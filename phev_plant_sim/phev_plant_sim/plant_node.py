@@ -56,6 +56,10 @@ _INT_FIELDS = tuple((name, slot) for name, slot in core.SNAPSHOT_SLOTS.items() i
 # Longest wait, once the controller subscribes to the states, for the state publisher to
 # match every subscriber the graph shows (discovery precedes matching by milliseconds).
 START_MATCH_WAIT_S = 2.0
+# A trip with more than this share of its steps driven without a valid command (stale:
+# answering another step, or none in time) is a failed run: its result is not the
+# controller's (another controller or plant on the domain, a controller that hung).
+MAX_UNANSWERED_SHARE = 0.05
 
 
 def state_to_msg(plant, stamp_ns, msg):
@@ -106,6 +110,10 @@ class PlantNode(Node):
         if not get('trip_bag'):
             raise InputError('parameter', 'trip_bag', '', 'no trip bag given')
         vehicle = load_vehicle(get('vehicle') or default_vehicle_path())
+        if not vehicle.soc_min <= get('initial_soc') <= vehicle.soc_max:
+            raise InputError('parameter', 'initial_soc', get('initial_soc'),
+                             f"outside the vehicle's SoC window battery.soc_min..soc_max = "
+                             f"{vehicle.soc_min}..{vehicle.soc_max}")
         trip = trip_segment(read_trip_bag(get('trip_bag')), get('max_duration_s'))
         extra_aux, self.jam = None, None
         if get('standstill_position_m') >= 0 and get('standstill_duration_s') > 0:
@@ -125,6 +133,7 @@ class PlantNode(Node):
         self.pending_faults = 0
         self.stale_commands = 0
         self.timeouts = 0
+        self.unanswered_steps = 0       # steps integrated with a stale or missing command
 
         self.command_topic = self.resolve_topic_name(topics.COMMAND.name)
         self.state_topic = self.resolve_topic_name(topics.STATE.name)
@@ -210,8 +219,24 @@ class PlantNode(Node):
         self.state_pub.wait_for_all_acked(Duration(seconds=2.0))
 
     def integrate(self, command, faults=0):
+        if (faults | self.pending_faults) & (FAULT_COMMAND_STALE | FAULT_COMMAND_TIMEOUT):
+            self.unanswered_steps += 1
         self.plant.step(command, faults | self.pending_faults)
         self.pending_faults = 0
+
+    def failure(self):
+        """Why the trip as driven is not the controller's run (None: it is): more than
+        MAX_UNANSWERED_SHARE of its steps were driven on a stale or missing command."""
+        steps = max(1, self.plant.k)
+        if self.unanswered_steps <= MAX_UNANSWERED_SHARE * steps:
+            return None
+        others = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                         for i in self.get_publishers_info_by_topic(self.command_topic)})
+        return (f"{self.unanswered_steps} of {steps} steps had a stale or no command "
+                f"({self.stale_commands} stale commands, {self.timeouts} timeouts; at most "
+                f"{MAX_UNANSWERED_SHARE:.0%} are tolerated): the run is not the controller's. Publishers on "
+                f"{self.command_topic}: {', '.join(others) or 'none'}; another controller or plant on ROS domain "
+                f"{self.context.get_domain_id()}?")
 
     # --- lockstep -------------------------------------------------------------------
     def on_command(self, msg):

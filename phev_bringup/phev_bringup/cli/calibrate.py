@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from phev_core.errors import InputError
+from phev_core.arguments import positive_int
 
 
 def build_parser():
@@ -22,7 +23,7 @@ def build_parser():
     parser.add_argument('--out', help='folder for the calibrated plans (default: replace each plan in place)')
     parser.add_argument('--vehicle', default='', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
     parser.add_argument('--config', help='calibration settings YAML (default: phev_bringup config/calibration.yaml)')
-    parser.add_argument('--jobs', type=int, default=2, help='trips driven at a time (default %(default)s)')
+    parser.add_argument('--jobs', type=positive_int, default=2, help='trips driven at a time (default %(default)s)')
     return parser
 
 

@@ -11,6 +11,7 @@ runs the plant and the ECMS in the compiled closed loop and writes the bag direc
 the recorder (the deployment path, 400-800x slower)."""
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -21,9 +22,12 @@ from phev_bringup.ros_engine import run_all
 from phev_bringup.run_spec import RunSpec
 from phev_bringup.strategies import DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES
 from phev_bringup.yardsticks import Yardsticks
+from phev_core.cache import Cache, default_cache_dir
 from phev_core.errors import InputError, WriteError, load_yaml_mapping
 from phev_core.output import ReplacedOutput, check_free_space
+from phev_core.processes import TerminatedAsInterrupt
 from phev_core.scenario import check_soc_window, load_scenario
+from phev_core.arguments import non_negative_float, positive_int, real_number, whole_number
 
 
 def build_parser():
@@ -47,8 +51,14 @@ def build_parser():
     parser.add_argument('--jobs', type=positive_int, default=2, help='runs at a time (default %(default)s: both cores)')
     parser.add_argument('--no-bound', dest='bound', action='store_false',
                         help='skip the hindsight bound (the DP on each validation trip as driven, 1 s stages)')
-    parser.add_argument('--kp', type=float, help='PI gain of the SoC-reference and CDCS laws (default: config/commute.yaml)')
-    parser.add_argument('--ki', type=float, help='PI integral gain, same laws (default: config/commute.yaml)')
+    parser.add_argument('--cache', metavar='DIR', default=None,
+                        help="where plans, calibrations, bounds and oracles are kept for reuse: a result is reused "
+                             "only where its trips (by content), vehicle, scenario numbers, settings and code are all "
+                             "the same (default: $PHEV_CACHE_DIR, else ~/.cache/phev; delete it to clear it)")
+    parser.add_argument('--no-cache', dest='use_cache', action='store_false',
+                        help='compute everything afresh and keep nothing for reuse')
+    parser.add_argument('--kp', type=non_negative_float, help='PI gain of the SoC-reference and CDCS laws (default: config/commute.yaml)')
+    parser.add_argument('--ki', type=non_negative_float, help='PI integral gain, same laws (default: config/commute.yaml)')
     return parser
 
 
@@ -70,11 +80,14 @@ def main(argv=None):
         check_soc_window(load_scenario(args.scenario), load_vehicle(args.vehicle or default_vehicle_path()),
                          args.vehicle)
         replaced = ReplacedOutput(out, args.force, 'folder', 'phev_bringup commute')
-        with replaced:
-            return _compare(args, out, strategies, disturbance, log, replaced)
+        with TerminatedAsInterrupt() as stop, replaced:
+            return _compare(args, out, strategies, disturbance, log, replaced, stop)
     except InputError as error:
         print(f"commute: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:            # before anything was written
+        print("commute: interrupted", file=sys.stderr)
+        return 130
 
 
 def run_bags_bytes(trips, strategies, max_duration_s):
@@ -89,17 +102,21 @@ def run_bags_bytes(trips, strategies, max_duration_s):
     return sum(run_bag_bytes(d) for d in durations) * len(strategies) + 10_000_000
 
 
-def _compare(args, out, strategies, disturbance, log, replaced):
-    """Plans, runs and the report into ``out`` (a fresh, marked folder)."""
+def _compare(args, out, strategies, disturbance, log, replaced, stop):
+    """Plans, runs and the report into ``out`` (a fresh, marked folder); Ctrl-C or SIGTERM
+    (``stop``) ends it with the workers stopped and the bags closed."""
     started = time.monotonic()
     disturbance = disturbance or scenario_disturbance(args.scenario)
     scenario = load_scenario(args.scenario)
     trips = scenario.validation[:args.trips] if args.trips else scenario.validation
     check_free_space(out, run_bags_bytes(trips, strategies, args.max_duration),
                      f"{len(trips) * len(strategies)} run bags")
+    cache = Cache((Path(args.cache) if args.cache else default_cache_dir()) if args.use_cache else None, log)
+    if cache.enabled:
+        log(f"cache: {cache.root} (--no-cache to compute everything afresh)")
     # the yardsticks go first, in worker processes beside the plans and the library runs
     yardsticks = Yardsticks(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
-                            jobs=args.jobs) if args.bound and not disturbance else None
+                            jobs=args.jobs, cache=cache) if args.bound and not disturbance else None
     try:
         from phev_ecms.equivalence import LAWS
 
@@ -108,7 +125,7 @@ def _compare(args, out, strategies, disturbance, log, replaced):
         methods = {RUN_STRATEGIES[s].plan_method for s in strategies}
         calibrate = {RUN_STRATEGIES[s].plan_key for s in strategies if LAWS[RUN_STRATEGIES[s].law].needs_calibration}
         scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle, calibrate=calibrate,
-                                        jobs=args.jobs, methods=methods)
+                                        jobs=args.jobs, methods=methods, cache=cache)
         if disturbance:
             log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
                 f"{disturbance[2]:.0f} W extra aux load")
@@ -142,9 +159,10 @@ def _compare(args, out, strategies, disturbance, log, replaced):
             yardsticks.cancel()
         old = replaced.keep_old()        # the user decides which to keep
         kept = f"; the output it replaces is kept in {old}" if old else ''
-        print(f"commute: interrupted; the bags in {out / 'runs'} are closed where the runs stopped "
+        how = 'interrupted' if stop.signum == signal.SIGINT else f'stopped by {signal.Signals(stop.signum).name}'
+        print(f"commute: {how}; the bags in {out / 'runs'} are closed where the runs stopped "
               f"(`report {out}` shows what ran){kept}", file=sys.stderr)
-        return 130
+        return stop.exit_code
     except BaseException:
         if yardsticks:
             yardsticks.cancel()
@@ -155,6 +173,8 @@ def _compare(args, out, strategies, disturbance, log, replaced):
             print(f"\nnote: {run.trip} ends at SoC {run.final_soc:.3f} under CDCS, above x_s: the trip is within the "
                   f"electric range and the comparison is moot for it")
     failed = [name for name, error in outcome.items() if error]
+    if cache.summary():
+        print(f"\n{cache.summary()}")
     print(f"\nreport: {out / 'report.md'}, {out / 'report.csv'}, figures in {out}; "
           f"{len(specs) - len(failed)} of {len(specs)} runs complete in {time.monotonic() - started:.0f} s")
     return 1 if failed else 0
@@ -177,31 +197,8 @@ def run_trip_names(trips):
     return names
 
 
-def whole_number_from(least, note=''):
-    """An argparse type: a whole number >= ``least`` (one line from the parser otherwise)."""
-    def parse(text):
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"{value}: at least {least}{note}")
-        return value
-    return parse
-
-
-positive_int = whole_number_from(1)
-non_negative_int = whole_number_from(0, ' (0 = all)')
-
-
-def non_negative_seconds(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
-    if not value >= 0.0 or value == float('inf'):
-        raise argparse.ArgumentTypeError(f"{value}: expected seconds >= 0 (0 = whole trips)")
-    return value
+non_negative_int = whole_number(0, note=' (0 = all)')
+non_negative_seconds = real_number(least=0.0, unit='seconds', note=' (0 = whole trips)')
 
 
 def parse_disturbance(text, source='--disturbance'):

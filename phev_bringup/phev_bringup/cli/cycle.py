@@ -34,6 +34,7 @@ from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_ecms.equivalence import LawSettings
 from phev_plant_sim.plant import PlantConfig, simulate
 from phev_plant_sim.rule_controller import RuleController
+from phev_core.arguments import non_negative_float, real_number, soc_fraction
 
 CS_SOC_OFFSETS = (-0.02, 0.0, 0.02)
 
@@ -139,11 +140,11 @@ def build_parser():
     parser.add_argument('--mode', choices=('cd', 'cs', 'cs-lambda'), default='cd',
                         help="charge depleting, charge sustaining, or the vehicle's charge-sustaining lambda")
     parser.add_argument('--vehicle', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
-    parser.add_argument('--final-soc', type=float, default=0.30, help='x_f of the charge-sustaining runs')
-    parser.add_argument('--lambda0', type=float, default=LawSettings().lambda0,
+    parser.add_argument('--final-soc', type=soc_fraction, default=0.30, help='x_f of the charge-sustaining runs')
+    parser.add_argument('--lambda0', type=real_number(), default=LawSettings().lambda0,
                         help="CDCS's charge-sustaining lambda0, EUR per unit SoC (default: the vehicle's)")
-    parser.add_argument('--kp', type=float, default=600.0)
-    parser.add_argument('--ki', type=float, default=0.3)
+    parser.add_argument('--kp', type=non_negative_float, default=600.0)
+    parser.add_argument('--ki', type=non_negative_float, default=0.3)
     return parser
 
 

@@ -8,6 +8,7 @@ from phev_core.errors import InputError
 from phev_core.trip import PLAUSIBLE
 from phev_core.trip_bag import write_trip_bag
 from phev_core.trip_csv import ALTITUDE_UNITS, MOTIVES_LAYOUT, SPEED_UNITS, TIME_UNITS, CsvLayout, read_trip_csv
+from phev_core.arguments import positive_float
 
 IMPORTER_VERSION = '1'
 
@@ -43,11 +44,11 @@ def build_parser():
                         help='time zone of start times without an offset (default %(default)s, '
                              'China Standard Time of the MOTIVES logs)')
     checks = parser.add_argument_group('plausibility (the log is refused, naming what it found, beyond these)')
-    checks.add_argument('--max-gap', type=float, default=PLAUSIBLE.max_sample_interval_s, metavar='S',
+    checks.add_argument('--max-gap', type=positive_float, default=PLAUSIBLE.max_sample_interval_s, metavar='S',
                         help='longest interval between samples (default %(default)s s)')
-    checks.add_argument('--distance-tolerance', type=float, default=PLAUSIBLE.distance_tolerance, metavar='FRACTION',
+    checks.add_argument('--distance-tolerance', type=positive_float, default=PLAUSIBLE.distance_tolerance, metavar='FRACTION',
                         help='speed-integrated vs GPS distance (default %(default)s)')
-    checks.add_argument('--max-duration', type=float, default=PLAUSIBLE.max_duration_s / 3600.0, metavar='H',
+    checks.add_argument('--max-duration', type=positive_float, default=PLAUSIBLE.max_duration_s / 3600.0, metavar='H',
                         help='longest trip (default %(default)s h)')
     checks.add_argument('--no-plausibility-check', action='store_true',
                         help='import a log that fails these checks anyway')

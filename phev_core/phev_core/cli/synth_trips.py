@@ -14,6 +14,7 @@ from phev_core.output import ReplacedOutput
 from phev_core.synthetic import GENERATOR_VERSION, comparison_table, load_route_description, real_trips, \
     synthetic_trip
 from phev_core.trip_bag import write_trip_bag
+from phev_core.arguments import positive_int, soc_fraction, whole_number
 
 
 def default_route():
@@ -24,12 +25,12 @@ def default_route():
 def build_parser():
     parser = argparse.ArgumentParser(prog='synth_trips', description=__doc__.replace('\n', ' '))
     parser.add_argument('--route', help='route description YAML (default: the Gothenburg commute of phev_core)')
-    parser.add_argument('--seed', type=int, default=2026, help='generator seed (default %(default)s)')
-    parser.add_argument('--trips', type=int, default=10, help='number of trips (default %(default)s)')
+    parser.add_argument('--seed', type=whole_number(0), default=2026, help='generator seed (default %(default)s)')
+    parser.add_argument('--trips', type=positive_int, default=10, help='number of trips (default %(default)s)')
     parser.add_argument('--out', required=True, help='route folder to create (trip bags + scenario.yaml)')
     parser.add_argument('--force', action='store_true', help='replace an existing folder')
-    parser.add_argument('--initial-soc', type=float, default=0.85, help='scenario x0 (default: the paper\'s 0.85)')
-    parser.add_argument('--final-soc', type=float, default=0.30, help='scenario x_f (default %(default)s)')
+    parser.add_argument('--initial-soc', type=soc_fraction, default=0.85, help='scenario x0 (default: the paper\'s 0.85)')
+    parser.add_argument('--final-soc', type=soc_fraction, default=0.30, help='scenario x_f (default %(default)s)')
     parser.add_argument('--compare', default='bags', help='folder of real trip bags to compare with (default bags)')
     return parser
 

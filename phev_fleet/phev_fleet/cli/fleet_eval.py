@@ -11,8 +11,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from phev_core.errors import one_line_errors
 from phev_fleet import store
 from phev_fleet.ray_support import add_ray_arguments, longest_first, run_on_ray
+from phev_core.arguments import positive_int
 
 RUN_FIELDS = ('commuter_id', 'trip', 'strategy', 'fuel_kg', 'final_soc', 'ah_throughput', 'fuel_at_xf_kg',
               'misses_target', 'seconds', 'lambda_star')
@@ -25,7 +27,7 @@ STATUS_FIELDS = ('commuter_id', 'status', 'reason', 'task_seconds')
 def build_parser():
     parser = argparse.ArgumentParser(prog='fleet_eval', description=__doc__.split('\n\n')[0].replace('\n', ' '))
     parser.add_argument('--fleet', required=True, help='fleet folder (fleet_synth, then fleet_plan)')
-    parser.add_argument('--trips', type=int, default=None, help='validation trips per commuter (default: all)')
+    parser.add_argument('--trips', type=positive_int, default=None, help='validation trips per commuter (default: all)')
     parser.add_argument('--no-bound', action='store_true', help='skip the hindsight bound')
     add_ray_arguments(parser)
     return parser
@@ -37,6 +39,7 @@ def evaluate(item):
     return dict(item['row'], runs=runs, summary=summary)
 
 
+@one_line_errors('fleet_eval')
 def main(argv=None):
     from phev_fleet.evaluation import plan_paths_of
 

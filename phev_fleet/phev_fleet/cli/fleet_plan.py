@@ -8,6 +8,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from phev_core.errors import one_line_errors
 from phev_fleet import store
 from phev_fleet.ray_support import add_ray_arguments, longest_first, run_on_ray
 
@@ -72,6 +73,7 @@ def plan_items(fleet, keys, manifest=None):
                          lambda item: item['distance_km'])
 
 
+@one_line_errors('fleet_plan')
 def main(argv=None):
     from phev_bringup.strategies import parse_plan_keys
     from phev_core.errors import InputError

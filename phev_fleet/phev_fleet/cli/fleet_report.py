@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE
+from phev_core.errors import one_line_errors
 from phev_fleet import store
 from phev_fleet.evaluation import ORACLE, STRATEGIES
 
@@ -96,6 +97,7 @@ def plot(rows, strategies, out):
     return figures
 
 
+@one_line_errors('fleet_report')
 def main(argv=None):
     args = build_parser().parse_args(argv)
     fleet = Path(args.fleet)

@@ -8,24 +8,30 @@ import argparse
 import sys
 from pathlib import Path
 
+from phev_core.errors import one_line_errors
 from phev_fleet import store
 from phev_fleet.ray_support import add_ray_arguments, run_on_ray
+from phev_core.arguments import soc_fraction, whole_number
 
 TRIPS = 10
+# ids are c + 6 digits (phev_planner.plan_store shards them): a bound on --commuters before
+# any work, instead of minutes of silent memory growth on a typo
+MAX_COMMUTERS = 1_000_000
 MANIFEST_FIELDS = ('commuter_id', 'status', 'reason', 'seed', 'distance_km', 'route_type', 'hilliness', 'band',
                    'trips', 'synthetic', 'generator_version', 'scenario', 'task_seconds')
 
 
 def build_parser():
     parser = argparse.ArgumentParser(prog='fleet_synth', description=__doc__.split('\n\n')[0].replace('\n', ' '))
-    parser.add_argument('--commuters', type=int, required=True, help='number of commuters')
-    parser.add_argument('--seed', type=int, default=2026, help='fleet seed (default %(default)s)')
+    parser.add_argument('--commuters', required=True, help='number of commuters',
+                        type=whole_number(1, MAX_COMMUTERS, note=f' (commuter ids c000000..c{MAX_COMMUTERS - 1:06d})'))
+    parser.add_argument('--seed', type=whole_number(0), default=2026, help='fleet seed (default %(default)s)')
     parser.add_argument('--out', required=True, help='fleet folder (created; reused by a rerun)')
-    parser.add_argument('--initial-soc', type=float, default=0.85, help='x0 of every commuter (default %(default)s)')
-    parser.add_argument('--final-soc', type=float, default=0.30, help='x_f of every commuter (default %(default)s)')
+    parser.add_argument('--initial-soc', type=soc_fraction, default=0.85, help='x0 of every commuter (default %(default)s)')
+    parser.add_argument('--final-soc', type=soc_fraction, default=0.30, help='x_f of every commuter (default %(default)s)')
     parser.add_argument('--compare', default='bags', help='folder of real trip bags whose driving statistics '
                         'are printed beside a sample of the fleet\'s, by road class (default %(default)s)')
-    parser.add_argument('--compare-commuters', type=int, default=20,
+    parser.add_argument('--compare-commuters', type=whole_number(0), default=20,
                         help='commuters in that sample (default %(default)s; 0: no comparison)')
     add_ray_arguments(parser)
     return parser
@@ -72,22 +78,15 @@ def synthesise(item):
     return row
 
 
-# ids are c + 6 digits (phev_planner.plan_store shards them): a bound on --commuters before
-# any work, instead of minutes of silent memory growth on a typo
-MAX_COMMUTERS = 1_000_000
-
-
+@one_line_errors('fleet_synth')
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    if not 1 <= args.commuters <= MAX_COMMUTERS:
-        print(f"fleet_synth: error: --commuters = {args.commuters}: expected 1 to {MAX_COMMUTERS} (commuter ids "
-              f"c000000..c{MAX_COMMUTERS - 1:06d})", file=sys.stderr)
-        return 2
     if not 0.0 < args.final_soc < args.initial_soc < 1.0:
         print(f"fleet_synth: error: --final-soc {args.final_soc} / --initial-soc {args.initial_soc}: expected "
               "0 < x_f < x0 < 1", file=sys.stderr)
         return 2
     fleet = Path(args.out)
+    check_same_fleet(fleet, args)
     fleet.mkdir(parents=True, exist_ok=True)
     items = [dict(seed=args.seed, index=index, initial_soc=args.initial_soc, final_soc=args.final_soc,
                   folder=str(store.commuter_dir(fleet, f'c{index:06d}')), fleet=str(fleet),
@@ -103,6 +102,29 @@ def main(argv=None):
         print_comparison(fleet, [row for row in rows if row['status'] == 'ok'][:args.compare_commuters],
                          Path(args.compare))
     return 1 if failed else 0
+
+
+def check_same_fleet(fleet, args):
+    """A rerun into an existing fleet completes it; with another seed or SoC window it would
+    mix two fleets (a manifest of one over the trip bags of the other): refused."""
+    from phev_core.errors import InputError
+    from phev_core.scenario import load_scenario
+
+    manifest = fleet / store.MANIFEST
+    rows = store.read_table(manifest)
+    seeds = sorted({row['seed'] for row in rows if row.get('seed') is not None})
+    if seeds and seeds != [args.seed]:
+        raise InputError(manifest, 'seed', seeds[0] if len(seeds) == 1 else seeds,
+                         f"the fleet in {fleet} was made with another seed than --seed {args.seed}; choose another "
+                         "--out, or delete the fleet folder to make it anew")
+    made = next((row for row in rows if row.get('status') == 'ok' and row.get('scenario')), None)
+    if made is not None:
+        scenario = load_scenario(fleet / made['scenario'])
+        if (scenario.initial_soc, scenario.final_soc) != (args.initial_soc, args.final_soc):
+            raise InputError(fleet / made['scenario'], 'initial_soc, final_soc',
+                             (scenario.initial_soc, scenario.final_soc),
+                             f"the fleet in {fleet} was made for another SoC window than --initial-soc "
+                             f"{args.initial_soc} --final-soc {args.final_soc}; choose another --out")
 
 
 def print_comparison(fleet, rows, compare_dir):

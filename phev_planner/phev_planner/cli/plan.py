@@ -13,6 +13,7 @@ from phev_core.scenario import check_soc_window, load_scenario
 from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_planner.methods import compute_plan, parse_methods
 from phev_planner.scenario_route import fit_scenario_route
+from phev_core.arguments import positive_float, whole_number
 
 
 def build_parser():
@@ -24,8 +25,8 @@ def build_parser():
     parser.add_argument('--out', required=True, help='output directory (one plan bag per method)')
     parser.add_argument('--force', action='store_true', help='replace existing plan bags')
     parser.add_argument('--vehicle', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
-    parser.add_argument('--segment-m', type=float, default=100.0, help='route segment length (default %(default)s m)')
-    parser.add_argument('--soc-points', type=int, default=400, help='DP SoC grid points M (default %(default)s)')
+    parser.add_argument('--segment-m', type=positive_float, default=100.0, help='route segment length (default %(default)s m)')
+    parser.add_argument('--soc-points', type=whole_number(2), default=400, help='DP SoC grid points M (default %(default)s)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     return parser
 
