@@ -248,7 +248,15 @@ def test_launch_file_describes_the_nodes_with_the_scenario_soc():
     nodes = module.nodes(context)
     assert sorted(n.node_executable for n in nodes) == ['ecms_node', 'planner_node', 'plant_node', 'recorder']
     plant = next(n for n in nodes if n.node_executable == 'plant_node')
-    assert {'initial_soc': 0.40}.items() <= plant._Node__parameters[1].items()
+    # launch_ros keeps a node's parameters normalised (keys and values as substitutions);
+    # evaluated in the context they are the plain values the node gets
+    from launch_ros.utilities import evaluate_parameters
+
+    evaluated = {}
+    for item in evaluate_parameters(context, plant._Node__parameters):
+        if isinstance(item, dict):
+            evaluated.update(item)
+    assert evaluated['initial_soc'] == pytest.approx(0.40)
 
 
 def test_disturbance_experiment_replans_after_the_jam(tmp_path):

@@ -230,13 +230,16 @@ class PlantNode(Node):
         steps = max(1, self.plant.k)
         if self.unanswered_steps <= MAX_UNANSWERED_SHARE * steps:
             return None
-        others = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                         for i in self.get_publishers_info_by_topic(self.command_topic)})
+        def publishers(topic):           # one per endpoint: two nodes of one name show twice
+            return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                          for i in self.get_publishers_info_by_topic(topic))
+        plants = publishers(self.state_topic)
         return (f"{self.unanswered_steps} of {steps} steps had a stale or no command "
                 f"({self.stale_commands} stale commands, {self.timeouts} timeouts; at most "
                 f"{MAX_UNANSWERED_SHARE:.0%} are tolerated): the run is not the controller's. Publishers on "
-                f"{self.command_topic}: {', '.join(others) or 'none'}; another controller or plant on ROS domain "
-                f"{self.context.get_domain_id()}?")
+                f"{self.command_topic}: {', '.join(publishers(self.command_topic)) or 'none'}"
+                + (f"; on {self.state_topic}: {', '.join(plants)}" if len(plants) > 1 else '')
+                + f"; another controller or plant on ROS domain {self.context.get_domain_id()}?")
 
     # --- lockstep -------------------------------------------------------------------
     def on_command(self, msg):
