@@ -39,7 +39,7 @@ def merged(runs):
 
 
 def markdown(rows, header, repeat):
-    lines = [f"# Benchmarks", '',
+    lines = ["# Benchmarks", '',
              f"Written by `make bench` (`python bench/all.py --repeat {repeat}`); do not edit by hand. "
              f"{header}", '',
              '| figure | value | budget | baseline (same run) |', '|---|---|---|---|']

@@ -250,10 +250,9 @@ def test_launch_file_describes_the_nodes_with_the_scenario_soc():
     plant = next(n for n in nodes if n.node_executable == 'plant_node')
     # launch_ros keeps a node's parameters normalised (keys and values as substitutions);
     # evaluated in the context they are the plain values the node gets
-    from launch_ros.utilities import evaluate_parameters
-
+    utilities = pytest.importorskip('launch_ros.utilities')
     evaluated = {}
-    for item in evaluate_parameters(context, plant._Node__parameters):
+    for item in utilities.evaluate_parameters(context, plant._Node__parameters):
         if isinstance(item, dict):
             evaluated.update(item)
     assert evaluated['initial_soc'] == pytest.approx(0.40)

@@ -41,7 +41,6 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
         f"(speed fit RMS {fit.speed_rms:.2f} m/s)")
     calibrated = set(methods) if calibrate is True else set(calibrate or ())
     settings = CalibrationSettings.from_config() if calibrated else None
-    keys = {plan_key(method, controller): (method, controller) for method in methods for controller in CONTROLLERS}
     common = {'route_id': scenario.route_id, 'initial_soc': scenario.initial_soc, 'final_soc': scenario.final_soc,
               'training': [bag_fingerprint(bag) for bag in scenario.training], 'per_trip_fit': per_trip,
               'vehicle': fingerprint(vehicle_data)} if cache.enabled else {}

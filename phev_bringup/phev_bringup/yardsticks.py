@@ -90,8 +90,9 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     try:
         bound = plant_bound(model, trip, initial_soc, final_soc, config)
     except (ValueError, InputError) as error:
-        write_atomically(Path(out_path).with_suffix('.error'), lambda path: path.write_text(str(error) + '\n'))
-        return None, str(error), oracle, None
+        reason = str(error)
+        write_atomically(Path(out_path).with_suffix('.error'), lambda path: path.write_text(reason + '\n'))
+        return None, reason, oracle, None
     bound = replace(bound, trip=name)
     write_atomically(out_path, bound.save)
     replay = replay_bound(model.vehicle, trip, bound, config)

@@ -123,7 +123,7 @@ def code_fingerprint():
         for package in COMPUTING_PACKAGES:
             spec = importlib.util.find_spec(package)
             for location in spec.submodule_search_locations or ():
-                parts[f'{package}:module'] = files_fingerprint(location, skip=('cli', 'report.py', 'recorder.py'))
+                parts[f'{package}:module'] = files_fingerprint(location, skip=('cli', 'report', 'recorder.py'))
             config = _share_config(package)
             if config is not None:
                 parts[f'{package}:config'] = files_fingerprint(config)
