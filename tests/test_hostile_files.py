@@ -386,6 +386,30 @@ def trip_route(tmp_path, edit_metadata=None, garble=None):
     return route, bag
 
 
+@pytest.mark.parametrize('extra', [b'7' * 5000, b'[' * 5000 + b']' * 5000])
+def test_a_trip_bag_metadata_with_a_huge_number_or_deep_nesting_is_named(tmp_path, extra):
+    """metadata.yaml with a 5000-digit integer (past Python's digit limit) or lists 5000 deep:
+    one line naming the file, never a traceback."""
+    route, bag = trip_route(tmp_path)
+    with open(bag / 'metadata.yaml', 'ab') as stream:
+        stream.write(b'extra: ' + extra + b'\n')
+    result = subprocess.run([executable('phev_core', 'trip_summary'), str(route)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode != 0 and 'Traceback' not in result.stderr, result.stderr[-3000:]
+    lines = [line for line in result.stderr.splitlines() if 'error' in line]
+    assert len(lines) == 1 and f"{bag / 'metadata.yaml'}: file" in lines[0], result.stderr
+    assert 'not a readable rosbag2 metadata file' in lines[0]
+
+
+def test_commute_out_dot_is_refused_in_one_line(tmp_path):
+    """--out . (or a folder holding the current one): a run never replaces where it stands."""
+    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'),
+                             '--out', '.', '--force'], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-2000:]
+    assert f"{tmp_path}: output = '{tmp_path}': is the current folder or holds it" in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 def set_custom(value):
     return lambda info: info.__setitem__('custom_data', value)
 
