@@ -70,3 +70,26 @@ def test_a_share_that_misses_by_less_than_a_point_says_by_how_much():
     assert share_verdict(79.6, 80) == '79.6 % (MISSED by 0.4 points)'       # not '80 % (MISSED by 0 points)'
     assert share_verdict(84.2, 80) == '84 % (met)' and share_verdict(80.0, 80) == '80 % (met)'
     assert share_verdict(float('nan'), 80) == '-'
+
+
+def test_the_results_page_sets_the_paper_s_table_3_beside_ours():
+    """tools/results.py's Table 3 rows: ours from the report's table, the paper's as published
+    (Table 3: SoC-ref detailed 209 Ah, 5.45 kg; CDCS 241 Ah, 5.85 kg), each change against
+    CDCS by hand: (5.45 - 5.85) / 5.85 = -6.8 %, (209 - 241) / 241 = -13.3 %; ours
+    (2.79 - 3.00) / 3.00 = -7.0 %, (135 - 150) / 150 = -10.0 %."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location('results_tool', Path(__file__).resolve().parents[1] / 'tools' /
+                                                  'results.py')
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    row = {'fuel_kg': 2.80, 'fuel_corrected_kg': 2.79, 'ah_throughput': 135.0, 'final_soc': 0.301, 'c_rate': 1.40}
+    cdcs = {'fuel_kg': 3.01, 'fuel_corrected_kg': 3.00, 'ah_throughput': 150.0, 'final_soc': 0.300, 'c_rate': 1.55}
+    lines = tool.table3_lines({'soc_ref_detailed_cal': row, 'cdcs': cdcs}, 4)
+    detailed = next(line for line in lines if line.startswith('| SoC-ref detailed, calibrated |'))
+    assert detailed == ('| SoC-ref detailed, calibrated | 135 / 209 | 2.80 / 5.45 | 0.301 / 0.295 | 1.40 / 1.49 '
+                        '| -7.0 % / -6.8 % | -10.0 % / -13.3 % |')
+    assert any(line.startswith('| CDCS | 150 / 241 | 3.01 / 5.85 |') for line in lines)
+    assert not any(line.startswith('| SoC-ref simplified') for line in lines)       # rows only where ours ran
+    assert tool.table3_lines({'soc_ref_detailed': row}, 4) == []                     # no CDCS, no table

@@ -22,6 +22,19 @@ ROWS = ('soc_ref_detailed', 'soc_ref_detailed_cal', 'soc_ref_simplified_cal', 'c
         'soc_ref_detailed_preview', 'cdcs', 'constant_lambda_oracle', 'hindsight_bound_replay', 'hindsight_bound')
 
 
+# The paper's Table 3 (all 5 commuter trips of its Gothenburg route, Autonomie): total Ah
+# throughput, total fuel kg, mean final SoC, mean C-rate. Our default scenario is a
+# synthetic stand-in for that route (bags/gothenburg_commute), so the absolute figures
+# differ by design; the changes against CDCS are what the paper claims.
+PAPER_TABLE3 = {'soc_ref_detailed': (209, 5.45, 0.295, 1.49), 'soc_ref_simplified': (210, 5.43, 0.291, 1.49),
+                'cost_to_go': (211, 5.41, 0.287, 1.50), 'cdcs': (241, 5.85, 0.296, 1.71)}
+# our calibrated laws beside the paper's row of the same law (the paper has no calibration)
+TABLE3_ROWS = (('soc_ref_detailed', 'soc_ref_detailed'), ('soc_ref_simplified', 'soc_ref_simplified'),
+               ('cost_to_go', 'cost_to_go'), ('soc_ref_detailed_cal', 'soc_ref_detailed'),
+               ('soc_ref_simplified_cal', 'soc_ref_simplified'), ('cost_to_go_cal', 'cost_to_go'), ('cdcs', 'cdcs'))
+TABLE3_ROUTE = 'gothenburg_commute'
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog='results', description=__doc__.split('\n\n')[0].replace('\n', ' '))
     parser.add_argument('--out-root', default=str(ROOT / 'out'), help='folder holding one commute output per route')
@@ -43,8 +56,39 @@ def cell(value, unit='%', digits=1):
         else f"{round(value):.0f} %"
 
 
+def table3_lines(table, trips):
+    """The paper's Table 3 beside ours (the default scenario's report table: the paper's laws,
+    uncalibrated, and CDCS), each with its change against CDCS."""
+    from phev_bringup.report import STRATEGY_LABELS, change
+
+    if 'cdcs' not in table:
+        return []
+    lines = ['## The paper\'s Table 3 against ours', '',
+             f"Ours: {TABLE3_ROUTE}, the {trips} validation trips of the table (SYNTHETIC trips on a stand-in for the "
+             "paper's route; the paper: its 5 logged trips in Autonomie). Fuel in kg as burnt (the paper's column); "
+             "the change of fuel against CDCS is ours at x_f (charge-balanced), the paper's as burnt (its final SoCs "
+             "are within 0.009 of each other). A calibrated row stands beside the paper's row of the same law (the "
+             "paper's laws are not calibrated).", '',
+             '| strategy | Ah (ours / paper) | fuel kg (ours / paper) | final SoC (ours / paper) | C-rate (ours / paper) '
+             '| fuel vs CDCS (ours / paper) | Ah vs CDCS (ours / paper) |', '|---|---|---|---|---|---|---|']
+    cdcs, paper_cdcs = table['cdcs'], PAPER_TABLE3['cdcs']
+    for strategy, papers in TABLE3_ROWS:
+        paper = PAPER_TABLE3[papers]
+        if strategy not in table:
+            continue
+        row = table[strategy]
+        ours_fuel = change(row['fuel_corrected_kg'], cdcs['fuel_corrected_kg'])
+        ours_ah = change(row['ah_throughput'], cdcs['ah_throughput'])
+        lines.append(f"| {STRATEGY_LABELS[strategy]} | {row['ah_throughput']:.0f} / {paper[0]} "
+                     f"| {row['fuel_kg']:.2f} / {paper[1]:.2f} | {row['final_soc']:.3f} / {paper[2]:.3f} "
+                     f"| {row['c_rate']:.2f} / {paper[3]:.2f} | {cell(ours_fuel)} / {cell(change(paper[1], paper_cdcs[1]))} "
+                     f"| {cell(ours_ah)} / {cell(change(paper[0], paper_cdcs[0]))} |")
+    return lines + ['']
+
+
 def route_rows(out_dir):
-    """(route, trips in the table, {strategy: (fuel at x_f vs CDCS %, oracle share %, bound share %)}, synthetic)."""
+    """(route, trips in the table, total trips, {strategy: (fuel at x_f vs CDCS %, oracle share %,
+    bound share %)}, synthetic, the report's table)."""
     from phev_bringup.report import change, read_manifest, report
 
     _, runs, table = report(out_dir)
@@ -56,7 +100,8 @@ def route_rows(out_dir):
         rows[strategy] = (saving, row['oracle_share_fuel'], row['bound_share_fuel'])
     trips = sorted({r.trip for r in runs})
     in_table = table['cdcs']['runs'] if cdcs else 0
-    return (manifest[0] if manifest else Path(out_dir).name), in_table, len(trips), rows, bool(manifest and manifest[2])
+    return ((manifest[0] if manifest else Path(out_dir).name), in_table, len(trips), rows, bool(manifest and manifest[2]),
+            table)
 
 
 def main(argv=None):
@@ -91,13 +136,16 @@ def main(argv=None):
              "constant-lambda oracle's and of the hindsight bound's fuel saving, over the trips every strategy "
              "completed within 0.005 of x_f (like for like; the report lists the trips left out and why). Plans are "
              "computed and calibrated on each route's training trips only; these are its validation trips.", '']
+    for route, trips, _, _, _, table in results:
+        if route == TABLE3_ROUTE:
+            lines += table3_lines(table, trips)
     lines += ['## Fuel at x_f against CDCS', '',
               '| strategy | ' + ' | '.join(f"{route}{' (SYNTHETIC)' if synthetic else ''}, {n} of {total} trips"
-                                          for route, n, total, _, synthetic in results) + ' |',
+                                          for route, n, total, _, synthetic, _ in results) + ' |',
               '|---|' + '---|' * len(results)]
     for strategy in ROWS:
         lines.append(f"| {STRATEGY_LABELS[strategy]} | " + ' | '.join(
-            cell(rows[strategy][0]) if strategy in rows else '-' for _, _, _, rows, _ in results) + ' |')
+            cell(rows[strategy][0]) if strategy in rows else '-' for _, _, _, rows, _, _ in results) + ' |')
     for title, index in (("Share of the constant-lambda oracle's saving", 1), ("Share of the hindsight bound's saving",
                                                                                2)):
         lines += ['', f'## {title}', '',
@@ -107,7 +155,7 @@ def main(argv=None):
                 continue
             lines.append(f"| {STRATEGY_LABELS[strategy]} | " + ' | '.join(
                 cell(rows[strategy][index], unit='share') if strategy in rows else '-'
-                for _, _, _, rows, _ in results) + ' |')
+                for _, _, _, rows, _, _ in results) + ' |')
     lines += ['', "Why the ECMS with a preview (`soc_ref_detailed_preview`): docs/decomposition.md measures what each "
               "freedom of the bound is worth; the engine decision's foresight is most of the gap.", '']
     output = Path(args.output)
