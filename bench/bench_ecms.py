@@ -32,6 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from table import bench_main  # noqa: E402
+from phev_core.processes import die_with_parent  # noqa: E402
 
 
 def recorded_states(model, seconds):
@@ -248,7 +249,7 @@ def two_process_round_trip(domain=232, rounds=5000):
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     script = str(Path(__file__).resolve().parent / 'pingpong.py')
     pong = subprocess.Popen([sys.executable, script, 'pong'], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                            stderr=subprocess.DEVNULL, preexec_fn=die_with_parent)
     try:
         out = subprocess.run([sys.executable, script, 'ping', str(rounds)], env=env, capture_output=True, text=True,
                              timeout=300, check=True).stdout
@@ -275,7 +276,8 @@ def separate_processes(duration_s, domain=231, mode='lockstep', busy=False, ecms
         env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
         arguments = [item for parameter in parameters for item in ('-p', parameter)]
         return subprocess.Popen([str(Path(get_package_prefix(package)) / 'lib' / package / name), '--ros-args',
-                                 *arguments], env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                 *arguments], env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                preexec_fn=die_with_parent)
 
     out = Path(tempfile.mkdtemp()) / 'bench_run'
     sim_time = f"use_sim_time:={'true' if mode == 'lockstep' else 'false'}"
@@ -284,7 +286,7 @@ def separate_processes(duration_s, domain=231, mode='lockstep', busy=False, ecms
                        sim_time),
                  start('phev_ecms', 'ecms_node', sim_time, 'command_subscribers:=2', *ecms_parameters)]
     if busy:
-        processes.append(subprocess.Popen([sys.executable, '-c', 'while True: pass']))
+        processes.append(subprocess.Popen([sys.executable, '-c', 'while True: pass'], preexec_fn=die_with_parent))
     plant = start('phev_plant_sim', 'plant_node', f"trip_bag:={ROOT / 'bags' / 'hilly_cd' / 'trip_024'}",
                   'initial_soc:=0.4', f'max_duration_s:={float(duration_s)}', 'state_subscribers:=2', f'mode:={mode}')
     try:
