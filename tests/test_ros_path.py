@@ -488,7 +488,9 @@ def test_a_stopped_or_killed_runner_leaves_closed_bags_and_no_orphans(tmp_path, 
     workers = worker_pids(process.pid)
     assert workers
     os.kill(process.pid, signum)                       # to the runner only, not its process group
-    process.communicate(timeout=60)
+    output, _ = process.communicate(timeout=60)
+    if signum == signal.SIGTERM:                       # said and exited as SIGTERM, not as a Ctrl-C
+        assert process.returncode == 143 and 'commute: stopped by SIGTERM' in output, output[-3000:]
     deadline = time.monotonic() + 30
     while any(os.path.exists(f'/proc/{pid}') for pid in workers) and time.monotonic() < deadline:
         time.sleep(0.1)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from phev_bringup.run_spec import jam_custom_data, node_defaults, run_custom_data, shared_parameters
 from phev_bringup.strategies import RUN_STRATEGIES
-from phev_core.processes import die_with_parent
+from phev_core.processes import TerminatedAsInterrupt, die_with_parent
 
 
 DOMAIN_RANGE = range(30, 100)
@@ -136,8 +136,9 @@ def _run_one(spec, progress, stop):
         plant.run_to_end(executor, stop=stop)
         if not plant.done:
             raise RuntimeError(f"interrupted at step {plant.plant.k} of {steps}; the bag is closed up to there")
-        if plant.failure():
-            raise RuntimeError(plant.failure())
+        failure = plant.failure()
+        if failure:
+            raise RuntimeError(failure)
         recorder.bag.custom_data[LEDGER_KEY] = ledger_text(plant.plant.ledger)     # as the library engine
         for _ in range(50):                     # let the recorder take the last messages
             executor.spin_once(timeout_sec=0.01)
@@ -204,27 +205,23 @@ def run_all(specs, jobs=2, log=print, domain_base=None):
     queue = context.Queue()
     pending, running, outcome, slots = list(specs), {}, {}, {}
 
-    def interrupted(signum, frame):
-        raise KeyboardInterrupt
-    previous = signal.signal(signal.SIGTERM, interrupted)
-    try:
-        _run_queue(pending, running, outcome, slots, jobs, domain_base, context, queue, log)
-    except KeyboardInterrupt:
-        # SIGINT or SIGTERM: every running worker closes its bag (its StopSignals take the SIGTERM)
-        log(f"interrupted: stopping {len(running)} running run(s); their bags are closed where they stopped")
-        for process in running.values():
-            if process.is_alive():
-                os.kill(process.pid, signal.SIGTERM)
-        for name, process in running.items():
-            process.join(timeout=20.0)
-            if process.is_alive():
-                process.kill()
-            outcome[name] = 'interrupted'
-        for spec in pending:
-            outcome[spec.name] = 'not started (interrupted)'
-        raise
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with TerminatedAsInterrupt():
+        try:
+            _run_queue(pending, running, outcome, slots, jobs, domain_base, context, queue, log)
+        except KeyboardInterrupt:
+            # SIGINT or SIGTERM: every running worker closes its bag (its StopSignals take the SIGTERM)
+            log(f"interrupted: stopping {len(running)} running run(s); their bags are closed where they stopped")
+            for process in running.values():
+                if process.is_alive():
+                    os.kill(process.pid, signal.SIGTERM)
+            for name, process in running.items():
+                process.join(timeout=20.0)
+                if process.is_alive():
+                    process.kill()
+                outcome[name] = 'interrupted'
+            for spec in pending:
+                outcome[spec.name] = 'not started (interrupted)'
+            raise
     return outcome
 
 

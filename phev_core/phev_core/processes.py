@@ -26,13 +26,20 @@ def worker_initializer():
 class TerminatedAsInterrupt:
     """``with TerminatedAsInterrupt() as stop:`` SIGTERM raises KeyboardInterrupt like Ctrl-C
     does (a command's clean-up then runs for both); ``stop.signum`` says which signal it was
-    and ``stop.exit_code`` is the shell's 128 + signal number."""
+    and ``stop.exit_code`` is the shell's 128 + signal number. Nested (a command's and its
+    engine's), the signal is noted on every enclosing one too."""
 
     def __init__(self):
         self.signum, self.previous = signal.SIGINT, None
 
-    def _raise(self, signum, frame):
+    def _note(self, signum):
         self.signum = signum
+        outer = getattr(self.previous, '__self__', None)
+        if isinstance(outer, TerminatedAsInterrupt):
+            outer._note(signum)
+
+    def _raise(self, signum, frame):
+        self._note(signum)
         raise KeyboardInterrupt
 
     def __enter__(self):
