@@ -56,11 +56,11 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
             variant = ecms_variant_settings(controller) if key in calibrated else None
             entry_key = cache.key(PLAN_KIND, {**common, 'method': method, 'controller': controller,
                                               'calibration': settings if key in calibrated else None,
-                                              'variant': variant}) if cache.enabled else None
+                                              'variant': variant})
             files = {key: plans_dir / key}
             if key in calibrated:
                 files[f"{key}_calibration.csv"] = plans_dir / f"{key}_calibration.csv"
-            hit = cache.lookup(PLAN_KIND, entry_key) if cache.enabled else None
+            hit = cache.lookup(PLAN_KIND, entry_key)
             if hit:
                 folder, entry = hit
                 cache.restore(folder, {name: path.relative_to(plans_dir) for name, path in files.items()}, plans_dir)
@@ -97,7 +97,6 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
                 write_calibration_scores(plans_dir / f"{key}_calibration.csv", trials)
             result.stamp_ns = time.time_ns()
             paths[key] = result.save(plans_dir / key)
-            if cache.enabled:
-                cache.store(PLAN_KIND, entry_key, files, description={'plan': key, 'route_id': scenario.route_id},
-                            log_lines=lines)
+            cache.store(PLAN_KIND, entry_key, files, description={'plan': key, 'route_id': scenario.route_id},
+                        log_lines=lines)
     return scenario, paths

@@ -152,14 +152,14 @@ class Yardsticks:
         keys = {trip: self.cache.key(YARDSTICK_KIND, {
             'trip': bag_fingerprint(trip), 'name': Path(trip).name, 'initial_soc': scenario.initial_soc,
             'final_soc': scenario.final_soc, 'vehicle': vehicle_data, 'max_duration_s': float(max_duration_s)})
-            for trip in trips} if self.cache.enabled else {}
-        hits = {trip: self.cache.lookup(YARDSTICK_KIND, keys[trip]) for trip in keys}
-        missing = [trip for trip in trips if not hits.get(trip)]
+            for trip in trips} if self.cache.enabled else dict.fromkeys(trips)
+        hits = {trip: self.cache.lookup(YARDSTICK_KIND, keys[trip]) for trip in trips}
+        missing = [trip for trip in trips if not hits[trip]]
         log(f"hindsight bounds and constant-lambda oracles: {len(trips)} trips"
             + (f", {len(trips) - len(missing)} from the cache" if len(missing) < len(trips) else '')
             + (f", {jobs} at a time" if missing else ''))
         for trip in trips:
-            if hits.get(trip):
+            if hits[trip]:
                 entry_folder, entry = hits[trip]
                 self.cache.restore(entry_folder, {name: name for name in entry['files'] if name != ENTRY_FILE},
                                    self.out_dir)
@@ -175,8 +175,7 @@ class Yardsticks:
         for trip in missing:
             future = self.pool.submit(_bound_job, str(trip), scenario.initial_soc, scenario.final_soc, vehicle,
                                       max_duration_s, str(folder / f"{Path(trip).name}.json"), threads)
-            future.add_done_callback(lambda done, name=Path(trip).name, key=keys.get(trip): self._finished(name, done,
-                                                                                                           key))
+            future.add_done_callback(lambda done, name=Path(trip).name, key=keys[trip]: self._finished(name, done, key))
             self.futures.append(future)
 
     def _finished(self, name, future, key):
@@ -199,10 +198,9 @@ class Yardsticks:
             for line in lines:
                 self.log(line)
             self.log(f"  {self.done} of {self.total} yardsticks, {time.monotonic() - self.started:.0f} s")
-        if key is not None:
-            files = {relative: self.out_dir / relative for relative in yardstick_files(name)
-                     if (self.out_dir / relative).exists()}
-            self.cache.store(YARDSTICK_KIND, key, files, description={'trip': name}, log_lines=lines)
+        files = {relative: self.out_dir / relative for relative in yardstick_files(name)
+                 if (self.out_dir / relative).exists()}
+        self.cache.store(YARDSTICK_KIND, key, files, description={'trip': name}, log_lines=lines)
 
     def wait(self):
         """Block until every trip's yardsticks are written; a worker's error is raised here."""

@@ -163,14 +163,17 @@ class Cache:
         return self.root is not None
 
     def key(self, kind, inputs):
-        """The entry key of a ``kind`` computed from ``inputs`` by the current code."""
+        """The entry key of a ``kind`` computed from ``inputs`` by the current code (None with
+        no cache: ``lookup`` and ``store`` then do nothing)."""
+        if not self.enabled:
+            return None
         return fingerprint({'kind': kind, 'code': code_fingerprint(), 'inputs': inputs})
 
     def lookup(self, kind, key):
         """The entry folder of ``key`` and its entry.json as a dict, or None (counted as a
         miss). An entry that is unreadable or whose files do not match is removed with one
         warning line."""
-        if not self.enabled:
+        if not self.enabled or key is None:
             return None
         folder = self.root / kind / key
         if not folder.is_dir():
@@ -197,7 +200,7 @@ class Cache:
         copied whole) as the entry ``key``; returns its folder, or None when the cache is
         off or cannot be written (one warning line: the result stands, only its reuse is
         lost). A concurrent store of the same key keeps the first complete one."""
-        if not self.enabled:
+        if not self.enabled or key is None:
             return None
         final = self.root / kind / key
         temporary = self.root / kind / f'.{key}.writing-{os.getpid()}-{uuid.uuid4().hex[:8]}'

@@ -76,17 +76,12 @@ def plan_items(fleet, keys, manifest=None):
 @one_line_errors('fleet_plan')
 def main(argv=None):
     from phev_bringup.strategies import parse_plan_keys
-    from phev_core.errors import InputError
     from phev_planner.methods import PLANNER_METHODS
 
     args = build_parser().parse_args(argv)
     fleet = Path(args.fleet)
-    try:
-        keys = parse_plan_keys(args.methods, PLANNER_METHODS)
-        methods = [key for key, _, _ in keys]
-    except InputError as error:
-        print(f"fleet_plan: error: {error}", file=sys.stderr)
-        return 2
+    keys = parse_plan_keys(args.methods, PLANNER_METHODS)          # an unknown method: one line (one_line_errors)
+    methods = [key for key, _, _ in keys]
     manifest = store.read_table(fleet / store.MANIFEST)
     if not manifest:
         print(f"fleet_plan: error: {fleet / store.MANIFEST}: no fleet manifest (run fleet_synth first)",
