@@ -302,19 +302,22 @@ def test_a_stopped_commute_ends_its_workers(tmp_path, signum, to_group, code, wo
     """Ctrl-C reaches the whole process group (commute and its yardstick workers); SIGTERM
     or SIGKILL reach commute alone, as `kill` or a job scheduler sends them. Commute says
     it stopped and exits 128 + the signal (SIGKILL: it cannot); no worker prints a traceback
-    or outlives it. The default scenario's first trip, uncached (its plans are calibrated on
-    5 training trips, its bound takes seconds): 3 s after its first plan the commute is
-    surely at work."""
+    or outlives it. The default scenario's first trip, uncached (its bound takes seconds, its
+    plans are calibrated on 5 training trips meanwhile): 3 s after its yardstick worker and
+    the pool's resource tracker appear beside it, the commute is at work, with the
+    calibration's oracles on worker threads (which used to run on for a minute after Ctrl-C)."""
     out = tmp_path / 'out'
     process = subprocess.Popen([str(COMMUTE), '--scenario', str(BAGS / 'gothenburg_commute' / 'scenario.yaml'),
                                 '--out', str(out), '--trips', '1', '--no-cache'], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=interruptible)
+
+    def group():
+        return subprocess.run(['pgrep', '-g', str(process.pid)], capture_output=True, text=True).stdout.split()
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (out / 'plans').is_dir():
+    while time.monotonic() < deadline and len(group()) < 3 and process.poll() is None:
         time.sleep(0.2)
     time.sleep(3.0)                                 # the yardstick workers are at work
-    workers = subprocess.run(['pgrep', '-g', str(process.pid)], capture_output=True, text=True).stdout.split()
-    assert len(workers) >= 2, 'no yardstick worker was running'
+    assert len(group()) >= 3 and process.poll() is None, 'no yardstick worker was running'
     if to_group:
         os.killpg(process.pid, signum)
     else:

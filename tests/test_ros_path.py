@@ -218,11 +218,14 @@ def test_a_passive_listener_started_first_does_not_start_the_trip_before_the_con
     """A bag recorder subscribed to the states before the nodes start satisfies the plant's
     subscriber count; the plant still waits until the ECMS itself listens, so step 0 is
     answered with the plan: no limp-home, no timeout, no fallback. (The listener, not
-    counted in state_subscribers, may join a few steps late: that is what the count is for.)"""
+    counted in state_subscribers, may join a few steps late: that is what the count is for. It
+    subscribes to the states once the ECMS publishes, as the plant starts: on a busy machine
+    that took longer than a 20 s trip in lockstep, about 1 s, and its bag held no state. A
+    90 s trip gives it several seconds.)"""
     root, bag, plan_bag, trip = inputs
-    short = trip_segment(trip, 20.0)
+    short = trip_segment(trip, 90.0)
     run_dir = tmp_path / 'listened_run'
-    plant_err, _ = run_stack((root, write_trip_bag(short, tmp_path / 'trip_20s'), plan_bag, short), 'lockstep',
+    plant_err, _ = run_stack((root, write_trip_bag(short, tmp_path / 'trip_90s'), plan_bag, short), 'lockstep',
                              ros_domain(), run_dir, passive_listener=True)
     assert 'limp-home' not in plant_err and '(0 stale commands, 0 timeouts)' in plant_err, plant_err[-3000:]
     _, topics, _ = read_bag(run_dir)

@@ -39,7 +39,6 @@ law on the same plan is driven on the same trips for the "before" figures. Valid
 trips are never used.
 """
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -47,6 +46,7 @@ import numpy as np
 
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE, fuel_at_target, kg_per_unit_soc
 from phev_core.plan import PLAN_METHODS, PlanCalibration
+from phev_core.processes import worker_threads
 
 # the law the paper gives each plan method, and the calibrated law that replaces it
 PAPER_LAW = {'detailed': 'soc_reference', 'simplified': 'soc_reference', 'dp': 'cost_to_go',
@@ -211,7 +211,7 @@ def hindsight_reference(model, route, trips, initial_soc, final_soc, jobs=2, dec
         curve = np.interp(share, driven / max(driven[-1], 1e-9), run.record[:, soc]) if landed else None
         return oracle.lambda_star, landed, curve
 
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+    with worker_threads(jobs) as pool:
         runs = list(pool.map(one, trips))
     curves = [curve for _, landed, curve in runs if landed]
     return HindsightReference(np.mean(curves, axis=0) if curves else None,
@@ -266,7 +266,7 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
         hindsight = hindsight_reference(model, plan.route, trips, initial_soc, plan.final_soc, jobs)
     reference = blended_reference(plan, hindsight, settings.reference_blend)
 
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:       # the compiled loop lets go of the GIL
+    with worker_threads(jobs) as pool:       # the compiled loop lets go of the GIL
         def results_of(make_law):
             return list(pool.map(lambda trip: drive(model, trip, make_law(), config, decision_period_s,
                                                     record=False, preview=preview).result, trips))

@@ -35,6 +35,7 @@ import numpy as np
 
 from phev_core import topics
 from phev_core.errors import InputError, WriteError
+from phev_core.processes import check_stopping
 
 ENGINE_NAME = 'library'
 ROWS_CHUNK_BYTES = 1 << 20
@@ -80,6 +81,7 @@ def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=T
     from phev_plant_sim import plant_core as core
     from phev_plant_sim.plant import Plant
 
+    check_stopping()                 # a pool of drives that is unwinding starts none more
     began = time.perf_counter()
     plant = Plant(model.vehicle, trip, config)
     ecms = ECMS(model, decision_period_s=decision_period_s, preview=preview or ecms_core.PreviewSettings())

@@ -2,6 +2,9 @@
 process that started it, and SIGTERM stops a command the way Ctrl-C does."""
 
 import signal
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 
 
 def die_with_parent():
@@ -53,3 +56,38 @@ class TerminatedAsInterrupt:
     @property
     def exit_code(self):
         return 128 + int(self.signum)
+
+
+# Work on threads cannot be interrupted: Ctrl-C reaches the main thread only, and a thread
+# pool's exit waits for every queued job (a calibration's oracles ran on for a minute after
+# Ctrl-C). ``stopping`` is set while a pool unwinds; ``check_stopping`` at the start of a unit
+# of work (a drive of the library engine) ends the jobs of all pools within one unit.
+_stopping = threading.Event()
+
+
+class Stopped(KeyboardInterrupt):
+    """A job on a worker thread given up because the command is stopping."""
+
+
+def check_stopping():
+    """Raise Stopped when a pool of this process is unwinding (``worker_threads``)."""
+    if _stopping.is_set():
+        raise Stopped('stopping')
+
+
+@contextmanager
+def worker_threads(jobs):
+    """``with worker_threads(jobs) as pool:`` a ThreadPoolExecutor whose exit on an exception
+    (Ctrl-C, SIGTERM through TerminatedAsInterrupt, an error) drops the queued jobs and stops
+    the running ones at their next ``check_stopping`` instead of waiting for all of them."""
+    pool = ThreadPoolExecutor(max_workers=max(1, jobs))
+    try:
+        yield pool
+    except BaseException:
+        _stopping.set()
+        try:
+            pool.shutdown(wait=True, cancel_futures=True)
+        finally:
+            _stopping.clear()
+        raise
+    pool.shutdown(wait=True)
