@@ -4,8 +4,7 @@ engine decision (``ecms_step``) and the equivalence-factor laws of Eqs. 20-23
 phev_ecms.equivalence document.
 
 Arrays: ``data`` (ECMS constants at E_* slots and the quasi-static model's tables,
-built by ``ecms_data``), ``state`` (E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA and the preview's
-traffic estimate, ``observe_traffic``), a law's
+built by ``ecms_data``), ``state`` (E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA), a law's
 ``law_data`` (W_* slots, ``law_data``) and ``law_state`` (its PI integrator and its last
 match of the GPS fix on the plan's route, ``route_position``).
 ``ecms_controller`` has phev_core.compiled.CONTROLLER_SIGNATURE: the plant's compiled
@@ -33,18 +32,12 @@ E_METRES_PER_MOTOR_RADIAN = E_GEAR_EFFICIENCY + MAX_GEARS
 E_STOP_RECOVERY = E_METRES_PER_MOTOR_RADIAN + 1
 # the engine decision's preview (``preview_advantage``): its stages (0: none), the time in
 # which the predicted speed settles from the car's own to the route model's, Eq. 1's
-# road-load terms, the gearbox's shift speeds and the traffic estimate's weight per step
-# (``observe_traffic``; 0: none)
+# road-load terms and the gearbox's shift speeds
 (E_PREVIEW_STAGES, E_PREVIEW_SETTLE, E_MASS, E_DRAG, E_ROLLING, E_EQUIVALENT_MASS, E_WHEEL_RADIUS, E_UPSHIFT,
- E_DOWNSHIFT, E_TRAFFIC_WEIGHT, E_TRAFFIC_ONSET) = range(E_STOP_RECOVERY + 1, E_STOP_RECOVERY + 12)
-E_SLOTS = E_TRAFFIC_ONSET + 1
-# the traffic estimate: exponentially weighted means of the car's speed and of the route
-# model's speed where the car was, and the weight they have gathered (0 at the start)
-E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA, E_DRIVEN_SPEED, E_ROUTE_SPEED_PASSED, E_TRAFFIC_SEEN = range(6)
-ECMS_STATE_SLOTS = 6
-# the traffic factor's range: from stop-and-go at a third of the route model's speed to a
-# free road a third faster than the training trips
-TRAFFIC_MIN, TRAFFIC_MAX = 0.3, 1.3
+ E_DOWNSHIFT) = range(E_STOP_RECOVERY + 1, E_STOP_RECOVERY + 10)
+E_SLOTS = E_DOWNSHIFT + 1
+E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA = range(3)
+ECMS_STATE_SLOTS = 3
 
 # laws: kinds are the PowertrainCommand.STRATEGY_* ids
 LAW_SOC_REFERENCE, LAW_COST_TO_GO, LAW_CDCS, LAW_COST_TO_GO_PI = 0, 1, 2, 3
@@ -93,16 +86,12 @@ class PreviewSettings:
     """The engine decision's preview: ``horizon_s`` of the route ahead (0: none, the paper's
     ECMS) in stages of the decision period; the predicted speed settles from the car's own
     to the route model's in ``settle_s``; the gearbox shifts up and down at these engine
-    speeds, rad/s (the car's own shift schedule); the route model's speed ahead is scaled
-    by the traffic factor (``traffic_factor``) the car has seen over about ``traffic_s``
-    (0: none, the route model's speed as fitted)."""
+    speeds, rad/s (the car's own shift schedule)."""
 
     horizon_s: float = 0.0
     settle_s: float = 10.0
     upshift_speed: float = 230.0
     downshift_speed: float = 110.0
-    traffic_s: float = 0.0
-    traffic_onset: float = TRAFFIC_MAX
 
 
 def ecms_data(model, step_s, decision_period_s, preview=PreviewSettings()):
@@ -126,9 +115,7 @@ def ecms_data(model, step_s, decision_period_s, preview=PreviewSettings()):
                         (E_DRAG, 0.5 * v.air_density * v.drag_coefficient * v.frontal_area),
                         (E_ROLLING, v.rolling_resistance), (E_EQUIVALENT_MASS, v.equivalent_mass),
                         (E_WHEEL_RADIUS, v.wheel_radius), (E_UPSHIFT, preview.upshift_speed),
-                        (E_DOWNSHIFT, preview.downshift_speed),
-                        (E_TRAFFIC_WEIGHT, -math.expm1(-step_s / preview.traffic_s) if preview.traffic_s > 0 else 0.0),
-                        (E_TRAFFIC_ONSET, preview.traffic_onset)):
+                        (E_DOWNSHIFT, preview.downshift_speed)):
         flat.set(slot, value)
     flat.table(E_STOP_RECOVERY, pack_table1(*model.stop_recovery_table()))
     for g in range(MAX_GEARS):
@@ -654,41 +641,13 @@ def _predicted_demand(data, speed0, speed1, period, grade):
 
 
 @compiled
-def observe_traffic(state, data, law_data, position, motor_speed):
-    """One step of the traffic estimate: the car's speed and the route model's at its
-    route position, each averaged with weights that fall as exp(-age / traffic_s)."""
-    weight = data[E_TRAFFIC_WEIGHT]
-    route_speed, _ = _route_speed_and_grade(law_data, position)
-    state[E_DRIVEN_SPEED] += weight * (abs(motor_speed) * data[E_METRES_PER_MOTOR_RADIAN] - state[E_DRIVEN_SPEED])
-    state[E_ROUTE_SPEED_PASSED] += weight * (route_speed - state[E_ROUTE_SPEED_PASSED])
-    state[E_TRAFFIC_SEEN] += weight * (1.0 - state[E_TRAFFIC_SEEN])
-
-
-@compiled
-def traffic_factor(state, data):
-    """How fast the car drives against the route model, as a factor on the route model's
-    speed ahead: the ratio of the two averages of ``observe_traffic`` (within TRAFFIC_MIN
-    .. TRAFFIC_MAX), blended with 1 by the weight they have gathered, so that a trip starts
-    at the route model's speed and a congested one (hilly_dc's validation trips drive at
-    about half the speed of its training trips) is predicted as slow as it has been."""
-    if data[E_TRAFFIC_WEIGHT] <= 0.0 or state[E_ROUTE_SPEED_PASSED] <= 0.0:
-        return 1.0
-    ratio = min(max(state[E_DRIVEN_SPEED] / state[E_ROUTE_SPEED_PASSED], TRAFFIC_MIN), TRAFFIC_MAX)
-    if ratio >= data[E_TRAFFIC_ONSET]:
-        return 1.0
-    seen = state[E_TRAFFIC_SEEN]
-    return seen * ratio + (1.0 - seen)
-
-
-@compiled
-def preview_advantage(data, law_data, position, motor_speed, gear, soc, lam, traffic=1.0):
+def preview_advantage(data, law_data, position, motor_speed, gear, soc, lam):
     """V_off - V_on [EUR]: what the stages after the current decision period cost less when
     it ends with the engine on than off, from a two-state DP (engine off / on, the start
     penalty on each off-to-on switch, no cost beyond the horizon) over the route ahead as
     the car predicts it. The prediction needs only the plan's route model and the car's
     own state: from its route position and speed, the speed settles exponentially (``E_PREVIEW_SETTLE``)
-    from its own to the route model's at the position it would reach (times ``traffic``,
-    ``traffic_factor``), the road slope is
+    from its own to the route model's at the position it would reach, the road slope is
     the route model's, and the gear follows the car's shift schedule (one shift a stage)
     from the gear it is in. Each stage costs Eq. 19's best split for either engine state
     at the current price and SoC; a stage nothing can serve costs PREVIEW_BEYOND_EUR."""
@@ -698,7 +657,7 @@ def preview_advantage(data, law_data, position, motor_speed, gear, soc, lam, tra
     metres = data[E_METRES_PER_MOTOR_RADIAN]
     speed = abs(motor_speed) * metres
     route_speed, _ = _route_speed_and_grade(law_data, position)
-    gap = speed - traffic * route_speed
+    gap = speed - route_speed
     settle = max(data[E_PREVIEW_SETTLE], 1e-6)
     gears = int(data[E_GEARS])
     # the predicted speeds at the stages' ends, forward; then the DP, backward
@@ -709,7 +668,7 @@ def preview_advantage(data, law_data, position, motor_speed, gear, soc, lam, tra
     z = position
     for j in range(1, stages + 1):
         ahead, _ = _route_speed_and_grade(law_data, z)
-        ends[j] = max(traffic * ahead + gap * math.exp(-j * period / settle), 0.0)
+        ends[j] = max(ahead + gap * math.exp(-j * period / settle), 0.0)
         z += period * 0.5 * (ends[j] + ends[j - 1])
     z = position + period * 0.5 * (ends[0] + ends[1])
     g = gear
@@ -744,10 +703,6 @@ def ecms_controller(state, data, law_state, law_data, time_s, position, latitude
     lam = law_value(law_state, law_data, data, time_s, position, latitude, longitude, motor_speed, soc)
     state[E_LAST_LAMBDA] = lam
     advantage = 0.0
-    if data[E_PREVIEW_STAGES] > 1.0 and law_data[W_PREVIEW_ROUTE] >= 0.0:
-        if data[E_TRAFFIC_WEIGHT] > 0.0:
-            observe_traffic(state, data, law_data, law_state[I_POSITION], motor_speed)
-        if time_s >= state[E_NEXT_DECISION]:
-            advantage = preview_advantage(data, law_data, law_state[I_POSITION], motor_speed, gear, soc, lam,
-                                          traffic_factor(state, data))
+    if data[E_PREVIEW_STAGES] > 1.0 and law_data[W_PREVIEW_ROUTE] >= 0.0 and time_s >= state[E_NEXT_DECISION]:
+        advantage = preview_advantage(data, law_data, law_state[I_POSITION], motor_speed, gear, soc, lam)
     return ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam, advantage)
