@@ -6,10 +6,12 @@
    ECMS, plant nodes in lockstep with the recorder, one process) on the first 300 s of
    the same trip.
 2. The main job: `commute` of the default scenario (bags/gothenburg_commute, bounds and
-   oracles included, the report) on this built tree, wall time (budget < 60 s), once
-   with --quick, else 3 times: as `make run` does it (eight strategies, the three plans
-   calibrated on the training trips), and, as the baseline, the paper's five strategies
-   alone (no calibration: what the engines' budget was set for).
+   oracles included, the report) on this built tree, wall time, once with --quick, else 3
+   times: as `make run` does it (the default strategies, their plans calibrated on the
+   training trips), first with an empty cache of its own (budget < 45 s), then again with
+   that cache (nothing changed: budget < 15 s); as the baseline, the paper's five
+   strategies alone with an empty cache (no calibration: what the engines' budget was
+   first set for). The user's cache (~/.cache/phev) is never read.
 
 Usage: python bench/bench_engines.py [--quick]   (workspace sourced)
 """
@@ -53,19 +55,29 @@ def engine_speeds(root, repeats, ros_seconds):
     return speeds, result.duration_s, size, ros.duration_s / ros_wall
 
 
-def commute_times(repeats, *extra):
-    walls = []
+def commute_once(out, cache, *extra):
+    started = time.monotonic()
+    result = subprocess.run([sys.executable, str(ROOT / 'tools' / 'ros2run.py'), 'phev_bringup', 'commute',
+                             '--scenario', str(SCENARIO), '--out', str(out), '--cache', str(cache), *extra],
+                            capture_output=True, text=True)
+    if result.returncode != 0:
+        raise RuntimeError(f"commute failed: {result.stderr[-2000:]}")
+    return time.monotonic() - started
+
+
+def commute_times(repeats, *extra, warm=False):
+    """Wall times of ``repeats`` commutes, each with an empty cache of its own, and (``warm``)
+    of a second commute with that cache."""
+    cold, again = [], []
     for _ in range(repeats):
-        out = Path(tempfile.mkdtemp(prefix='bench_commute_'))
-        started = time.monotonic()
-        result = subprocess.run([sys.executable, str(ROOT / 'tools' / 'ros2run.py'), 'phev_bringup', 'commute',
-                                 '--scenario', str(SCENARIO), '--out', str(out / 'out'), *extra],
-                                capture_output=True, text=True)
-        walls.append(time.monotonic() - started)
-        shutil.rmtree(out, ignore_errors=True)
-        if result.returncode != 0:
-            raise RuntimeError(f"commute failed: {result.stderr[-2000:]}")
-    return walls
+        folder = Path(tempfile.mkdtemp(prefix='bench_commute_'))
+        try:
+            cold.append(commute_once(folder / 'out', folder / 'cache', *extra))
+            if warm:
+                again.append(commute_once(folder / 'out_again', folder / 'cache', *extra))
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+    return cold, again
 
 
 def collect(quick=False):
@@ -75,13 +87,18 @@ def collect(quick=False):
     rows.append((f'library engine, one run with its bag ({duration:.0f} s trip, {size:.0f} MB bag), 3 runs',
                  f'{statistics.median(speeds):.0f}x real time ({min(speeds):.0f}..{max(speeds):.0f}x)', '>= 5000x',
                  f'ROS engine (nodes + recorder, lockstep): {ros:.0f}x'))
-    walls = commute_times(1 if quick else 3)
-    paper = commute_times(1 if quick else 3, '--strategies', 'soc_ref_detailed,soc_ref_simplified,cost_to_go,'
-                                                             'cost_to_go_pi,cdcs')
+    from phev_bringup.strategies import TABLE3_STRATEGIES
+
+    cold, warm = commute_times(1 if quick else 3, warm=True)
+    paper, _ = commute_times(1 if quick else 3, '--strategies', 'soc_ref_detailed,soc_ref_simplified,cost_to_go,'
+                                                                'cost_to_go_pi,cdcs')
     figure = lambda values: f'{statistics.median(values):.0f} s ({min(values):.0f}..{max(values):.0f} s)'
-    rows.append((f'make run: commute of the default scenario, 8 strategies, 3 calibrated plans ({len(walls)} '
-                 f'run{"s" if len(walls) > 1 else ""})', figure(walls), '< 60 s',
+    runs = f'{len(cold)} run{"s" if len(cold) > 1 else ""}'
+    rows.append((f'make run, first: commute of the default scenario, {len(TABLE3_STRATEGIES)} strategies, an empty '
+                 f'cache ({runs})', figure(cold), '< 45 s',
                  f'the paper\'s 5 strategies, no calibration: {figure(paper)}'))
+    rows.append((f'make run, again: the same commute with the first one\'s cache ({runs})', figure(warm), '< 15 s',
+                 f'the first run: {figure(cold)}'))
     return rows
 
 

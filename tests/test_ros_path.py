@@ -362,6 +362,45 @@ def test_a_second_controller_that_answers_fails_the_run(inputs, tmp_path):
     assert '/left_running_ecms' in errors[0] and f'ROS domain {domain}?' in errors[0] and 'Traceback' not in plant_err
 
 
+def test_a_second_plant_on_the_domain_stops_the_trip(inputs, tmp_path):
+    """A real-time plant left running on the domain beside a lockstep trip: the stack's ECMS
+    would answer its states too (in lockstep the trip then crawled, a second of limp-home per
+    step), and a recorder would mix both plants' states in one bag. The plant stops the
+    trip once it sees the other (checked at the start and every second) and fails (exit 1)
+    in one line naming it."""
+    root, bag, plan_bag, trip = inputs
+    domain = ros_domain()
+    other = start('phev_plant_sim', 'plant_node', domain, '-r', '__node:=left_running_plant', '-p', f'trip_bag:={bag}',
+                  '-p', 'mode:=realtime', '-p', 'initial_soc:=0.40')
+    stack = []
+    try:
+        time.sleep(2.0)
+        plant = start('phev_plant_sim', 'plant_node', domain, '-p', f'trip_bag:={bag}', '-p', 'mode:=lockstep',
+                      '-p', 'initial_soc:=0.40')
+        stack = [plant, start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference',
+                              '-p', 'use_sim_time:=true'),
+                 start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}', '-p', 'use_sim_time:=true')]
+        try:
+            _, plant_err = plant.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            plant.send_signal(signal.SIGINT)
+            pytest.fail(f"the plant still drove 60 s on:\n{plant.communicate(timeout=10)[1][-3000:]}")
+        for process in stack[1:]:
+            stop(process, signal.SIGINT)
+        if other.poll() is None:                    # it stops too once it sees this trip's plant
+            other.send_signal(signal.SIGINT)
+        _, other_err = other.communicate(timeout=10)
+    finally:
+        kill_left(stack + [other])
+    assert 'Traceback' not in other_err, other_err[-3000:]
+    assert plant.returncode == 1, plant_err[-3000:]
+    errors = [line for line in plant_err.splitlines() if line.startswith('plant_node: error:')]
+    assert len(errors) == 1 and 'Traceback' not in plant_err, plant_err[-3000:]
+    assert errors[0].startswith('plant_node: error: stopped at step ') and f'of {round(trip.duration_s * 100) + 1}' \
+        in errors[0], errors[0]
+    assert '/left_running_plant' in errors[0] and f'ROS domain {domain}?' in errors[0]
+
+
 def test_a_plan_of_another_route_is_refused_and_every_command_flagged(inputs, tmp_path):
     """The ECMS started without route_id (as README shows) and a plan of another route: the
     plant names its trip's route on its latched trip topic (here from the scenario.yaml of

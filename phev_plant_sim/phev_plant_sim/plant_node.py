@@ -134,6 +134,11 @@ class PlantNode(Node):
         self.stale_commands = 0
         self.timeouts = 0
         self.unanswered_steps = 0       # steps integrated with a stale or missing command
+        self.other_plants = set()       # other plants that drove beside this one
+        self.stopped_at = None
+        # per check of the graph (every second): commands in, states out and faulted steps
+        # since the last one, so that another plant's effect can be told from its ghost
+        self.commands_received, self.states_published, self.counted = 0, 0, (0, 0, 0)
 
         self.command_topic = self.resolve_topic_name(topics.COMMAND.name)
         self.state_topic = self.resolve_topic_name(topics.STATE.name)
@@ -185,6 +190,7 @@ class PlantNode(Node):
     # --- both modes -----------------------------------------------------------------
     def publish_state(self):
         step = self.plant.k
+        self.states_published += 1
         if self.mode == 'lockstep':
             stamp = step * self.dt_ns
             if self.clock_pub.get_subscription_count():      # nobody on sim time: skip /clock
@@ -225,9 +231,16 @@ class PlantNode(Node):
         self.pending_faults = 0
 
     def failure(self):
-        """Why the trip as driven is not the controller's run (None: it is): more than
-        MAX_UNANSWERED_SHARE of its steps were driven on a stale or missing command."""
+        """Why the trip as driven is not the controller's run (None: it is): another node
+        published states on this plant's topic during the trip (the controller answered
+        both, a recorder mixed both into one bag), or more than MAX_UNANSWERED_SHARE of its
+        steps were driven on a stale or missing command."""
         steps = max(1, self.plant.k)
+        if self.other_plants:
+            return (f"stopped at step {self.stopped_at} of {self.plant.steps}: another node publishes on "
+                    f"{self.state_topic} ({', '.join(sorted(self.other_plants))}), so the controller answers its "
+                    f"states as well as this plant's and a recorder's bag holds both; another plant left running on "
+                    f"ROS domain {self.context.get_domain_id()}?")
         if self.unanswered_steps <= MAX_UNANSWERED_SHARE * steps:
             return None
         def publishers(topic):           # one per endpoint: two nodes of one name show twice
@@ -245,6 +258,7 @@ class PlantNode(Node):
     def on_command(self, msg):
         if self.done or not self.started:
             return
+        self.commands_received += 1
         if self.mode == 'realtime':
             self.latest, self.latest_time = msg, time.monotonic()
             return
@@ -300,7 +314,8 @@ class PlantNode(Node):
     def warn_of_other_controllers(self):
         """One line (per set of nodes, checked every second of the trip) when more than one
         node publishes commands: another stack, or a node left running, on this ROS domain,
-        whose commands would mix with the controller's."""
+        whose commands would mix with the controller's. Another node publishing states
+        (another plant) stops the trip: the run fails (``failure``).""" 
         publishers = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
                              for i in self.get_publishers_info_by_topic(self.command_topic)})
         if len(publishers) > 1 and not set(publishers) <= self.warned_publishers:
@@ -308,6 +323,27 @@ class PlantNode(Node):
             self.get_logger().warn(f"{len(publishers)} nodes publish on {self.command_topic} ({', '.join(publishers)}): "
                                    f"another stack on ROS domain {self.context.get_domain_id()}? their commands mix "
                                    f"with this trip's")
+        # a second plant (the same topic, a node left running): counted by endpoint, since two
+        # plants of one name show as one node name twice
+        plants = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                  for i in self.get_publishers_info_by_topic(self.state_topic)]
+        me = f"{self.get_namespace().rstrip('/')}/{self.get_name()}"
+        others = set(plants) - {me} if plants.count(me) <= 1 else set(plants)
+        counts = (self.commands_received, self.states_published, self.stale_commands + self.timeouts)
+        answers, states, faults = (now - before for now, before in zip(counts, self.counted))
+        self.counted = counts
+        # another plant drives if it publishes states and, since the last check, more answers
+        # came than states went out (the controller answers both) or steps went stale or
+        # unanswered; a publisher alone may be one that has just gone (a crashed node stays
+        # in the graph until its lease ends)
+        if others and (answers > 1.2 * states + 5 or faults) and not self.done:
+            # the run cannot be this plant's any more: stop it now rather than drive on
+            # (in lockstep the controller, answering both, fell a second behind each step)
+            self.other_plants |= others
+            self.stopped_at = self.plant.k
+            self.done = True
+            if not self.finished.done():
+                self.finished.set_result(True)
 
     def controller_listening(self):
         """True once the controller listens: a node that publishes on the command topic also
