@@ -167,7 +167,8 @@ def node_round_trip(executor_kind, samples=2000):
         probe = rclpy.create_node('probe', context=context)
         publisher = probe.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
         received = []
-        probe.create_subscription(PowertrainCommand, topics.COMMAND.name, lambda m: received.append(time.perf_counter_ns()),
+        probe.create_subscription(PowertrainCommand, topics.COMMAND.name,
+                                  lambda m: received.append(time.perf_counter_ns()),
                                   topics.COMMAND.qos_profile())
         executor = (EventsExecutor if executor_kind == 'events' else SingleThreadedExecutor)(context=context)
         executor.add_node(ecms)
@@ -344,7 +345,8 @@ def collect(quick=False):
         (f'ECMS library step ({len(step)} real states), from Python',
          f'median {np.median(step):.1f} us, p99 {np.percentile(step, 99):.1f} us', 'median <= 5 us',
          f'numpy grid of 200 points: median {np.median(grid):.0f} us'),
-        ('the same inside compiled code (mean per step)', f'{inside:.2f} us (7 repeats: {inside_low:.2f}-{inside_high:.2f})',
+        ('the same inside compiled code (mean per step)',
+         f'{inside:.2f} us (7 repeats: {inside_low:.2f}-{inside_high:.2f})',
          'median <= 5 us', '-'),
         (f'ECMS with a 30 s preview, law + split + engine decision from Python ({len(preview_steps)} states)',
          f'median {np.median(preview_steps):.1f} us, p99 {np.percentile(preview_steps, 99):.1f} us, '
@@ -353,7 +355,8 @@ def collect(quick=False):
          f'p99 {np.percentile(paper_steps, 99):.1f} us'),
         (f"the preview's horizon solve (30 stages, {len(solves)} decisions)",
          f'median {np.median(solves):.0f} us, p99 {np.percentile(solves, 99):.0f} us', '< 5 ms', '-'),
-        ('ECMS node, state in -> command out', f'median {np.median(events):.0f} us, p99 {np.percentile(events, 99):.0f} us',
+        ('ECMS node, state in -> command out',
+         f'median {np.median(events):.0f} us, p99 {np.percentile(events, 99):.0f} us',
          '(100 Hz: < 10 ms)', f'SingleThreadedExecutor: median {np.median(single):.0f} us'),
         ('full stack lockstep, one process (plant + ECMS + recorder)', f'{recorded:.0f}x real time ({sim:.0f} s in '
          f'{wall:.1f} s)', 'reported (no budget)', f'without the recorder: {bare:.0f}x'),

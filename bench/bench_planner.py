@@ -1,4 +1,5 @@
-"""Planner benchmarks on a ~50 km route with N ~ 500 segments (the budgets of docs/architecture.md, "Performance budgets").
+"""Planner benchmarks on a ~50 km route with N ~ 500 segments (the budgets of docs/architecture.md, "Performance
+budgets").
 
 The route: the expressway commute there and back (A -> B -> A, 48-49 km), each way
 fitted from its training trips and joined. Figures: one convex solve per model (median
@@ -178,7 +179,8 @@ def collect(quick=False):
     finite = naive < 100.0       # trip prices; near-unreachable values (~1e5..1e6) lose digits in float32
     agree = float(np.max(np.abs(naive[finite] - fast.cost_to_go[0][finite]))) if finite.any() else math.nan
     rows.append(('DP baseline: plain loops, M = 40', f'{naive_time:.2f} s', '-',
-                 f'compiled, M = 40: {fast_time:.3f} s ({naive_time / fast_time:.0f}x), J_0 agrees within {agree:.1e} EUR'))
+                 f'compiled, M = 40: {fast_time:.3f} s ({naive_time / fast_time:.0f}x), '
+                 f'J_0 agrees within {agree:.1e} EUR'))
     rows.append(canonicalisation_row())
     rows.append(hindsight_row(model))
     start = time.perf_counter()

@@ -113,15 +113,18 @@ def collect(quick=False):
     many, many_sim, many_wall, _ = library_speed(trips, 'many')
     stepped, *_ = library_speed(trips[:1], 'python')
     rows.append((f'plant library, rule controller, {len(trips)} real trips, one core',
-                 f'{speed:.0f}x real time ({sim:.0f} s in {wall:.2f} s)', '>= 5000x', f'stepped from Python: {stepped:.0f}x'))
-    rows.append((f'the same with simulate_many on {os.cpu_count()} cores', f'{many:.0f}x real time ({many_sim:.0f} s in '
+                 f'{speed:.0f}x real time ({sim:.0f} s in {wall:.2f} s)', '>= 5000x',
+                 f'stepped from Python: {stepped:.0f}x'))
+    rows.append((f'the same with simulate_many on {os.cpu_count()} cores',
+                 f'{many:.0f}x real time ({many_sim:.0f} s in '
                  f'{many_wall:.2f} s)', '-', f'one core: {speed:.0f}x'))
     rows.append(('driver speed RMS error, worst whole trip', f'{worst:.2f} km/h ({worst_trip})', '< 1 km/h', '-'))
     duration = 60.0 if quick else 300.0
     bag = ROOT / 'bags' / 'hilly_cd' / 'trip_021'
     events, sim, wall = node_speed(bag, duration, 'events')
     single, _, _ = node_speed(bag, duration, 'single')
-    rows.append(('plant_node lockstep + responder, EventsExecutor', f'{events:.0f}x real time ({sim:.0f} s in {wall:.1f} s)',
+    rows.append(('plant_node lockstep + responder, EventsExecutor',
+                 f'{events:.0f}x real time ({sim:.0f} s in {wall:.1f} s)',
                  'reported (no budget)', f'SingleThreadedExecutor: {single:.0f}x'))
     return rows
 

@@ -1,4 +1,5 @@
-"""One table for every benchmark: figure, value, budget (docs/architecture.md, "Performance budgets"), in-run baseline."""
+"""One table for every benchmark: figure, value, budget (docs/architecture.md, "Performance
+budgets"), in-run baseline."""
 
 
 def print_table(rows):

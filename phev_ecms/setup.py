@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer='PHEV energy-management maintainers',
     maintainer_email='maintainers@phev-energy.org',
-    description='On-line ECMS controller at 100 Hz (Sec. 5.1, Eq. 19) with the SoC-reference, cost-to-go and CDCS equivalence-factor laws (Eqs. 20-23).',
+    description='On-line ECMS controller at 100 Hz (Sec. 5.1, Eq. 19) with the SoC-reference, cost-to-go and CDCS '
+                'equivalence-factor laws (Eqs. 20-23).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

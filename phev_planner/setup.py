@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer='PHEV energy-management maintainers',
     maintainer_email='maintainers@phev-energy.org',
-    description='Server-side precomputation of discharge strategies: route model from logged trips (Sec. 4), convex SoC reference (Sec. 3.1), DP cost-to-go (Sec. 3.2), planner node.',
+    description='Server-side precomputation of discharge strategies: route model from logged trips (Sec. 4), convex '
+                'SoC reference (Sec. 3.1), DP cost-to-go (Sec. 3.2), planner node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

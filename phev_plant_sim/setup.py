@@ -15,7 +15,8 @@ setup(
     zip_safe=True,
     maintainer='PHEV energy-management maintainers',
     maintainer_email='maintainers@phev-energy.org',
-    description='Forward-looking plant simulator: driver, powertrain, battery and trip replay; plant node in lockstep and realtime modes.',
+    description='Forward-looking plant simulator: driver, powertrain, battery and trip replay; plant node in lockstep '
+                'and realtime modes.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

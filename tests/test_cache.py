@@ -194,7 +194,8 @@ def test_the_yardsticks_of_a_trip_are_reused_only_when_every_input_is_the_same(r
     again = yardsticks(tmp_path / 'b')
     assert sum(line.endswith('[cached]') for line in again) == 3    # oracle, bound, replay
     for relative in ('oracle/trip_024.json', 'bounds/trip_024.json', 'bound_replay/trip_024.json'):
-        assert json.loads((tmp_path / 'b' / relative).read_text()) == json.loads((tmp_path / 'a' / relative).read_text())
+        assert json.loads((tmp_path / 'b' / relative).read_text()) == \
+            json.loads((tmp_path / 'a' / relative).read_text())
     assert files_fingerprint(tmp_path / 'b' / 'bounds' / 'trip_024') == files_fingerprint(tmp_path / 'a' / 'bounds' /
                                                                                          'trip_024')
     from dataclasses import replace

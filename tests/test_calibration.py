@@ -192,7 +192,8 @@ def test_the_calibration_on_the_training_trips_lowers_fuel_at_x_f_and_lands():
     kg = kg_per_unit_soc(plan.lambda0)
     fuel = np.mean([fuel_at_target(r.fuel_kg, r.final_soc, scenario.final_soc, kg) for r in results])
     # the objective by hand: corrected to x_f only within the band, the penalty beyond it
-    edge = [min(max(r.final_soc, scenario.final_soc - LANDING_BAND), scenario.final_soc + LANDING_BAND) for r in results]
+    edge = [min(max(r.final_soc, scenario.final_soc - LANDING_BAND),
+                scenario.final_soc + LANDING_BAND) for r in results]
     banded = np.mean([r.fuel_kg + (scenario.final_soc - x) * kg for r, x in zip(results, edge)])
     outside = np.mean([abs(r.final_soc - x) for r, x in zip(results, edge)])
     assert c.fuel_after_kg == pytest.approx(fuel, rel=1e-12)

@@ -30,7 +30,8 @@ def decoded(bag_dir):
     info = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     topics = {}
     with open(bag_dir / info['relative_file_paths'][0], 'rb') as stream:
-        for schema, channel, _, msg in make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+        for schema, channel, _, msg in make_reader(stream,
+                                                   decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             topics.setdefault(channel.topic, []).append(msg)
     return info, topics
 
@@ -210,7 +211,8 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
 def test_a_run_killed_mid_trip_leaves_a_readable_bag(tmp_path):
     out = tmp_path / 'out'
     process = subprocess.Popen([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out), '--trips', '1',
-                                '--strategies', 'cdcs', '--jobs', '1', '--engine', 'ros'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                '--strategies', 'cdcs', '--jobs', '1', '--engine', 'ros'], stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT,
                                text=True, start_new_session=True)
     bag = out / 'runs' / 'trip_024_cdcs'
     deadline = time.monotonic() + 120

@@ -54,7 +54,8 @@ def runs_by_trip():
     return sorted(trips.items())
 
 
-@pytest.mark.parametrize('key, runs', runs_by_trip(), ids=lambda value: '/'.join(value) if isinstance(value, tuple) else '')
+@pytest.mark.parametrize('key, runs', runs_by_trip(),
+                         ids=lambda value: '/'.join(value) if isinstance(value, tuple) else '')
 def test_the_compiled_core_reproduces_the_python_results_on_every_validation_trip(vehicle_and_model, key, runs):
     vehicle, model = vehicle_and_model
     scenario = load_scenario(BAGS / key[0] / 'scenario.yaml')
@@ -101,7 +102,8 @@ def test_the_compiled_loop_and_the_python_loop_agree_bit_for_bit(vehicle_and_mod
 @pytest.mark.parametrize('physics', ['model', 'plant'])
 def test_the_compiled_dp_recursion_equals_its_array_form(vehicle_and_model, physics):
     """Every stage of the compiled backward recursion against DPProblem.stage_costs (the
-    array form the forward pass uses; equal to 1e-11 relative: where J is steep, an ulp of x_next moves it by 4e-13), on a real 5 min trip at 1 s stages: on the planning
+    array form the forward pass uses; equal to 1e-11 relative: where J is steep, an ulp of x_next moves it by 4e-13),
+    on a real 5 min trip at 1 s stages: on the planning
     model, and on the plant's physics with the bound's reachable band and dominated
     controls left out."""
     from phev_planner.dp import DPProblem

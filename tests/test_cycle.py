@@ -47,7 +47,8 @@ def test_charge_depleting_consumption_follows_from_the_road_load():
     # by hand, Table 1 road load on the trace: traction and braking energy at the wheels
     time, speed = trace(WLTC)
     mid, acceleration = 0.5 * (speed[1:] + speed[:-1]), np.diff(speed)
-    force = 0.5 * 1.2 * 0.30 * 2.25 * mid ** 2 + np.where(mid > 0, 1720 * 9.81 * 0.008, 0) + (1720 + 4 / 0.09) * acceleration
+    force = 0.5 * 1.2 * 0.30 * 2.25 * mid ** 2 + np.where(mid > 0, 1720 * 9.81 * 0.008,
+                                                          0) + (1720 + 4 / 0.09) * acceleration
     power = force * mid
     km = float(np.sum(mid)) / 1000
     traction, braking = np.sum(np.maximum(power, 0)) / 3600 / km, -np.sum(np.minimum(power, 0)) / 3600 / km
@@ -63,7 +64,8 @@ def test_charge_sustaining_fuel_is_corrected_by_regression(tmp_path):
     time, speed = trace(WLTC)
     short = tmp_path / 'wltc_low_medium.csv'
     keep = time <= 1022                                           # the low and medium phases
-    short.write_text('time_s,speed_kmh\n' + '\n'.join(f"{t:.0f},{v * 3.6:.1f}" for t, v in zip(time[keep], speed[keep])))
+    short.write_text('time_s,speed_kmh\n' + '\n'.join(f"{t:.0f},{v * 3.6:.1f}" for t,
+                                                      v in zip(time[keep], speed[keep])))
     result = run('--file', str(short), '--mode', 'cs', timeout=600)
     assert result.returncode == 0, result.stderr
     runs = re.findall(r'CS from SoC ([0-9.]+): fuel ([0-9.]+) g, final SoC [0-9.]+, net battery energy ([-+0-9.]+) Wh',
@@ -80,7 +82,8 @@ def test_charge_sustaining_fuel_is_corrected_by_regression(tmp_path):
 
 def test_bad_cycles_are_named(tmp_path):
     unknown = run('--cycle', 'nope')
-    assert unknown.returncode == 2 and "cycle = 'nope': no such shipped cycle (shipped: hwfet, udds, us06, wltc_class3b)" \
+    assert unknown.returncode == 2 and \
+        "cycle = 'nope': no such shipped cycle (shipped: hwfet, udds, us06, wltc_class3b)" \
         in unknown.stderr
     bad = tmp_path / 'bad.csv'
     bad.write_text('time_s,speed_kmh\n0,0\n1,abc\n')

@@ -116,7 +116,8 @@ def test_invalid_states_get_a_safe_flagged_answer():
         ecms = EcmsNode(context=context, parameter_overrides=[Parameter('strategy', value='cdcs')])
         commands = []
         listener = rclpy.create_node('listener', context=context)
-        listener.create_subscription(PowertrainCommand, topics.COMMAND.name, commands.append, topics.COMMAND.qos_profile())
+        listener.create_subscription(PowertrainCommand, topics.COMMAND.name, commands.append,
+                                     topics.COMMAND.qos_profile())
         publisher = listener.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
         executor = make_executor(context)
         executor.add_node(ecms)

@@ -92,16 +92,19 @@ def test_both_engines_record_the_same_messages(plans, strategy, tmp_path):
     # the same topics, types, QoS, type hashes and counts; custom data apart from the engine
     topics = lambda info: sorted((t['topic_metadata']['name'], t['topic_metadata']['type'],
                                   str(t['topic_metadata']['offered_qos_profiles']),
-                                  t['topic_metadata']['type_description_hash']) for t in info['topics_with_message_count'])
+                                  t['topic_metadata']['type_description_hash'])
+                                 for t in info['topics_with_message_count'])
     assert topics(ros_info) == topics(lib_info)
-    assert ros_info['custom_data'].pop('phev.engine') == 'ros' and lib_info['custom_data'].pop('phev.engine') == 'library'
+    assert ros_info['custom_data'].pop('phev.engine') == 'ros'
+    assert lib_info['custom_data'].pop('phev.engine') == 'library'
     assert ros_info['custom_data'] == lib_info['custom_data']
     assert lib_info['custom_data']['phev.time_base'] == 'sim time: ns from the start of the trip'
     assert ros_info['starting_time'] == lib_info['starting_time'] == {'nanoseconds_since_epoch': 0}
     # log times: the library logs each message at its stamp; the recorder on receipt, at the
     # sim time of the last /clock it had taken, at most one step behind
     stamps = np.arange(steps) * 10_000_000
-    assert np.array_equal(lib_log['/phev/plant/state'], stamps) and np.array_equal(lib_log['/phev/ecms/command'], stamps)
+    assert np.array_equal(lib_log['/phev/plant/state'], stamps) and np.array_equal(lib_log['/phev/ecms/command'],
+                                                                                   stamps)
     behind = stamps - np.asarray(ros_log['/phev/plant/state'])
     assert behind.min() >= 0 and behind.max() <= 10_000_000
 

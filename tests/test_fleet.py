@@ -118,7 +118,8 @@ def test_a_killed_worker_s_task_is_retried(fleet):
 
     executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_plan'
     process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2'], text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
     # kill a worker that has been in one task for 0.3 s: one of c000000's two plans (a second
     # or more), not a 50 ms skip of an existing plan, so that task can only finish by a retry
     killed, first_seen = None, {}
@@ -196,7 +197,8 @@ def test_planner_node_serves_the_fleet_s_plan_store(fleet, tmp_path):
         assert plan.route_id == 'c000000' and plan.method == 'detailed'
         assert plan.predicted_cost_eur == pytest.approx(index['c000000', 'detailed']['predicted_cost_eur'], rel=1e-12)
 
-        computed = call('c000002', DischargePlan.METHOD_DYNAMIC_PROGRAMMING, soc=0.85, final_soc=0.30)   # the scenario window
+        computed = call('c000002', DischargePlan.METHOD_DYNAMIC_PROGRAMMING, soc=0.85,
+                        final_soc=0.30)   # the scenario window
         assert computed.success and computed.message.startswith('computed and stored dp plan'), computed.message
         plan = plan_from_msg(computed.plan)
         on_disk = load_plan(missing)
@@ -206,7 +208,8 @@ def test_planner_node_serves_the_fleet_s_plan_store(fleet, tmp_path):
         assert (plan.cost_to_go == on_disk.cost_to_go).all()
 
         unknown = call('c000099', DischargePlan.METHOD_DYNAMIC_PROGRAMMING)
-        assert not unknown.success and "route_id = 'c000099'" in unknown.message and 'no such commuter' in unknown.message
+        assert not unknown.success
+        assert "route_id = 'c000099'" in unknown.message and 'no such commuter' in unknown.message
         infeasible = call('c000003', DischargePlan.METHOD_DYNAMIC_PROGRAMMING)
         assert not infeasible.success and infeasible.message
 
@@ -297,7 +300,8 @@ def test_a_rerun_into_another_fleet_or_a_cut_table_is_refused_in_one_line(fleet,
 
     manifest = (fleet / store.MANIFEST).read_bytes()
     error = failing('fleet_synth', '--commuters', '4', '--seed', '99', '--out', str(fleet))
-    assert f"{fleet / store.MANIFEST}: seed = 7: the fleet in {fleet} was made with another seed than --seed 99" in error
+    assert (f"{fleet / store.MANIFEST}: seed = 7: the fleet in {fleet} was made with another seed than --seed 99"
+            in error)
     error = failing('fleet_synth', '--commuters', '4', '--seed', '7', '--final-soc', '0.25', '--out', str(fleet))
     assert "initial_soc, final_soc = (0.85, 0.3): the fleet" in error and '--final-soc 0.25' in error
     assert (fleet / store.MANIFEST).read_bytes() == manifest

@@ -59,7 +59,8 @@ def test_commute_force_refuses_a_folder_it_did_not_write(tmp_path):
     out = tmp_path / 'thesis'
     out.mkdir()
     (out / 'chapter1.tex').write_text('months of work')
-    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'),
+    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario',
+                             str(BAGS / 'hilly_cd' / 'scenario.yaml'),
                              '--out', str(out), '--force'], capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and 'Traceback' not in result.stderr
     assert 'is not an output folder of phev_bringup commute' in result.stderr
@@ -221,7 +222,8 @@ def tiny_run_bag(path, route_id, name, trip='trip_x', final_soc=0.5, fuel_kg=0.0
     with ``final_soc`` and ``fuel_kg``."""
     store = typestore()
     route = RouteModel(route_id, np.array([0.0, 100.0]), np.array([10.0, 10.0]), np.array([0.0, 0.0]))
-    plan = Plan(route_id, 'detailed', route, 0.5, final_soc_target, soc_reference=np.array([0.5, 0.49]), lambda0=lambda0)
+    plan = Plan(route_id, 'detailed', route, 0.5, final_soc_target, soc_reference=np.array([0.5, 0.49]),
+                lambda0=lambda0)
     types = store.types
     with BagWriter(path, {PLAN.absolute: (PLAN.type, PLAN.bag_qos()), STATE.absolute: (STATE.type, STATE.bag_qos())},
                    {'phev.run': name, 'phev.strategy': name[len(trip) + 1:], 'phev.trip_bag': trip}) as bag:
@@ -332,7 +334,8 @@ def test_an_edited_run_metadata_is_a_one_line_error(tmp_path, metadata):
     result = subprocess.run([executable('phev_bringup', 'report'), str(tmp_path / 'out')],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and 'Traceback' not in result.stderr
-    assert 'metadata.yaml: rosbag2_bagfile_information' in result.stderr and 'not a rosbag2 metadata file' in result.stderr
+    assert 'metadata.yaml: rosbag2_bagfile_information' in result.stderr
+    assert 'not a rosbag2 metadata file' in result.stderr
 
 
 @pytest.mark.parametrize('key, value, words', [
@@ -354,7 +357,8 @@ def test_scenario_fields_of_the_wrong_kind_are_named(tmp_path, key, value, words
 
 
 def trip_route(tmp_path, edit_metadata=None, garble=None):
-    """A route folder with a trip bag trip_a (a real 300 s segment) and its copy trip_b to train on: ``edit_metadata`` (dict ->
+    """A route folder with a trip bag trip_a (a real 300 s segment) and its copy trip_b to train on: ``edit_metadata``
+    (dict ->
     None) edits its metadata.yaml, ``garble`` (message index, bytes) replaces the raw CDR of
     that /vehicle/twist message. Returns (the route folder, the bag)."""
     import yaml
@@ -403,7 +407,8 @@ def test_a_trip_bag_metadata_with_a_huge_number_or_deep_nesting_is_named(tmp_pat
 
 def test_commute_out_dot_is_refused_in_one_line(tmp_path):
     """--out . (or a folder holding the current one): a run never replaces where it stands."""
-    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'),
+    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario',
+                             str(BAGS / 'hilly_cd' / 'scenario.yaml'),
                              '--out', '.', '--force'], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-2000:]
     assert f"{tmp_path}: output = '{tmp_path}': is the current folder or holds it" in result.stderr
@@ -479,7 +484,8 @@ def small_disk(tmp_path):
 def test_a_full_disk_is_refused_before_the_runs_and_a_report_is_never_left_empty(small_disk):
     # commute: refused up front, naming what it needs and what is free; nothing left behind
     out = small_disk / 'out'
-    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario', str(BAGS / 'hilly_cd' / 'scenario.yaml'),
+    result = subprocess.run([executable('phev_bringup', 'commute'), '--scenario',
+                             str(BAGS / 'hilly_cd' / 'scenario.yaml'),
                              '--out', str(out), '--trips', '1', '--max-duration', '40'], capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-2000:]
@@ -500,7 +506,8 @@ def test_a_full_disk_is_refused_before_the_runs_and_a_report_is_never_left_empty
     result = subprocess.run([executable('phev_bringup', 'report'), str(folder)], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr[-2000:]
-    assert f"{folder / 'report.md'}: file" in result.stderr and 'cannot be written: No space left on device' in result.stderr
+    assert f"{folder / 'report.md'}: file" in result.stderr
+    assert 'cannot be written: No space left on device' in result.stderr
     assert (folder / 'report.md').read_text() == 'the report of yesterday\n'
     assert not [p for p in folder.iterdir() if '.writing-' in p.name]
 

@@ -241,7 +241,8 @@ def test_the_dp_over_the_trips_demands_plans_from_a_fitted_route_only(model, hil
 
     scenario, route_fit = hilly
     one = fit([read_trip_bag(scenario.training[0])], scenario.route_id).model
-    plain, expected = (compute_plan(model, one, scenario.initial_soc, scenario.final_soc, m) for m in ('dp', 'dp_expected'))
+    plain, expected = (compute_plan(model, one, scenario.initial_soc, scenario.final_soc, m) for m in ('dp',
+                                                                                                       'dp_expected'))
     assert np.array_equal(plain.cost_to_go, expected.cost_to_go) and np.array_equal(plain.soc_reference,
                                                                                    expected.soc_reference)
     three = compute_plan(model, route_fit.model, scenario.initial_soc, scenario.final_soc, 'dp_expected')

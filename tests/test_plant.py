@@ -171,7 +171,8 @@ def test_the_soc_floor_holds_while_moving_under_engine_only_commands(vehicle):
     duration = plant.k * plant.config.dt
     # aux drain by hand: P_aux (2 - eta) through the cells at their OCV near soc_min, Q = 37 Ah
     cells_ocv = vehicle.cells_in_series * plant.battery.ocv(vehicle.soc_min)
-    aux_drain = vehicle.aux_power * (2.0 - vehicle.converter_efficiency) * duration / cells_ocv / vehicle.cell_capacity_c
+    aux_drain = (vehicle.aux_power * (2.0 - vehicle.converter_efficiency) * duration / cells_ocv
+                 / vehicle.cell_capacity_c)
     assert plant.soc >= vehicle.soc_min - aux_drain * 1.01
     assert plant.soc <= vehicle.soc_min                      # the drain is there: the aux load is supplied
     assert plant.position > 0.99 * 25.0 * duration            # and the car kept its speed

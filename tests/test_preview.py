@@ -109,7 +109,8 @@ def test_the_prediction_of_a_steady_drive_is_the_drive_itself():
     gears = gear_schedule(model.vehicle, trip)
     options = stage_options(model, trip, 0.6, 0.3, gears)
     config = PlantConfig()
-    predicted = predicted_stages(model, route, trip, 0.6, 0.3, 10, gears, (config.upshift_speed, config.downshift_speed),
+    predicted = predicted_stages(model, route, trip, 0.6, 0.3, 10, gears,
+                                 (config.upshift_speed, config.downshift_speed),
                                  torque_levels=32)
     assert predicted.fuel_cost.shape[0] == options.fuel_cost.shape[0] * 9
     lam = -5.0

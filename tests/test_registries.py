@@ -117,7 +117,8 @@ def test_layering(package):
 @pytest.mark.parametrize('package', PROJECT[1:])
 def test_package_xml_declares_the_project_packages_it_imports(package):
     uses = (imported_packages(package) & set(PROJECT)) - {package}
-    assert uses <= declared_dependencies(package), f"{package}/package.xml misses {sorted(uses - declared_dependencies(package))}"
+    missing = sorted(uses - declared_dependencies(package))
+    assert not missing, f"{package}/package.xml misses {missing}"
 
 
 # The rosdep key of each third-party module the packages import (ros/rosdistro's
@@ -133,7 +134,8 @@ def pip_only(package):
     import re
 
     text = (ROOT / package / 'package.xml').read_text()
-    return {name for match in re.finditer(r'no rosdep key \([^)]*\): ([^;]*);', text) for name in match.group(1).split()}
+    return {name for match in re.finditer(r'no rosdep key \([^)]*\): ([^;]*);',
+                                          text) for name in match.group(1).split()}
 
 
 @pytest.mark.parametrize('package', PROJECT[2:] + ('phev_core',))
@@ -144,7 +146,8 @@ def test_every_import_is_declared_with_its_rosdep_key_or_documented(package):
     imported = imported_packages(package) - set(sys.stdlib_module_names) - set(PROJECT)
     declared = declared_dependencies(package)
     unknown = imported - set(ROSDEP_KEYS) - ROS_PACKAGES - pip_only(package)
-    assert not unknown, f"{package} imports {sorted(unknown)}: add its rosdep key to ROSDEP_KEYS or a 'no rosdep key' comment"
+    assert not unknown, (f"{package} imports {sorted(unknown)}: add its rosdep key to ROSDEP_KEYS or a "
+                         "'no rosdep key' comment")
     missing = {m for m in imported if m in ROSDEP_KEYS and ROSDEP_KEYS[m] not in declared} | \
               {m for m in imported & ROS_PACKAGES if m not in declared}
     assert not missing, f"{package}/package.xml lacks {sorted(ROSDEP_KEYS.get(m, m) for m in missing)}"
@@ -174,6 +177,7 @@ def test_the_suite_declares_what_it_imports_as_test_dependencies():
     assert tree.getroot().findtext('name') == 'phev_tests'
     assert not unknown, f"tests import {sorted(unknown)}: add its rosdep key or a 'no rosdep key' comment"
     assert needed <= declared, f"tests/package.xml lacks {sorted(needed - declared)}"
-    assert declared - needed <= {'python3-pytest'} | set(PROJECT), f"tests/package.xml declares {sorted(declared - needed)}"
+    assert declared - needed <= {'python3-pytest'} | set(PROJECT), \
+        f"tests/package.xml declares {sorted(declared - needed)}"
     assert set(PROJECT) <= declared, "the suite tests every package: each is a test_depend"
     assert pip_only('tests') <= imported

@@ -99,7 +99,8 @@ def kill_left(processes):
 
 def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=(), logs=None, plant_code=0):
     """The four executables as separate processes; returns the plant's and the ECMS's
-    stderr (``logs``, a dict, gets every node's). ``passive_listener``: the recorder is started first and the plant is not told
+    stderr (``logs``, a dict, gets every node's). ``passive_listener``: the recorder is started first and the plant is
+    not told
     of it (state_subscribers 1), as a user's own `ros2 bag record` or Foxglove would be.
     ``plant_args``: more of the plant's parameters; ``plant_code``: the plant's exit code."""
     root, bag, plan_bag, trip = inputs
@@ -379,7 +380,8 @@ def test_a_second_plant_on_the_domain_stops_the_trip(inputs, tmp_path):
                       '-p', 'initial_soc:=0.40')
         stack = [plant, start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference',
                               '-p', 'use_sim_time:=true'),
-                 start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}', '-p', 'use_sim_time:=true')]
+                 start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}', '-p',
+                       'use_sim_time:=true')]
         try:
             _, plant_err = plant.communicate(timeout=60)
         except subprocess.TimeoutExpired:

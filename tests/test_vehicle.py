@@ -71,7 +71,8 @@ def test_map_with_a_hole(tmp_path):
     assert 'hole or non-number in engine_FC_SI95_fuel_map_gps.csv, data row 3' in str(caught.value)
 
 
-@pytest.mark.parametrize('name', ['../../../../../../../../etc/passwd', '/etc/passwd', 'maps/../../../../../../etc/hosts'])
+@pytest.mark.parametrize('name',
+                         ['../../../../../../../../etc/passwd', '/etc/passwd', 'maps/../../../../../../etc/hosts'])
 def test_a_map_path_that_climbs_out_of_its_folders_is_refused_unread(tmp_path, name):
     import subprocess
 

@@ -145,7 +145,8 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
                                                         method), training, scenario.initial_soc,
                                     CalibrationSettings(price_scales=(1.0, 1.15, 1.3), refine_steps=()))[0]
              for method in PLANNER_METHODS}
-    at_target = lambda fuel, soc: fuel_at_target(fuel, soc, scenario.final_soc, kg_per_unit_soc(plans['detailed'].lambda0))
+    at_target = lambda fuel, soc: fuel_at_target(fuel, soc, scenario.final_soc,
+                                                 kg_per_unit_soc(plans['detailed'].lambda0))
     settings = LawSettings(final_soc=scenario.final_soc)
     compared = 0
     for bag in scenario.validation:

@@ -150,7 +150,8 @@ def write(out, results, horizons, predicted_horizons, kg_per_soc, seconds):
     for route in routes:
         trips = results[route]
         lines += [f"## {route} ({len(trips)} trips: {', '.join(sorted(trips))})", '',
-                  '| row | fuel at x_f kg | share of the bound\'s saving | per trip, % | final SoC |', '|---|---|---|---|---|']
+                  '| row | fuel at x_f kg | share of the bound\'s saving | per trip, % | final SoC |',
+                  '|---|---|---|---|---|']
         corrected = {t: {name: fuel + (final_soc_target - soc) * kg_per_soc for name, (fuel, soc) in rows.items()}
                      for t, (rows, final_soc_target) in trips.items()}
         base = sum(c['cdcs'] for c in corrected.values())
@@ -217,7 +218,8 @@ def main(argv=None):
             rows = measure_trip(model, fit.model, trip, scenario, horizons, predicted_horizons,
                                 lambda text: print(text, flush=True))
             results.setdefault(scenario.route_id, {})[trip.name] = (rows, scenario.final_soc)
-    write(args.out, results, horizons, predicted_horizons, kg_per_unit_soc(LawSettings().lambda0), time.monotonic() - began)
+    write(args.out, results, horizons, predicted_horizons, kg_per_unit_soc(LawSettings().lambda0),
+          time.monotonic() - began)
     print(f"decompose: {args.out} written ({time.monotonic() - began:.0f} s)")
     return 0
 

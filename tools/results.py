@@ -69,7 +69,8 @@ def table3_lines(table, trips):
              "the change of fuel against CDCS is ours at x_f (charge-balanced), the paper's as burnt (its final SoCs "
              "are within 0.009 of each other). A calibrated row stands beside the paper's row of the same law (the "
              "paper's laws are not calibrated).", '',
-             '| strategy | Ah (ours / paper) | fuel kg (ours / paper) | final SoC (ours / paper) | C-rate (ours / paper) '
+             '| strategy | Ah (ours / paper) | fuel kg (ours / paper) | final SoC (ours / paper) | C-rate (ours / '
+             'paper) '
              '| fuel vs CDCS (ours / paper) | Ah vs CDCS (ours / paper) |', '|---|---|---|---|---|---|---|']
     cdcs, paper_cdcs = table['cdcs'], PAPER_TABLE3['cdcs']
     for strategy, papers in TABLE3_ROWS:
@@ -81,7 +82,8 @@ def table3_lines(table, trips):
         ours_ah = change(row['ah_throughput'], cdcs['ah_throughput'])
         lines.append(f"| {STRATEGY_LABELS[strategy]} | {row['ah_throughput']:.0f} / {paper[0]} "
                      f"| {row['fuel_kg']:.2f} / {paper[1]:.2f} | {row['final_soc']:.3f} / {paper[2]:.3f} "
-                     f"| {row['c_rate']:.2f} / {paper[3]:.2f} | {cell(ours_fuel)} / {cell(change(paper[1], paper_cdcs[1]))} "
+                     f"| {row['c_rate']:.2f} / {paper[3]:.2f} | {cell(ours_fuel)} / "
+                     f"{cell(change(paper[1], paper_cdcs[1]))} "
                      f"| {cell(ours_ah)} / {cell(change(paper[0], paper_cdcs[0]))} |")
     return lines + ['']
 
@@ -100,7 +102,8 @@ def route_rows(out_dir):
         rows[strategy] = (saving, row['oracle_share_fuel'], row['bound_share_fuel'])
     trips = sorted({r.trip for r in runs})
     in_table = table['cdcs']['runs'] if cdcs else 0
-    return ((manifest[0] if manifest else Path(out_dir).name), in_table, len(trips), rows, bool(manifest and manifest[2]),
+    return ((manifest[0] if manifest else Path(out_dir).name), in_table, len(trips), rows,
+            bool(manifest and manifest[2]),
             table)
 
 
@@ -130,7 +133,8 @@ def main(argv=None):
     lines = ['# Results', '',
              f"Written by `python tools/results.py {' '.join(argv if argv is not None else sys.argv[1:])}` at "
              f"{commit.stdout.strip() or '?'}{' (with uncommitted changes)' if dirty else ''} from the reports of "
-             f"{', '.join(f'`{shown(f)}`' for f in folders)}; each made by `commute --scenario bags/<route>/scenario.yaml "
+             f"{', '.join(f'`{shown(f)}`' for f in folders)}; each made by `commute --scenario "
+             f"bags/<route>/scenario.yaml "
              "--out out/<route>` (`make run` for gothenburg_commute). Do not edit: run the tool again.", '',
              "Every figure is the report's: fuel at x_f (charge-balanced) against CDCS and the shares of the "
              "constant-lambda oracle's and of the hindsight bound's fuel saving, over the trips every strategy "

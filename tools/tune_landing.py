@@ -60,7 +60,8 @@ def main():
     parser.add_argument('--blend', default=None,
                         help="comma-separated reference_blend values (default: config/calibration.yaml's)")
     parser.add_argument('--kp-factors', default=None,
-                        help="comma-separated factors of the stiffer gains tried (default: config/calibration.yaml's; '' none)")
+                        help="comma-separated factors of the stiffer gains tried (default: config/calibration.yaml's; "
+                             "'' none)")
     parser.add_argument('--held-out', action='store_true',
                         help='score each training trip left out of the fit (routes with >= 2 training trips)')
     args = parser.parse_args()
@@ -93,7 +94,8 @@ def in_sample_cases(args, model):
     for route in args.routes.split(','):
         scenario, fit = fit_scenario_route(ROOT / 'bags' / route / 'scenario.yaml')
         trips = [read_trip_bag(bag) for bag in scenario.training]
-        plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, m) for m in PLANNER_METHODS}
+        plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc,
+                                 m) for m in PLANNER_METHODS}
         config = PlantConfig(initial_soc=scenario.initial_soc)
         cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], trips, scenario, config)
         print(f"{route}: {len(trips)} training trips, CDCS fuel at x_f {cdcs_fuel:.4f} kg", flush=True)
@@ -108,7 +110,8 @@ def in_sample_cases(args, model):
                                                     hindsight=hindsight)
                 best = min(trials[1:], key=lambda t: t.objective_kg)
                 score += best.objective_kg / cdcs_fuel
-                details.append(f"{route}/{method} x{best.price_scale:.2f} {(best.fuel_at_target_kg / cdcs_fuel - 1) * 100:+.1f} % "
+                details.append(f"{route}/{method} x{best.price_scale:.2f} "
+                               f"{(best.fuel_at_target_kg / cdcs_fuel - 1) * 100:+.1f} % "
                                f"end {min(best.final_socs):.3f}..{max(best.final_socs):.3f}")
         return score, '', '', details
     return score_point

@@ -52,8 +52,10 @@ def generate_launch_description():
         DeclareLaunchArgument('scenario', description='scenario YAML (the planner fits its training trips)'),
         DeclareLaunchArgument('trip_bag', description='trip bag the plant replays'),
         DeclareLaunchArgument('strategy', default_value='soc_reference', description=' | '.join(LAWS)),
-        DeclareLaunchArgument('method', default_value='detailed', description='plan method: ' + ' | '.join(PLAN_METHODS)),
+        DeclareLaunchArgument('method', default_value='detailed',
+                              description='plan method: ' + ' | '.join(PLAN_METHODS)),
         DeclareLaunchArgument('initial_soc', default_value='', description="SoC at the start ('' = the scenario's)"),
-        DeclareLaunchArgument('record', default_value='', description="bag directory to record the run into ('' = none)"),
+        DeclareLaunchArgument('record', default_value='',
+                              description="bag directory to record the run into ('' = none)"),
     ]
     return LaunchDescription(arguments + [OpaqueFunction(function=nodes)])

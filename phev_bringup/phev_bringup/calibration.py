@@ -30,7 +30,8 @@ x_f +- 0.005): x_cal = (1 - w) x_plan + w x_hindsight, w = ``reference_blend``. 
 plans take their SoC shape from the planning model on the mean route, and that shape, not
 the price, decides the calibrated laws' fuel; on the synthetic commute
 the calibrated detailed law spent on the motorway charge that the constant-lambda oracle
-keeps for the city (docs/architecture.md, "Calibrated plans"). The paper's laws keep the plan's own reference, and so does the
+keeps for the city (docs/architecture.md, "Calibrated plans"). The paper's laws keep the plan's own reference, and so
+does the
 calibrated DP law (blended_reference says why). Objective, the honest one: the mean
 fuel at x_f (charge-corrected at the plan's lambda0, within x_f +- 0.005 only) plus
 LANDING_PENALTY_KG_PER_SOC for every unit of SoC a trip ends outside that band; nothing
@@ -96,7 +97,8 @@ class CalibrationSettings:
             raise InputError(path, 'calibration', values,
                              'expected kp >= 0, landing_min_m > 0, price_scales > 0, kp_factors > 1')
         if not 0.0 <= settings.reference_blend <= 1.0:
-            raise InputError(path, 'calibration.reference_blend', settings.reference_blend, 'expected a share in [0, 1]')
+            raise InputError(path, 'calibration.reference_blend', settings.reference_blend,
+                             'expected a share in [0, 1]')
         return settings
 
 

@@ -167,7 +167,8 @@ def _replanner(model, plan, final_soc, soc_points, law_class, settings, progress
                            start_position_m=state.position_m)
         if progress:
             progress(f"re-plan after the jam: re-planned detailed for {plan.route_id} from "
-                     f"{new.route.boundaries_m[0]:.0f} m at SoC {state.soc:.3f} in {time.perf_counter() - started:.2f} s")
+                     f"{new.route.boundaries_m[0]:.0f} m at SoC {state.soc:.3f} "
+                     f"in {time.perf_counter() - started:.2f} s")
         return law_class.from_plan(new, settings), new
     return replan
 
@@ -222,7 +223,8 @@ def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
     try:
         # a finished run goes in whole: 1 MiB chunks (mcap's own default), where a recorder's
         # small ones are about what a kill can lose; a reader then has 16x fewer chunks to walk
-        writer = BagWriter(writing, recorded, custom, chunk_bytes=ROWS_CHUNK_BYTES, library='phev_bringup library engine',
+        writer = BagWriter(writing, recorded, custom, chunk_bytes=ROWS_CHUNK_BYTES,
+                           library='phev_bringup library engine',
                            bag_name=out_dir.name)
     except OSError as error:
         raise InputError(out_dir, 'out', str(out_dir), f"cannot create the bag: {error.strerror or error}") from None
@@ -298,8 +300,8 @@ def run_all(specs, jobs=2, log=print):
                     text = reason
                 elapsed = time.monotonic() - started
                 log(f"{'finished' if error is None else 'FAILED'} {spec.name}: {text} [{len(outcome)} of {total} "
-                    f"runs done, {elapsed:.0f} s elapsed, about {elapsed / len(outcome) * (total - len(outcome)):.0f} s "
-                    f"to go]")
+                    f"runs done, {elapsed:.0f} s elapsed, "
+                    f"about {elapsed / len(outcome) * (total - len(outcome)):.0f} s to go]")
     except KeyboardInterrupt:
         for future in futures:
             future.cancel()

@@ -29,7 +29,8 @@ def plant_bound(model, trip, initial_soc, final_soc, config=None):
     from phev_planner.hindsight import hindsight_bound
 
     config = config or PlantConfig(initial_soc=initial_soc)
-    return hindsight_bound(model, trip, initial_soc, final_soc, gear_schedule=gear_schedule(model.vehicle, trip, config))
+    return hindsight_bound(model, trip, initial_soc, final_soc,
+                           gear_schedule=gear_schedule(model.vehicle, trip, config))
 
 
 def replay_bound(vehicle, trip, bound, config):

@@ -124,7 +124,8 @@ class BagWriter:
         channel = self.topics[topic][0]
         stamp = header_stamp_ns(raw) if log_time_ns is None else int(log_time_ns)
         self._chunk_index.setdefault(channel, []).append((stamp, len(self._chunk)))
-        self._chunk += _MESSAGE_HEAD.pack(MESSAGE_OPCODE, MESSAGE_FIXED + len(raw), channel, self.counts[topic] & 0xFFFFFFFF,
+        self._chunk += _MESSAGE_HEAD.pack(MESSAGE_OPCODE, MESSAGE_FIXED + len(raw), channel,
+                                          self.counts[topic] & 0xFFFFFFFF,
                                           stamp, stamp)
         self._chunk += raw
         self._chunk_messages += 1

@@ -49,8 +49,9 @@ class ReplacedOutput:
     def __enter__(self):
         here = Path.cwd().resolve()
         if self.path.resolve() == here or self.path.resolve() in here.parents:
-            raise InputError(self.path, 'output', str(self.path), "is the current folder or holds it, which a run "
-                                                                  "never replaces; name a folder inside it (e.g. ./out)")
+            raise InputError(self.path, 'output', str(self.path),
+                             "is the current folder or holds it, which a run never replaces; name a folder inside "
+                             "it (e.g. ./out)")
         self._take_lock()
         try:
             return self._replace()

@@ -184,8 +184,10 @@ def validate_plan(plan, soc_window=None):
     _finite('segment_boundaries_m', boundaries)
     if np.any(np.diff(boundaries) <= 0.0):
         k = int(np.flatnonzero(np.diff(boundaries) <= 0.0)[0])
-        _problem('segment_boundaries_m', float(boundaries[k + 1]), f"not increasing after {boundaries[k]:g} m (index {k + 1})")
-    for name, values in (('boundary_speed_mps', route.boundary_speed), ('boundary_altitude_m', route.boundary_altitude)):
+        _problem('segment_boundaries_m', float(boundaries[k + 1]),
+                 f"not increasing after {boundaries[k]:g} m (index {k + 1})")
+    for name, values in (('boundary_speed_mps', route.boundary_speed),
+                         ('boundary_altitude_m', route.boundary_altitude)):
         values = np.asarray(values, float)
         if len(values) != n + 1:
             _problem(name, len(values), f"expected {n + 1} values, one per segment boundary")
@@ -319,7 +321,8 @@ def load_plan(path, soc_window=None):
     except InputError:
         raise
     except (ReaderError, OSError, ValueError, KeyError) as error:
-        raise InputError(path, 'plan', str(path), f"not a readable plan bag ({type(error).__name__}: {error})") from None
+        raise InputError(path, 'plan', str(path),
+                         f"not a readable plan bag ({type(error).__name__}: {error})") from None
     if not messages:
         raise InputError(path, PLAN.absolute, 0, 'no plan message')
     try:

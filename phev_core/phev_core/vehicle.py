@@ -155,7 +155,8 @@ class _Reader:
 
     def _check(self, key, value, si, low, high, open_low, unit):
         if low is not None and (si <= low if open_low else si < low):
-            raise InputError(self.path, key, value, f"must be {'above' if open_low else 'at least'} {low:g} {unit}".rstrip())
+            raise InputError(self.path, key, value,
+                             f"must be {'above' if open_low else 'at least'} {low:g} {unit}".rstrip())
         if high is not None and si > high:
             raise InputError(self.path, key, value, f"must be at most {high:g} {unit}".rstrip())
 
@@ -260,7 +261,8 @@ def load_vehicle(path, maps_dir=MAPS_DIR):
     motor_gen = load_curve(motor_file, 'motor.max_torque_map', path, 'speed_rad_s', 'max_gen_torque_Nm')
     k_motor = motor_torque / motor_curve.y.max()
     motor_base_speed = r.quantity('motor.base_speed', 'rad/s', 0.0, 2000.0, open_low=True)
-    k_motor_speed = motor_base_speed / motor_curve.x[np.flatnonzero(motor_curve.y >= motor_curve.y.max() * (1 - 1e-3))[-1]]
+    flat_end = np.flatnonzero(motor_curve.y >= motor_curve.y.max() * (1 - 1e-3))[-1]
+    k_motor_speed = motor_base_speed / motor_curve.x[flat_end]
 
     ocv = load_curve(r.map_file('battery.ocv_map', maps_dir), 'battery.ocv_map', path, 'soc', 'ocv_V')
     soc_min = r.number('battery.soc_min', 0.0, 1.0)

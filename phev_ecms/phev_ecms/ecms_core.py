@@ -57,7 +57,8 @@ LAW_STATE_SLOTS = 7
 # (at 100 Hz, a few metres back per step would let it walk back along a road the route
 # drives both ways, as hilly_dc's does near its start) and steps ahead by at most what the
 # odometer ran since the last match plus MATCH_AHEAD_M, or, after SKIP_SEARCH_M of odometer
-# off the route, to the route's end (a trip that leaves out a loop the route drives). Off the route for more than OFF_ROUTE_GIVE_UP x the route's length
+# off the route, to the route's end (a trip that leaves out a loop the route drives). Off the route for more than
+# OFF_ROUTE_GIVE_UP x the route's length
 # (the GPS track and the route disagree), the position is dead-reckoned from the last match.
 OFF_ROUTE_M = 100.0
 MATCH_AHEAD_M = 50.0

@@ -14,7 +14,8 @@ any start order and every command reaches the recorder too (a command published 
 the publisher had matched a late reader would be lost to it: volatile QoS). Without a usable plan after ``plan_wait_s``
 (none, another route, the wrong method, a malformed plan: refused with the reason) it
 answers with CDCS, flags every command and logs once, and switches to the plan when a
-valid one arrives; a later bad plan is refused and the last valid one kept. A state with NaN or out-of-range fields, or older than the last
+valid one arrives; a later bad plan is refused and the last valid one kept. A state with NaN or out-of-range fields, or
+older than the last
 one, is answered with a safe command (the last valid one, or the engine alone meeting the
 demand within its limits) and flagged. It never stops answering states.
 """

@@ -15,9 +15,11 @@ from phev_core.arguments import positive_int
 
 def add_ray_arguments(parser):
     parser.add_argument('--address', default=None,
-                        help="Ray cluster to join (e.g. HOST:6379 after `ray start --head` there); default: a local instance")
+                        help="Ray cluster to join (e.g. HOST:6379 after `ray start --head` there); default: a local "
+                             "instance")
     parser.add_argument('--cpus', type=positive_int, default=None, help='CPUs of the local instance (default: all)')
-    parser.add_argument('--retries', type=int, default=2, help='retries of a task whose worker died (default %(default)s)')
+    parser.add_argument('--retries', type=int, default=2,
+                        help='retries of a task whose worker died (default %(default)s)')
 
 
 def start_ray(args):

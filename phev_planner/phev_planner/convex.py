@@ -138,7 +138,8 @@ class ConvexPlanner:
             mean_root = cp.Variable(n, name='geometric_mean_mj')
             decay = t * a0 / (resistance * charge_c)                                         # 1/s * s
             constraints.update({
-                'motor power (h)': motor_power >= cp.multiply(d0 * TORQUE_UNIT ** 2 / POWER_UNIT, cp.square(motor_torque))
+                'motor power (h)': motor_power >= cp.multiply(d0 * TORQUE_UNIT ** 2 / POWER_UNIT,
+                                                              cp.square(motor_torque))
                 + cp.multiply(d1 * TORQUE_UNIT / POWER_UNIT, motor_torque) + d2 / POWER_UNIT
                 + cp.multiply(d3 * TORQUE_UNIT / POWER_UNIT, cp.abs(motor_torque)),         # conduction, d3 >= 0
                 'battery power min (j)': battery_power >= p_low / POWER_UNIT,

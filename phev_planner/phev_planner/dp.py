@@ -237,7 +237,8 @@ class DPProblem:
         stacked = lambda name: np.ascontiguousarray([controls[name] for _, controls in scenarios])
         # the recursion itself is compiled (dp_core.backward); stage_costs is its array form
         dp_core.backward(cost_to_go, grid, self.grid_penalty, stacked('battery_power'), stacked('feasible'),
-                         stacked('fuel_cost'), np.ascontiguousarray([inputs.time for inputs, _ in scenarios], dtype=float),
+                         stacked('fuel_cost'),
+                         np.ascontiguousarray([inputs.time for inputs, _ in scenarios], dtype=float),
                          self.engine_on_columns,
                          np.ascontiguousarray(self.physics.ocv(grid), dtype=float), self._first_states(),
                          float(v.cells_in_series), v.cell_resistance, v.cell_current_min,

@@ -81,7 +81,8 @@ class HindsightBound:
         try:
             return cls(**json.loads(Path(path).read_text()))
         except (OSError, ValueError, TypeError) as error:
-            raise InputError(path, 'hindsight bound', str(path), f"not a bound file ({type(error).__name__}: {error})") \
+            raise InputError(path, 'hindsight bound', str(path),
+                             f"not a bound file ({type(error).__name__}: {error})") \
                 from None
 
 

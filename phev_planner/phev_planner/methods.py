@@ -5,7 +5,8 @@ route model and a SoC window into a Plan. 'detailed' and 'simplified' are Approa
 (the convex programs of Sec. 3.1 with the threshold iteration), 'dp' is Approach B
 (Sec. 3.2) and 'dp_expected' the same DP with J the expected cost over the training
 trips' own demands (the robustness of Sec. 6; phev_planner.dp ``scenario_inputs``), the
-trajectory on the mean route: it needs a route model fitted from trips. Adding a method is one class here, one line in the registry, its
+trajectory on the mean route: it needs a route model fitted from trips. Adding a method is one class here, one line in
+the registry, its
 PlanMethod line in phev_core.plan and its METHOD_* constant in DischargePlan.msg
 (tests/test_registries.py holds the three together).
 """

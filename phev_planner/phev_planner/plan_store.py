@@ -37,7 +37,8 @@ def stored_or_computed_plan(fleet, commuter_id, method, model, soc_points=400, l
     """(plan, computed): the commuter's stored ``method`` plan, or, if it is missing or not a
     valid plan bag, the plan computed from the commuter's training trips and scenario window
     and stored; ``refine(plan, scenario)`` -> plan, if given, comes between (fleet_plan's
-    closed-loop calibration, which needs the plant and the ECMS this layer does not import). The bag is written in a sibling folder and renamed, so a process killed while
+    closed-loop calibration, which needs the plant and the ECMS this layer does not import). The bag is written in a
+    sibling folder and renamed, so a process killed while
     writing leaves no half bag where a reader looks. ``key``: the plan's folder name, if not
     the method's (a plan calibrated for an ECMS variant, phev_bringup.strategies.plan_key)."""
     from phev_core.plan import load_plan

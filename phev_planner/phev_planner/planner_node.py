@@ -152,7 +152,8 @@ class PlannerNode(Node):
         try:
             plan, message, publish = self.answer(request)
         except Exception as error:     # InputError, or a solver failure: answered, never raised
-            reason = str(error) if isinstance(error, InputError) else f"planner failed ({type(error).__name__}: {error})"
+            reason = (str(error) if isinstance(error, InputError)
+                      else f"planner failed ({type(error).__name__}: {error})")
             self.get_logger().error(f"plan request failed, keeping the last plan: {reason}")
             response.success, response.message = False, reason
             response.plan = self.plan.to_msg(DischargePlan)

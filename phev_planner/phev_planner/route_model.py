@@ -63,7 +63,8 @@ def check_same_route(trips, tolerance_m=1000.0):
     first = trips[0]
     for trip in trips[1:]:
         for label, i in (('start', 0), ('end', -1)):
-            gap = haversine_m(first.latitude_deg[i], first.longitude_deg[i], trip.latitude_deg[i], trip.longitude_deg[i])
+            gap = haversine_m(first.latitude_deg[i], first.longitude_deg[i], trip.latitude_deg[i],
+                              trip.longitude_deg[i])
             if gap > tolerance_m:
                 raise InputError(trip.source or trip.name, f'{label} position', round(gap),
                                  f"m from the {label} of {first.name}: trips of different routes "

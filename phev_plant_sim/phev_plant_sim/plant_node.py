@@ -22,7 +22,8 @@ Both modes start when a controller is ready: a node that publishes on the comman
 (the ECMS creates its publisher once it has its plan) and subscribes to the states, that
 subscription matched (whatever else listens: a bag recorder or Foxglove started first
 does not start the trip before the controller hears it), and, with ``state_subscribers``
-= 2, a recorder matched on the state topic and present on the command topic (so that a bag has the trip from step 0: discovery of a late
+= 2, a recorder matched on the state topic and present on the command topic (so that a bag has the trip from step 0:
+discovery of a late
 participant can take seconds, and a fast lockstep run would be far along by then).
 
 The last state has trip_finished = true; then the node stops spinning and exits.
@@ -296,7 +297,8 @@ class PlantNode(Node):
                 self.get_logger().info(f"controller ready on {self.command_topic}: driving the trip")
                 self.warned_publishers = set()
                 self.warn_of_other_controllers()
-                self.create_timer(1.0, self.warn_of_other_controllers, clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
+                self.create_timer(1.0, self.warn_of_other_controllers,
+                                  clock=SteadyClock(clock_type=ClockType.STEADY_TIME))
             else:
                 self.get_logger().info('waiting for a controller on ' + self.command_topic, throttle_duration_sec=5.0)
             return
@@ -320,7 +322,8 @@ class PlantNode(Node):
                              for i in self.get_publishers_info_by_topic(self.command_topic)})
         if len(publishers) > 1 and not set(publishers) <= self.warned_publishers:
             self.warned_publishers |= set(publishers)
-            self.get_logger().warn(f"{len(publishers)} nodes publish on {self.command_topic} ({', '.join(publishers)}): "
+            self.get_logger().warn(f"{len(publishers)} nodes publish on {self.command_topic} "
+                                   f"({', '.join(publishers)}): "
                                    f"another stack on ROS domain {self.context.get_domain_id()}? their commands mix "
                                    f"with this trip's")
         # a second plant (the same topic, a node left running): counted by endpoint, since two

@@ -37,7 +37,8 @@ def build_parser():
     parser.add_argument('--force', action='store_true', help='replace an existing output directory')
     parser.add_argument('--vehicle', default='', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
     parser.add_argument('--strategies', help=f"comma-separated of {', '.join(RUN_STRATEGIES)} (default: the four of "
-                                             "Table 3; with a disturbance: soc_ref_detailed, soc_ref_replan, cost_to_go)")
+                                             "Table 3; with a disturbance: soc_ref_detailed, soc_ref_replan, "
+                                             "cost_to_go)")
     parser.add_argument('--disturbance', metavar='POSITION_M:DURATION_S[:AUX_W]',
                         help="the traffic-jam experiment (Sec. 6): stand still for DURATION_S at the slowest point "
                              "within 300 m of POSITION_M with AUX_W of extra auxiliary load (default 0); also from the "
@@ -57,8 +58,10 @@ def build_parser():
                              "the same (default: $PHEV_CACHE_DIR, else ~/.cache/phev; delete it to clear it)")
     parser.add_argument('--no-cache', dest='use_cache', action='store_false',
                         help='compute everything afresh and keep nothing for reuse')
-    parser.add_argument('--kp', type=non_negative_float, help='PI gain of the SoC-reference and CDCS laws (default: config/commute.yaml)')
-    parser.add_argument('--ki', type=non_negative_float, help='PI integral gain, same laws (default: config/commute.yaml)')
+    parser.add_argument('--kp', type=non_negative_float,
+                        help='PI gain of the SoC-reference and CDCS laws (default: config/commute.yaml)')
+    parser.add_argument('--ki', type=non_negative_float,
+                        help='PI integral gain, same laws (default: config/commute.yaml)')
     return parser
 
 
@@ -72,7 +75,8 @@ def main(argv=None):
         strategies = [s.strip() for s in (args.strategies or ','.join(default)).split(',') if s.strip()]
         unknown = [s for s in strategies if s not in RUN_STRATEGIES]
         if unknown or not strategies:
-            raise InputError('--strategies', 'strategies', args.strategies, f"unknown {unknown}; use {list(RUN_STRATEGIES)}")
+            raise InputError('--strategies', 'strategies', args.strategies,
+                             f"unknown {unknown}; use {list(RUN_STRATEGIES)}")
         out = Path(args.out)
         # every input read and checked before anything is replaced
         from phev_core.vehicle import default_vehicle_path, load_vehicle

@@ -190,7 +190,8 @@ def main(argv=None):
         print(f"  CS from SoC {run['initial_soc']:.2f}: fuel {run['fuel_kg'] * 1e3:.1f} g, final SoC "
               f"{run['final_soc']:.3f}, net battery energy {run['net_battery_wh']:+.1f} Wh, speed RMS "
               f"{run['speed_rms_kmh']:.2f} km/h")
-    print(f"  SoC-corrected fuel (regression on net battery energy, SAE J1711): {fit['fuel_kg_at_zero_net'] * 1e3:.1f} g "
+    print(f"  SoC-corrected fuel (regression on net battery energy, SAE J1711): "
+          f"{fit['fuel_kg_at_zero_net'] * 1e3:.1f} g "
           f"= {fit['l_per_100km']:.2f} l/100 km ({fit['kg_per_wh'] * 1e3:.3f} g of fuel per Wh of battery energy)")
     return 0
 

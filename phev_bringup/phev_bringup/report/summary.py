@@ -74,7 +74,8 @@ def summarise(runs, trips):
             'ah_throughput': sum(r.ah_throughput for r in done),
             'fuel_kg': sum(r.fuel_kg for r in done),
             'fuel_corrected_kg': sum(r.fuel_corrected_kg for r in done),
-            'per_trip_change': (float(np.mean(per_trip)), float(np.std(per_trip))) if per_trip else (math.nan, math.nan),
+            'per_trip_change': ((float(np.mean(per_trip)), float(np.std(per_trip))) if per_trip
+                                else (math.nan, math.nan)),
             'final_soc': float(np.mean([r.final_soc for r in done])),
             'c_rate': float(np.mean([r.mean_c_rate for r in done])),
             'cost_eur': sum(r.cost_eur for r in done),

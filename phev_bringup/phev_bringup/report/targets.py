@@ -14,7 +14,8 @@ PRECOMPUTED = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_
 # the cost-to-go results against the SoC-reference result of the same kind (the paper's laws,
 # the calibrated laws): within 1.5 % of each other is the target (the paper: 5.45 vs 5.41 kg)
 SOC_REF_VS_COST_TO_GO = (('cost_to_go', 'soc_ref_detailed'), ('cost_to_go_pi', 'soc_ref_detailed'),
-                         ('cost_to_go_cal', 'soc_ref_detailed_cal'), ('cost_to_go_expected_cal', 'soc_ref_detailed_cal'))
+                         ('cost_to_go_cal', 'soc_ref_detailed_cal'),
+                         ('cost_to_go_expected_cal', 'soc_ref_detailed_cal'))
 
 
 def share_verdict(value, target):
@@ -89,5 +90,6 @@ def price_of_charge_text(runs, trips):
             run = next((r for r in runs if r.strategy == strategy and r.trip == o.trip), None)
             lambdas.append(f"{run.law_lambda0:.3f}" if run is not None and math.isfinite(run.law_lambda0) else '-')
         lines.append(f"| {o.trip}{'' if o.trip in trips else ' (not in the table)'} | {o.lambda_star:.3f} "
-                     f"| {o.final_soc:.4f}{'' if not o.problem else ' (' + o.problem + ')'} | " + ' | '.join(lambdas) + ' |')
+                     f"| {o.final_soc:.4f}{'' if not o.problem else ' (' + o.problem + ')'} | "
+                     + ' | '.join(lambdas) + ' |')
     return '\n'.join(lines)

@@ -20,7 +20,8 @@ def format_table(table, scenario='', synthetic=False, flagged=()):
     title = (f"Simulation results{' - ' + scenario if scenario else ''}{', SYNTHETIC trips' if synthetic else ''} "
              f"({max((row['runs'] for row in table.values()), default=0)} validation trips, like for like)")
     lines = [title, '',
-             '| strategy | runs | Ah throughput | fuel kg | fuel kg at x_f | final SoC (mean) | C-rate (mean) | cost EUR '
+             '| strategy | runs | Ah throughput | fuel kg | fuel kg at x_f | final SoC (mean) | '
+             'C-rate (mean) | cost EUR '
              '| engine starts | speed RMS km/h | plan s | plan bytes | fuel at x_f vs CDCS | per trip (mean +- sd) '
              '| Ah vs CDCS | share of the oracle\'s fuel saving | share of the bound\'s fuel saving '
              '| share of its Ah saving |',
@@ -87,7 +88,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
         text += '\n\nMISSES x_f ON EVERY TRIP (kept in the table over the same trips, fuel corrected from its final ' \
                 'SoC, flagged):\n' + '\n'.join(
                     f"- {STRATEGY_LABELS.get(s, s)}: final SoC " + ', '.join(
-                        f"{r.final_soc:.3f}" for r in sorted(runs, key=lambda r: r.trip) if r.strategy == s and r.complete)
+                        f"{r.final_soc:.3f}" for r in sorted(runs, key=lambda r: r.trip)
+                        if r.strategy == s and r.complete)
                     + f" against x_f - {SOC_TARGET_TOLERANCE}" for s in sorted(flagged))
     if excluded:
         text += '\n\nLEFT OUT OF THE TABLE (like for like; listed, not hidden):\n' + '\n'.join(
@@ -107,7 +109,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
     details = ['', '## Runs', '', '| run | trip | km | min | fuel kg | final SoC | Ah | C-rate | cost EUR | starts '
                '| speed RMS km/h | faults | model vs plant: fuel, Ah, net SoC drop | status |',
                '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
-    for r in sorted(runs, key=lambda r: (r.trip, STRATEGY_ORDER.index(r.strategy) if r.strategy in STRATEGY_ORDER else 9)):
+    for r in sorted(runs,
+                    key=lambda r: (r.trip, STRATEGY_ORDER.index(r.strategy) if r.strategy in STRATEGY_ORDER else 9)):
         details.append(f"| {r.name} | {r.trip} | {r.distance_km:.2f} | {r.duration_s / 60:.1f} | {r.fuel_kg:.3f} "
                        f"| {r.final_soc:.3f} | {r.ah_throughput:.2f} | {r.mean_c_rate:.2f} | {r.cost_eur:.3f} "
                        f"| {r.engine_starts} | {r.speed_rms_kmh:.2f} | {r.fault_steps} | {model_agreement(r)} "
@@ -115,8 +118,10 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
     jammed = [r for r in runs if r.after_jam]
     if jammed:
         details += ['', '## Disturbance (paper Sec. 6)', '',
-                    f"Standstill from {jammed[0].jam[0]:.0f} s to {jammed[0].jam[1]:.0f} s at {jammed[0].jam[2]:.0f} m.",
-                    '', '| run | SoC at the end of the jam | fuel after the jam kg | SoC charged by the engine after it |',
+                    f"Standstill from {jammed[0].jam[0]:.0f} s to {jammed[0].jam[1]:.0f} s at "
+                    f"{jammed[0].jam[2]:.0f} m.",
+                    '',
+                    '| run | SoC at the end of the jam | fuel after the jam kg | SoC charged by the engine after it |',
                     '|---|---|---|---|']
         for r in jammed:
             a = r.after_jam
@@ -135,7 +140,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "The engine runs in the plant's own gear of each stage (the shift schedule on this trip, "
              "phev_plant_sim.replay.gear_schedule): no controller in the plant chooses its gear. Its freedoms "
              "beyond a causal controller: the whole trip known, a decision every 1 s (the paper's ECMS decides the "
-             "engine every 2 s, the preview ECMS every 1 s), no engine torque lag, the logged speed itself. Share of the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
+             "engine every 2 s, the preview ECMS every 1 s), no engine torque lag, the logged speed itself. Share of "
+             "the bound's saving = (CDCS - strategy) / (CDCS - bound), on "
              "fuel at x_f and on Ah.",
              "CDCS (the baseline): charge depleting at lambda 0 down to x_f + 0.025, then charge sustaining with "
              "the PI on x_f from the vehicle's own price of charge (the ECMS's cdcs_lambda0; -5.41 for the Table 1 "
@@ -163,7 +169,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "plant's."]
     if failed:
         notes.append(f"{len(failed)} run(s) did not complete and are left out of the table above.")
-    write_atomically(out_dir / 'report.md', lambda path: path.write_text(text + '\n' + '\n'.join(details + notes) + '\n'))
+    write_atomically(out_dir / 'report.md',
+                     lambda path: path.write_text(text + '\n' + '\n'.join(details + notes) + '\n'))
     write_atomically(out_dir / 'report.csv', lambda path: write_csv(path, runs))
     plot_figures(out_dir, runs)
     return text

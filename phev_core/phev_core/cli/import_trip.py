@@ -46,7 +46,8 @@ def build_parser():
     checks = parser.add_argument_group('plausibility (the log is refused, naming what it found, beyond these)')
     checks.add_argument('--max-gap', type=positive_float, default=PLAUSIBLE.max_sample_interval_s, metavar='S',
                         help='longest interval between samples (default %(default)s s)')
-    checks.add_argument('--distance-tolerance', type=positive_float, default=PLAUSIBLE.distance_tolerance, metavar='FRACTION',
+    checks.add_argument('--distance-tolerance', type=positive_float, default=PLAUSIBLE.distance_tolerance,
+                        metavar='FRACTION',
                         help='speed-integrated vs GPS distance (default %(default)s)')
     checks.add_argument('--max-duration', type=positive_float, default=PLAUSIBLE.max_duration_s / 3600.0, metavar='H',
                         help='longest trip (default %(default)s h)')

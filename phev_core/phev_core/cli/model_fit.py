@@ -44,7 +44,8 @@ def main(argv=None):
     print(f"  engine restart: {engine.start_fuel_kg * 1e3:.2f} g ({vehicle.engine_restart_idle_s:.0f} s of idling at "
           f"{engine.fuel_rate(engine.idle_speed, 0.0) * 1e3:.3f} g/s)")
     k = dict(zip(MOTOR_LOSS_TERMS, motor.loss_model.coefficients))
-    print(f"  motor loss model (fitted to {int(motor.measured.sum())} measured points, rms {motor.fit_relative_rms * 100:.0f} %): "
+    print(f"  motor loss model (fitted to {int(motor.measured.sum())} measured points, rms "
+          f"{motor.fit_relative_rms * 100:.0f} %): "
           + ', '.join(f"{name} {value:.4g}" for name, value in k.items()))
     print(f"    spin loss with the inverter idle: {motor.loss_model.spin_loss(400.0):.0f} W at 400 rad/s, "
           f"{motor.loss_model.spin_loss(200.0):.0f} W at 200 rad/s")

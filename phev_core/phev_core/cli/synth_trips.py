@@ -29,7 +29,8 @@ def build_parser():
     parser.add_argument('--trips', type=positive_int, default=10, help='number of trips (default %(default)s)')
     parser.add_argument('--out', required=True, help='route folder to create (trip bags + scenario.yaml)')
     parser.add_argument('--force', action='store_true', help='replace an existing folder')
-    parser.add_argument('--initial-soc', type=soc_fraction, default=0.85, help='scenario x0 (default: the paper\'s 0.85)')
+    parser.add_argument('--initial-soc', type=soc_fraction, default=0.85,
+                        help='scenario x0 (default: the paper\'s 0.85)')
     parser.add_argument('--final-soc', type=soc_fraction, default=0.30, help='scenario x_f (default %(default)s)')
     parser.add_argument('--compare', default='bags', help='folder of real trip bags to compare with (default bags)')
     return parser

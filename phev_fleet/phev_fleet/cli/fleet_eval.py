@@ -19,7 +19,8 @@ from phev_core.arguments import positive_int
 RUN_FIELDS = ('commuter_id', 'trip', 'strategy', 'fuel_kg', 'final_soc', 'ah_throughput', 'fuel_at_xf_kg',
               'misses_target', 'seconds', 'lambda_star')
 COMMUTER_FIELDS = ('commuter_id', 'distance_km', 'route_type', 'hilliness', 'band', 'strategy', 'trips_used', 'trips',
-                   'fuel_at_xf_kg', 'saving_vs_cdcs_pct', 'saving_g_per_trip', 'share_of_bound_pct', 'share_of_oracle_pct',
+                   'fuel_at_xf_kg', 'saving_vs_cdcs_pct', 'saving_g_per_trip', 'share_of_bound_pct',
+                   'share_of_oracle_pct',
                    'misses', 'eval_seconds')
 STATUS_FIELDS = ('commuter_id', 'status', 'reason', 'task_seconds')
 

@@ -1,5 +1,6 @@
 """fleet_plan: the plans of every commuter of a fleet (one Ray task per commuter and
-method), each calibrated in closed loop on the commuter's training trips, written as plan bags under DIR/plans/<shard>/<commuter>/<method> with the index
+method), each calibrated in closed loop on the commuter's training trips, written as plan bags under
+DIR/plans/<shard>/<commuter>/<method> with the index
 DIR/plans/index.parquet (commuter, method, status, reason, predicted cost, solve time,
 size). Idempotent: a rerun skips every plan whose bag is there and loads; a failure (an
 infeasible final SoC, a bad trip) is recorded with its reason and never stops the rest."""

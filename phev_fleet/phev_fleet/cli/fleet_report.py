@@ -15,7 +15,8 @@ from phev_core.errors import one_line_errors
 from phev_fleet import store
 from phev_fleet.evaluation import ORACLE, STRATEGIES
 
-LABELS = {**{s.name: s.label for s in STRATEGIES}, ORACLE: 'constant-lambda oracle', 'hindsight_bound': 'hindsight bound'}
+LABELS = {**{s.name: s.label for s in STRATEGIES}, ORACLE: 'constant-lambda oracle',
+          'hindsight_bound': 'hindsight bound'}
 # the plans' strategies, in the report's column order (CDCS is what they are measured against)
 PRECOMPUTED = tuple(s.name for s in STRATEGIES if s.plan_method is not None)
 
@@ -86,7 +87,8 @@ def plot(rows, strategies, out):
     for strategy in strategies:
         values = np.sort(finite(r['saving_vs_cdcs_pct'] for r in rows if r['strategy'] == strategy))
         if values.size:
-            ax.step(values, np.arange(1, values.size + 1) / values.size, where='post', label=LABELS.get(strategy, strategy))
+            ax.step(values, np.arange(1, values.size + 1) / values.size, where='post',
+                    label=LABELS.get(strategy, strategy))
     ax.set(xlabel='fuel saving at x_f vs CDCS [%] (SYNTHETIC fleet)', ylabel='share of commuters (CDF)')
     ax.grid(alpha=0.3)
     ax.legend()
@@ -113,7 +115,8 @@ def main(argv=None):
     lines = [f"# Fleet report: {fleet.name} (SYNTHETIC commuters)", '',
              f"{len(manifest)} commuters; {sum(r['status'] == 'ok' for r in index)} of {len(index)} plans ok; "
              f"{sum(r['status'] == 'ok' for r in status)} commuters evaluated. Savings: fuel corrected to x_f, "
-             f"like-for-like over the trips every strategy completed within {SOC_TARGET_TOLERANCE} of x_f, against CDCS. A commuter "
+             f"like-for-like over the trips every strategy completed within {SOC_TARGET_TOLERANCE} of x_f, against "
+             f"CDCS. A commuter "
              "whose charge-corrected CDCS fuel is not positive (trips that stay electric) has no percentage.", '',
              '## Fuel saving against CDCS, per commuter', '']
     # grams only where the percentage exists: on trips that stay electric under CDCS the
@@ -142,11 +145,13 @@ def main(argv=None):
                                and burns_fuel(r)) for s in strategies}
     for strategy in strategies[:-1] if 'hindsight_bound' in strategies else []:
         if shares[strategy]:
-            lines.append(f"- {LABELS[strategy]}: median share of the bound's saving {statistics.median(shares[strategy]):.0f} %"
+            lines.append(f"- {LABELS[strategy]}: median share of the bound's saving "
+                         f"{statistics.median(shares[strategy]):.0f} %"
                          + (f", of the oracle's {statistics.median(oracle_shares[strategy]):.0f} %"
                             if oracle_shares[strategy] and strategy != 'constant_lambda_oracle' else ''))
     for key, title in (('band', 'distance band'), ('route_type', 'route type'), ('hilliness', 'hilliness')):
-        lines += ['', f'## By {title}', '', f"| {title} | commuters | " + ' | '.join(LABELS[s] for s in strategies) + ' |',
+        lines += ['', f'## By {title}', '',
+                  f"| {title} | commuters | " + ' | '.join(LABELS[s] for s in strategies) + ' |',
                   '|---|---|' + '---|' * len(strategies)]
         # distance bands in distance order ('8-16 km' after '0-8 km', not after '48-81 km')
         order = (lambda v: (float(v.split('-')[0].rstrip('+ km')), v)) if key == 'band' else (lambda v: v)
@@ -169,7 +174,8 @@ def main(argv=None):
               f"{statistics.median(eval_seconds.values()):.1f} s, max {max(eval_seconds.values()):.1f} s"]
     failed = [r for r in index if r['status'] != 'ok'] + [r for r in status if r['status'] != 'ok']
     if failed:
-        lines += ['', '## Failed', ''] + [f"- {r['commuter_id']} {r.get('method', 'eval')}: {r['reason']}" for r in failed]
+        lines += ['', '## Failed', ''] + [
+            f"- {r['commuter_id']} {r.get('method', 'eval')}: {r['reason']}" for r in failed]
     figures = plot(rows, strategies, fleet)
     lines += ['', 'Figures: ' + ', '.join(figures)]
     (fleet / 'fleet_report.md').write_text('\n'.join(lines) + '\n')

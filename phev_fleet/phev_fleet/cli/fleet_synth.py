@@ -27,8 +27,10 @@ def build_parser():
                         type=whole_number(1, MAX_COMMUTERS, note=f' (commuter ids c000000..c{MAX_COMMUTERS - 1:06d})'))
     parser.add_argument('--seed', type=whole_number(0), default=2026, help='fleet seed (default %(default)s)')
     parser.add_argument('--out', required=True, help='fleet folder (created; reused by a rerun)')
-    parser.add_argument('--initial-soc', type=soc_fraction, default=0.85, help='x0 of every commuter (default %(default)s)')
-    parser.add_argument('--final-soc', type=soc_fraction, default=0.30, help='x_f of every commuter (default %(default)s)')
+    parser.add_argument('--initial-soc', type=soc_fraction, default=0.85,
+                        help='x0 of every commuter (default %(default)s)')
+    parser.add_argument('--final-soc', type=soc_fraction, default=0.30,
+                        help='x_f of every commuter (default %(default)s)')
     parser.add_argument('--compare', default='bags', help='folder of real trip bags whose driving statistics '
                         'are printed beside a sample of the fleet\'s, by road class (default %(default)s)')
     parser.add_argument('--compare-commuters', type=whole_number(0), default=20,

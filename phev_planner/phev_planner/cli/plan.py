@@ -25,8 +25,10 @@ def build_parser():
     parser.add_argument('--out', required=True, help='output directory (one plan bag per method)')
     parser.add_argument('--force', action='store_true', help='replace existing plan bags')
     parser.add_argument('--vehicle', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
-    parser.add_argument('--segment-m', type=positive_float, default=100.0, help='route segment length (default %(default)s m)')
-    parser.add_argument('--soc-points', type=whole_number(2), default=400, help='DP SoC grid points M (default %(default)s)')
+    parser.add_argument('--segment-m', type=positive_float, default=100.0,
+                        help='route segment length (default %(default)s m)')
+    parser.add_argument('--soc-points', type=whole_number(2), default=400,
+                        help='DP SoC grid points M (default %(default)s)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     return parser
 

@@ -14,7 +14,8 @@ from phev_core.arguments import positive_float
 def build_parser():
     parser = argparse.ArgumentParser(prog='route_fit', description=__doc__.split('\n\n')[0].replace('\n', ' '))
     parser.add_argument('--scenario', required=True, help='scenario YAML (names the training trips)')
-    parser.add_argument('--segment-m', type=positive_float, default=100.0, help='segment length (default %(default)s m)')
+    parser.add_argument('--segment-m', type=positive_float, default=100.0,
+                        help='segment length (default %(default)s m)')
     parser.add_argument('--grid-m', type=positive_float, default=10.0, help='distance grid (default %(default)s m)')
     parser.add_argument('--plot', metavar='PNG', help='draw the fit over the trips into this PNG file')
     return parser
