@@ -6,7 +6,6 @@ shows the value of each run (the spread); a benchmark that fails fails the comma
 import argparse
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -67,11 +66,10 @@ def main():
     rows = merged(runs)
     cpu = next((line.split(':', 1)[1].strip() for line in open('/proc/cpuinfo') if line.startswith('model name')),
                platform.processor())
-    commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip() or 'unknown'
-    dirty = ' (with uncommitted changes)' if subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
-                                                            cwd=ROOT, capture_output=True, text=True).stdout else ''
-    header = (f"Machine: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}; commit {commit}{dirty}, "
+    from phev_core.provenance import source_version
+
+    header = (f"Machine: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+              f"commit {source_version(ROOT)}, "
               f"{time.strftime('%Y-%m-%d %H:%M %Z')}; load average {load_before[0]:.2f} before, "
               f"{os.getloadavg()[0]:.2f} after; {args.repeat} run(s){' (--quick)' if args.quick else ''}, "
               f"{time.monotonic() - started:.0f} s.")

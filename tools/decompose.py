@@ -22,7 +22,6 @@ Usage: python tools/decompose.py [--routes hilly_cd ...] [--horizons 1,2,10,30,1
 
 import argparse
 import math
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -133,12 +132,11 @@ def write(out, results, horizons, predicted_horizons, kg_per_soc, seconds):
     order = ['cdcs', 'oracle_2s', 'oracle_1s'] + [f'preview_{h}' for h in horizons] + \
         [f'predicted_{h}' for h in predicted_horizons] + ['oracle_preview_ecms'] + \
         ['model_dp_replay', 'bound_replay', 'bound', 'bound_free_gears']
-    commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, capture_output=True, text=True).stdout
-    dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'], cwd=ROOT, capture_output=True,
-                           text=True).stdout.strip()
+    from phev_core.provenance import source_version
+
     lines = ['# The gap between the ECMS and the hindsight bound, one freedom at a time', '',
-             f"Written by `python tools/decompose.py {' '.join(sys.argv[1:])}` at {commit.strip()}"
-             f"{' (with uncommitted changes)' if dirty else ''} in {seconds / 60:.0f} min; every shipped validation "
+             f"Written by `python tools/decompose.py {' '.join(sys.argv[1:])}` at {source_version(ROOT)} "
+             f"in {seconds / 60:.0f} min; every shipped validation "
              "trip. Do not edit: run the tool again.", '',
              f"Fuel at x_f: fuel + (x_f - final SoC) x {kg_per_soc:.3f} kg per unit SoC (the vehicle's "
              "charge-sustaining lambda, CDCS's price, at 2.35 EUR/kg). Share = (CDCS - row) / (CDCS - bound), "

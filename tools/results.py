@@ -11,7 +11,6 @@ written again on the way (the same report.md and report.csv, from the same bags)
 
 import argparse
 import math
-import subprocess
 import sys
 from pathlib import Path
 
@@ -127,12 +126,11 @@ def main(argv=None):
             print(f"results: error: {error}", file=sys.stderr)
             return 2
         print(f"results: {folder.name} read", flush=True)
-    commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, capture_output=True, text=True)
-    dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'], cwd=ROOT, capture_output=True,
-                           text=True).stdout.strip()
+    from phev_core.provenance import source_version
+
     lines = ['# Results', '',
              f"Written by `python tools/results.py {' '.join(argv if argv is not None else sys.argv[1:])}` at "
-             f"{commit.stdout.strip() or '?'}{' (with uncommitted changes)' if dirty else ''} from the reports of "
+             f"{source_version(ROOT)} from the reports of "
              f"{', '.join(f'`{shown(f)}`' for f in folders)}; each made by `commute --scenario "
              f"bags/<route>/scenario.yaml "
              "--out out/<route>` (`make run` for gothenburg_commute). Do not edit: run the tool again.", '',
