@@ -3,6 +3,7 @@ and only after every input was read; implausible logs are refused naming what wa
 hostile YAML costs nothing; the report never mixes routes and lists what never ran."""
 
 import shutil
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -94,6 +95,42 @@ def test_two_commutes_on_one_output_the_second_is_refused_and_nothing_is_lost(tm
     assert 'the earlier report' not in (out / 'report.md').read_text()
     assert (out / 'runs' / 'trip_024_cdcs' / 'metadata.yaml').is_file()
     assert not lock.exists() and sorted(p.name for p in tmp_path.iterdir()) == ['out']   # nothing left beside it
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGKILL])
+def test_a_stopped_commute_force_leaves_the_earlier_output_as_it_was(tmp_path, signum):
+    """`commute --force` builds its output beside the earlier one, which stays where it is,
+    untouched, until the new one is complete: stopped in the middle (Ctrl-C, or SIGKILL, which
+    no clean-up sees), the earlier output is as it was. After Ctrl-C the stopped run's output
+    is kept beside it, as out.interrupted, and commute says where each is."""
+    out = tmp_path / 'out'
+    (out / 'plans').mkdir(parents=True)
+    (out / '.phev_output').write_text('written by phev_bringup commute\n')
+    (out / 'report.md').write_text('the earlier report')
+    (out / 'plans' / 'keep.txt').write_text('plans of yesterday')
+    before = {path: path.read_bytes() for path in out.rglob('*') if path.is_file()}
+    process = subprocess.Popen([executable('phev_bringup', 'commute'), '--scenario',
+                                str(BAGS / 'hilly_cd' / 'scenario.yaml'), '--out', str(out), '--force', '--trips', '1',
+                                '--strategies', 'cdcs,soc_ref_detailed', '--jobs', '1', '--no-bound', '--no-cache'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    building = tmp_path / f'.out.building-{process.pid}'
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (building / 'plans').is_dir() and process.poll() is None:
+        time.sleep(0.05)
+    assert (building / 'plans').is_dir(), 'commute never built beside the earlier output'
+    time.sleep(1.0)
+    assert {path: path.read_bytes() for path in out.rglob('*') if path.is_file()} == before   # while it builds
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    assert {path: path.read_bytes() for path in out.rglob('*') if path.is_file()} == before
+    if signum == signal.SIGINT:
+        assert process.returncode == 130 and 'Traceback' not in err, err[-3000:]
+        kept = tmp_path / 'out.interrupted'
+        assert (kept / '.phev_output').is_file() and (kept / 'plans').is_dir() and not building.exists()
+        assert f"the bags in {kept / 'runs'} are closed" in err and f"{out} is as it was before this run" in err, err
+    else:
+        assert process.returncode == -signal.SIGKILL
 
 
 def test_import_force_replaces_bags_only(tmp_path):

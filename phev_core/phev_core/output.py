@@ -1,7 +1,9 @@
 """Output folders the project writes, replaced only with --force and only when the
 project wrote them: a rosbag2 bag (metadata.yaml with rosbag2_bagfile_information), or a
 folder that carries the project's marker file. The old output is moved aside first and
-deleted only once the new one is complete; on a failure it is put back. A run holds an
+deleted only once the new one is complete; on a failure it is put back. With ``beside``, the
+new folder is built beside the old one instead, which stays where it is, untouched, until
+the new one is complete and takes its place: a run killed in the middle leaves it as it was. A run holds an
 exclusive lock on its output (a lock file beside it) from before anything is moved until it
 ends, so a second run on the same output is refused before it touches anything."""
 
@@ -39,11 +41,20 @@ class ReplacedOutput:
     (written on entry). Refuses (InputError, nothing touched) an existing path without
     ``force``, or one the project did not write. On success the moved-aside old output is
     deleted; on InputError the new, partial output is removed and the old one restored;
-    on any other exit (Ctrl-C) both are kept and ``aside`` says where the old one is."""
+    on any other exit (Ctrl-C) both are kept and ``aside`` says where the old one is.
 
-    def __init__(self, path, force, kind='folder', tool=''):
+    ``beside`` (kind 'folder'): an existing output stays at ``path`` while the new one is
+    written into ``target``, .<name>.building-<pid> beside it, which replaces it on success
+    (the old one is then deleted); on InputError the new one is removed; on any other exit
+    the old one stays and ``interrupted()`` moves the new one to <name>.interrupted. Without
+    an existing output ``target`` is ``path`` itself."""
+
+    def __init__(self, path, force, kind='folder', tool='', beside=False):
         self.path, self.force, self.kind, self.tool = Path(path).absolute(), force, kind, tool
+        self.beside = beside and kind == 'folder'
         self.aside = None
+        self.target = self.path          # where the new output is written
+        self.building = False            # target is beside an old output that it is to replace
         self.lock = None
 
     def __enter__(self):
@@ -107,19 +118,52 @@ class ReplacedOutput:
                 what = 'a rosbag2 bag' if self.kind == 'bag' else f'an output folder of {self.tool or "this project"}'
                 raise InputError(path, 'output', str(path), f"is not {what}; --force replaces only what the project "
                                                             "wrote, so it is left as it is")
+            if self.beside:
+                self.target = path.with_name(f'.{path.name}.building-{os.getpid()}')
+                shutil.rmtree(self.target, ignore_errors=True)
+                self.building = True
+                return self._create(self.target)
             self.aside = path.with_name(f'.{path.name}.replaced-{os.getpid()}')
             try:
                 os.replace(path, self.aside)
             except OSError as error:
                 raise InputError(path, 'output', str(path), f"cannot be moved aside: {error.strerror}") from None
         if self.kind == 'folder':
-            try:
-                path.mkdir(parents=True)
-                (path / MARKER).write_text(f'written by {self.tool}\n')
-            except OSError as error:
-                self._restore()
-                raise InputError(path, 'output', str(path), f"cannot be created: {error.strerror or error}") from None
+            return self._create(path)
         return self
+
+    def _create(self, folder):
+        try:
+            folder.mkdir(parents=True)
+            (folder / MARKER).write_text(f'written by {self.tool}\n')
+        except OSError as error:
+            self._restore()
+            if folder != self.path:
+                shutil.rmtree(folder, ignore_errors=True)
+            raise InputError(self.path, 'output', str(self.path),
+                             f"cannot be created: {error.strerror or error}") from None
+        return self
+
+    def _swap_in(self):
+        """The complete new output (built beside) takes the old one's place."""
+        old = self.path.with_name(f'.{self.path.name}.replaced-{os.getpid()}')
+        os.replace(self.path, old)
+        os.replace(self.target, self.path)
+        shutil.rmtree(old, ignore_errors=True)
+        self.target, self.building = self.path, False
+
+    def interrupted(self):
+        """After a stop (Ctrl-C, SIGTERM): where the stopped run's output is. Built beside an
+        old output, it is moved to <name>.interrupted (<name>.interrupted-<pid> if that
+        exists) and the old output stays as it was; otherwise it is ``path``."""
+        if not self.building:
+            return self.target
+        kept = self.path.with_name(f'{self.path.name}.interrupted')
+        if kept.exists() or kept.is_symlink():
+            kept = self.path.with_name(f'{self.path.name}.interrupted-{os.getpid()}')
+        os.replace(self.target, kept)
+        self.target, self.building = kept, False
+        return kept
 
     def keep_old(self):
         """Keep the moved-aside old output whatever happens next; returns where it is (or None)."""
@@ -135,13 +179,19 @@ class ReplacedOutput:
     def __exit__(self, kind, error, traceback):
         try:
             if kind is None:
+                if self.building:
+                    self._swap_in()
                 if self.aside is not None:
                     shutil.rmtree(self.aside, ignore_errors=True)
                     self.aside = None
             elif issubclass(kind, InputError):
-                if self.kind == 'folder' or self.aside is not None:
+                if self.building:
+                    shutil.rmtree(self.target, ignore_errors=True)
+                elif self.kind == 'folder' or self.aside is not None:
                     shutil.rmtree(self.path, ignore_errors=True)
                 self._restore()
+            elif self.building:
+                self.interrupted()
         finally:
             self._release_lock()
         return False

@@ -83,7 +83,7 @@ def main(argv=None):
 
         check_soc_window(load_scenario(args.scenario), load_vehicle(args.vehicle or default_vehicle_path()),
                          args.vehicle)
-        replaced = ReplacedOutput(out, args.force, 'folder', 'phev_bringup commute')
+        replaced = ReplacedOutput(out, args.force, 'folder', 'phev_bringup commute', beside=True)
         with TerminatedAsInterrupt() as stop, replaced:
             return _compare(args, out, strategies, disturbance, log, replaced, stop)
     except InputError as error:
@@ -107,9 +107,12 @@ def run_bags_bytes(trips, strategies, max_duration_s):
 
 
 def _compare(args, out, strategies, disturbance, log, replaced, stop):
-    """Plans, runs and the report into ``out`` (a fresh, marked folder); Ctrl-C or SIGTERM
-    (``stop``) ends it with the workers stopped and the bags closed."""
+    """Plans, runs and the report for ``out``, written into ``replaced.target`` (a fresh,
+    marked folder: ``out`` itself, or beside an earlier output that it replaces once
+    complete); Ctrl-C or SIGTERM (``stop``) ends it with the workers stopped and the bags
+    closed."""
     started = time.monotonic()
+    work = replaced.target
     disturbance = disturbance or scenario_disturbance(args.scenario)
     scenario = load_scenario(args.scenario)
     trips = scenario.validation[:args.trips] if args.trips else scenario.validation
@@ -119,7 +122,7 @@ def _compare(args, out, strategies, disturbance, log, replaced, stop):
     if cache.enabled:
         log(f"cache: {cache.root} (--no-cache to compute everything afresh)")
     # the yardsticks go first, in worker processes beside the plans and the library runs
-    yardsticks = Yardsticks(scenario, trips, out, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
+    yardsticks = Yardsticks(scenario, trips, work, log, vehicle=args.vehicle, max_duration_s=args.max_duration,
                             jobs=args.jobs, cache=cache) if args.bound and not disturbance else None
     try:
         from phev_ecms.equivalence import LAWS
@@ -128,7 +131,7 @@ def _compare(args, out, strategies, disturbance, log, replaced, stop):
         # calibrated in closed loop on the training trips when a strategy follows it calibrated
         methods = {RUN_STRATEGIES[s].plan_method for s in strategies}
         calibrate = {RUN_STRATEGIES[s].plan_key for s in strategies if LAWS[RUN_STRATEGIES[s].law].needs_calibration}
-        scenario, plans = plan_scenario(args.scenario, out, log, vehicle=args.vehicle, calibrate=calibrate,
+        scenario, plans = plan_scenario(args.scenario, work, log, vehicle=args.vehicle, calibrate=calibrate,
                                         jobs=args.jobs, methods=methods, cache=cache)
         if disturbance:
             log(f"disturbance: {disturbance[1]:.0f} s standstill near {disturbance[0]:.0f} m, "
@@ -136,11 +139,11 @@ def _compare(args, out, strategies, disturbance, log, replaced, stop):
         names = run_trip_names(trips)
         specs = [RunSpec(name=f"{names[trip]}_{strategy}", strategy=strategy, trip_bag=str(trip),
                          plan_bag=str(plans[RUN_STRATEGIES[strategy].plan_key]),
-                         out_dir=str(out / 'runs' / f"{names[trip]}_{strategy}"),
+                         out_dir=str(work / 'runs' / f"{names[trip]}_{strategy}"),
                          initial_soc=scenario.initial_soc, max_duration_s=args.max_duration, kp=args.kp, ki=args.ki,
                          disturbance=disturbance, final_soc=scenario.final_soc, vehicle=args.vehicle)
                  for trip in trips for strategy in strategies]
-        write_manifest(out, scenario.route_id, specs, scenario.synthetic)
+        write_manifest(work, scenario.route_id, specs, scenario.synthetic)
         if yardsticks and args.engine == 'ros':
             yardsticks.wait()                   # the nodes' runs get the cores to themselves
         log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a "
@@ -152,7 +155,7 @@ def _compare(args, out, strategies, disturbance, log, replaced, stop):
         else:
             outcome = run_all(specs, jobs=args.jobs, log=log)
         try:
-            text, runs, table = report(out, scenario=scenario.route_id,
+            text, runs, table = report(work, scenario=scenario.route_id,
                                        yardsticks_ready=yardsticks and yardsticks.wait)
         except WriteError as error:       # the runs are done and kept: the report can be written later
             print(f"commute: error: {error}; the run bags are kept in {out / 'runs'}: `report {out}` writes the "
@@ -161,11 +164,13 @@ def _compare(args, out, strategies, disturbance, log, replaced, stop):
     except KeyboardInterrupt:
         if yardsticks:
             yardsticks.cancel()
-        old = replaced.keep_old()        # the user decides which to keep
-        kept = f"; the output it replaces is kept in {old}" if old else ''
+        where = replaced.interrupted()   # beside an earlier output: that one stays as it was
+        old = replaced.keep_old()
+        kept = (f"; the output it replaces is kept in {old}" if old else
+                f"; {out} is as it was before this run" if where != replaced.path else '')
         how = 'interrupted' if stop.signum == signal.SIGINT else f'stopped by {signal.Signals(stop.signum).name}'
-        print(f"commute: {how}; the bags in {out / 'runs'} are closed where the runs stopped "
-              f"(`report {out}` shows what ran){kept}", file=sys.stderr)
+        print(f"commute: {how}; the bags in {where / 'runs'} are closed where the runs stopped "
+              f"(`report {where}` shows what ran){kept}", file=sys.stderr)
         return stop.exit_code
     except BaseException:
         if yardsticks:
