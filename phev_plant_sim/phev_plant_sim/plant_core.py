@@ -295,42 +295,29 @@ def _popcount(flags):
 
 
 @compiled
-def plant_step(state, data, road, has_command, engine_on_command, engine_torque_command, motor_torque_command,
-               extra_faults):
-    """Apply the command within every limit and integrate from step k to k+1 (plant.py's
-    module docstring states the rules). ``has_command`` False: no command arrived
-    (limp-home rule). Returns the fault bits of the step."""
-    dt = data[P_DT]
-    flags = extra_faults
-    # the limp-home rule: a missing or non-finite command is replaced by the last valid
-    # one (or, before any, engine off and the motor meeting the demand)
+def _command(state, has_command, engine_on_command, engine_torque_command, motor_torque_command, data):
+    """The command this step applies, and its fault bits: the limp-home rule replaces a
+    missing or non-finite command by the last valid one (or, before any, engine off and the
+    motor meeting the demand); a valid one is kept as the last valid."""
     if not has_command or not (math.isfinite(engine_torque_command) and math.isfinite(motor_torque_command)):
-        if has_command:
-            flags |= FAULT_COMMAND_NOT_FINITE
+        flags = FAULT_COMMAND_NOT_FINITE if has_command else 0
         if state[S_HAS_VALID] != 0.0:
-            command_on, command_engine, command_motor = (state[S_VALID_ON] != 0.0, state[S_VALID_ENGINE],
-                                                         state[S_VALID_MOTOR])
-        else:
-            command_on, command_engine, command_motor = False, 0.0, limp_home_motor_torque(state, data)
-    else:
-        command_on, command_engine, command_motor = engine_on_command, engine_torque_command, motor_torque_command
-        state[S_HAS_VALID] = 1.0
-        state[S_VALID_ON] = 1.0 if command_on else 0.0
-        state[S_VALID_ENGINE] = command_engine
-        state[S_VALID_MOTOR] = command_motor
-    k = int(state[S_K])
-    # the auxiliary load of this step (Eq. 9), with the disturbance's extra load in its window
-    if data[P_HAS_EXTRA_AUX] != 0.0:
-        inside = data[P_EXTRA_START] <= k * dt < data[P_EXTRA_END]
-        state[S_AUX] = data[P_BASE_AUX] + (data[P_EXTRA_POWER] if inside else 0.0)
-    aux = state[S_AUX]
-    v0 = state[S_SPEED]
-    wheel_speed = v0 / data[P_WHEEL_RADIUS]
-    motor_speed = wheel_speed * data[P_FINAL_RATIO]
-    gear = int(state[S_GEAR])
+            return (state[S_VALID_ON] != 0.0, state[S_VALID_ENGINE], state[S_VALID_MOTOR]), flags
+        return (False, 0.0, limp_home_motor_torque(state, data)), flags
+    state[S_HAS_VALID] = 1.0
+    state[S_VALID_ON] = 1.0 if engine_on_command else 0.0
+    state[S_VALID_ENGINE] = engine_torque_command
+    state[S_VALID_MOTOR] = motor_torque_command
+    return (engine_on_command, engine_torque_command, motor_torque_command), 0
 
-    # engine: start/stop, clutch, torque lag within full load, fuel from the map
-    ratio, eta_gb = data[P_GEAR_RATIO + gear - 1], data[P_GEAR_EFFICIENCY + gear - 1]
+
+@compiled
+def _engine(state, data, command_on, command_engine, motor_speed, gear, dt):
+    """Engine: start/stop, clutch, torque lag within full load, fuel from the map. Returns
+    (running, starting, clutch closed, engine speed, engine torque, fuel rate kg/s, the
+    engine speed the gear asks for, fault bits)."""
+    flags = 0
+    ratio = data[P_GEAR_RATIO + gear - 1]
     idle = data[P_IDLE_SPEED]
     starting = command_on and state[S_ENGINE_ON] == 0.0
     if starting:
@@ -358,9 +345,15 @@ def plant_step(state, data, road, has_command, engine_on_command, engine_torque_
     fuel_rate = table2(data, int(data[P_FUEL_MAP]), engine_speed, engine_torque) if engine_running else 0.0
     if starting:
         fuel_rate += data[P_START_FUEL] / dt     # the restart's fuel, burnt within this step
+    return engine_running, starting, clutch_closed, engine_speed, engine_torque, fuel_rate, gear_engine_speed, flags
 
-    # motor and battery: torque within the motor's limits, battery power within Eq. 7 and
-    # the SoC limits (the motor torque is reduced until it is), cell current
+
+@compiled
+def _motor_and_battery(state, data, command_motor, motor_speed, aux):
+    """Motor and battery: torque within the motor's limits, battery power within Eq. 7 and
+    the SoC limits (the motor torque is reduced until it is), cell current. Returns (motor
+    torque, motor electric power, OCV, cell current, battery power, fault bits)."""
+    flags = 0
     motor_torque = command_motor
     t_min, t_max = motor_min_torque(data, motor_speed), motor_max_torque(data, motor_speed)
     if motor_torque < t_min or motor_torque > t_max:
@@ -398,9 +391,17 @@ def plant_step(state, data, road, has_command, engine_on_command, engine_torque_
         current = min(current_max, ocv / (2.0 * resistance))
     current = min(max(current, data[P_CURRENT_MIN]), current_max)
     p_battery = pack_power(ocv, current, cells, resistance)
+    return motor_torque, p_motor, ocv, current, p_battery, flags
 
-    # wheels: Eq. 2 with the sign-dependent final-drive efficiency; friction brakes add
-    # what a braking demand needs beyond the powertrain; a positive shortfall is flagged
+
+@compiled
+def _wheels(state, data, motor_torque, engine_torque, clutch_closed, gear):
+    """Wheels: Eq. 2 with the sign-dependent final-drive efficiency; friction brakes add
+    what a braking demand needs beyond the powertrain; a positive shortfall is flagged.
+    Returns (shaft torque, powertrain torque at the wheels, brake torque, wheel torque,
+    fault bits)."""
+    flags = 0
+    ratio, eta_gb = data[P_GEAR_RATIO + gear - 1], data[P_GEAR_EFFICIENCY + gear - 1]
     shaft_torque = motor_torque + (eta_gb * ratio * engine_torque if clutch_closed else 0.0)
     eta_f = data[P_FINAL_EFFICIENCY] if shaft_torque >= 0.0 else 1.0 / data[P_FINAL_EFFICIENCY]
     final_ratio = data[P_FINAL_RATIO]
@@ -410,9 +411,14 @@ def plant_step(state, data, road, has_command, engine_on_command, engine_torque_
     if demand > 0.0 and powertrain_torque < demand - data[P_SHORTFALL_TOLERANCE]:
         flags |= FAULT_SPEED_SHORTFALL
         state[S_SHORTFALL_STEPS] += 1.0
-    wheel_torque = powertrain_torque - brake
+    return shaft_torque, powertrain_torque, brake, powertrain_torque - brake, flags
 
-    # m_e dv/dt = F_wheel - F_aero - F_roll - F_grade; the car does not roll backwards
+
+@compiled
+def _vehicle(state, data, wheel_torque, v0, dt):
+    """m_e dv/dt = F_wheel - F_aero - F_roll - F_grade; the car does not roll backwards.
+    Moves the position; returns (speed at the step's end, acceleration, rolling force used,
+    climbing force)."""
     grade = state[S_GRADE]
     mass, equivalent_mass, drag = data[P_MASS], data[P_EQUIVALENT_MASS], data[P_DRAG]
     force = wheel_torque / data[P_WHEEL_RADIUS]
@@ -429,11 +435,19 @@ def plant_step(state, data, road, has_command, engine_on_command, engine_torque_
         rolling_used = rolling
         if v1 < 0.0:
             v1, acceleration = 0.0, -v0 / dt
-    v_mid = 0.5 * (v0 + v1)
-    state[S_POSITION] += v_mid * dt
+    state[S_POSITION] += 0.5 * (v0 + v1) * dt
+    return v1, acceleration, rolling_used, climbing
 
-    # the energy ledger (drivetrain powers at the step's start speed, road loads at mid
-    # speed; the force mismatch between the two lands in the ledger's residual)
+
+@compiled
+def _book_ledger(state, data, dt, v0, v1, fuel_rate, engine_running, starting, clutch_closed, engine_speed,
+                 engine_torque, gear_engine_speed, eta_gb, ocv, current, aux, p_motor, motor_torque, motor_speed,
+                 shaft_torque, powertrain_torque, wheel_speed, brake, rolling_used, climbing):
+    """The energy ledger (drivetrain powers at the step's start speed, road loads at mid
+    speed; the force mismatch between the two lands in the ledger's residual), with the
+    fuel by what the engine did."""
+    cells, resistance, drag, equivalent_mass = data[P_CELLS], data[P_RESISTANCE], data[P_DRAG], data[P_EQUIVALENT_MASS]
+    v_mid = 0.5 * (v0 + v1)
     led = S_LEDGER
     state[led + L_FUEL_CHEMICAL] += fuel_rate * FUEL_LHV_J_PER_KG * dt
     state[led + L_ENGINE_LOSS] += (fuel_rate * FUEL_LHV_J_PER_KG - engine_torque * engine_speed) * dt
@@ -467,8 +481,45 @@ def plant_step(state, data, road, has_command, engine_on_command, engine_torque_
             state[led + L_FUEL_ENGINE_ONLY] += running
         state[led + L_ENGINE_WORK] += engine_torque * engine_speed * dt
 
+
+@compiled
+def plant_step(state, data, road, has_command, engine_on_command, engine_torque_command, motor_torque_command,
+               extra_faults):
+    """Apply the command within every limit and integrate from step k to k+1 (plant.py's
+    module docstring states the rules), one component at a time: the command (limp-home
+    rule), the engine, the motor and battery, the wheels, the vehicle, the ledger; then the
+    battery state, the trip figures and step k+1's driver, gear and demand. ``has_command``
+    False: no command arrived. Returns the fault bits of the step."""
+    dt = data[P_DT]
+    (command_on, command_engine, command_motor), flags = _command(state, has_command, engine_on_command,
+                                                                  engine_torque_command, motor_torque_command, data)
+    flags |= extra_faults
+    k = int(state[S_K])
+    # the auxiliary load of this step (Eq. 9), with the disturbance's extra load in its window
+    if data[P_HAS_EXTRA_AUX] != 0.0:
+        inside = data[P_EXTRA_START] <= k * dt < data[P_EXTRA_END]
+        state[S_AUX] = data[P_BASE_AUX] + (data[P_EXTRA_POWER] if inside else 0.0)
+    aux = state[S_AUX]
+    v0 = state[S_SPEED]
+    wheel_speed = v0 / data[P_WHEEL_RADIUS]
+    motor_speed = wheel_speed * data[P_FINAL_RATIO]
+    gear = int(state[S_GEAR])
+    (engine_running, starting, clutch_closed, engine_speed, engine_torque, fuel_rate, gear_engine_speed,
+     engine_flags) = _engine(state, data, command_on, command_engine, motor_speed, gear, dt)
+    motor_torque, p_motor, ocv, current, p_battery, battery_flags = _motor_and_battery(state, data, command_motor,
+                                                                                       motor_speed, aux)
+    shaft_torque, powertrain_torque, brake, wheel_torque, wheel_flags = _wheels(state, data, motor_torque,
+                                                                                engine_torque, clutch_closed, gear)
+    flags |= engine_flags | battery_flags | wheel_flags
+    v1, acceleration, rolling_used, climbing = _vehicle(state, data, wheel_torque, v0, dt)
+    _book_ledger(state, data, dt, v0, v1, fuel_rate, engine_running, starting, clutch_closed, engine_speed,
+                 engine_torque, gear_engine_speed, data[P_GEAR_EFFICIENCY + gear - 1], ocv, current, aux, p_motor,
+                 motor_torque, motor_speed, shaft_torque, powertrain_torque, wheel_speed, brake, rolling_used,
+                 climbing)
+
     # battery state and trip figures, then step k+1: driver integral, gear, demand
-    state[S_SOC] = soc - current * dt / data[P_CAPACITY_C]
+    cells, resistance = data[P_CELLS], data[P_RESISTANCE]
+    state[S_SOC] = state[S_SOC] - current * dt / data[P_CAPACITY_C]
     state[S_AH_THROUGHPUT] += abs(current) * dt / 3600.0
     state[S_ELECTRIC_ENERGY] += p_battery * dt
     state[S_FUEL_USED] += fuel_rate * dt
