@@ -490,6 +490,43 @@ def test_a_recorder_whose_plant_goes_away_mid_trip_closes_its_bag(tmp_path):
         rclpy.try_shutdown(context=context)
 
 
+def test_a_recorder_that_missed_the_whole_trip_closes_its_bag(tmp_path):
+    """A recorder whose state subscription came as the trip started (it waits for the
+    controller first) can miss all of a short lockstep trip: a plant seen on the state topic
+    that went away before any state arrived must not leave it waiting for ever either."""
+    import rclpy
+    from rclpy.node import Node
+    from phev_core import topics
+    from phev_msgs.msg import PlantState
+
+    domain = ros_domain()
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        node = Node('plant_stand_in', context=context)
+        node.create_publisher(PowertrainCommand, topics.COMMAND.name, topics.COMMAND.qos_profile())
+        states = node.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
+        recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={tmp_path / "bag"}')
+        try:
+            deadline = time.monotonic() + 30
+            while not states.get_subscription_count() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert states.get_subscription_count(), 'the recorder never subscribed to the states'
+            time.sleep(1.5)                             # seen by the recorder's publisher checks
+            node.destroy_publisher(states)              # gone, not one state published
+            gone = time.monotonic()
+            _, err = recorder.communicate(timeout=10)
+        finally:
+            kill_left((recorder,))
+        assert recorder.returncode == 0 and 'Traceback' not in err, err[-2000:]
+        assert time.monotonic() - gone < 5.0
+        assert 'went away before any of its states reached this recorder' in err, err[-2000:]
+        _, topics_read, _ = read_bag(tmp_path / 'bag')     # closed: summary and metadata complete
+        assert not topics_read.get('/phev/plant/state')
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def test_recorder_refuses_an_existing_bag_in_one_line(tmp_path):
     result = subprocess.run([executable('phev_bringup', 'recorder'), '--ros-args', '-p', f'out:={tmp_path}'],
                             capture_output=True, text=True, timeout=60)

@@ -21,8 +21,8 @@ the state before it: with separate processes that command can arrive after the f
 state, so the bag waits for it (at most ``FINAL_COMMAND_WAIT_S`` on the steady clock,
 since sim time stops with the plant). A plant that goes away before its trip-finished
 state reached the bag (it crashed, was stopped, or exited while this process was held
-up) does not leave the recorder waiting: once states were recorded and no node publishes
-them any more, the bag closes with a warning. After SIGKILL the bag's complete chunks (64 KiB,
+up) does not leave the recorder waiting: once states were recorded, or a node published them,
+and no node publishes them any more, the bag closes with a warning. After SIGKILL the bag's complete chunks (64 KiB,
 flushed as they fill) are recovered by `report`.
 """
 
@@ -91,6 +91,7 @@ class RecorderNode(Node):
         self.last_command = None        # raw CDR of the latest command, parsed only at the end
         self.waiting_since = None
         self.state_gaps = ArrivalGaps()   # the states' arrivals: the longest wait, and whether any came
+        self.plant_seen = False           # a publisher of the states was matched once
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         waits_for_command = COMMAND in recorded
         self.subscriptions_by_topic = {}
@@ -151,11 +152,20 @@ class RecorderNode(Node):
 
     def _finish_if_plant_gone(self):
         subscription = self.subscriptions_by_topic.get(STATE)
-        if (self.finished.done() or self.final_step is not None or not self.state_gaps.count
-                or subscription.get_publisher_count()):
+        if subscription is None or self.finished.done() or self.final_step is not None:
             return
-        self.get_logger().warning(f"no node publishes {subscription.topic_name} any more and the trip-finished state "
-                                  f"never came: closing the bag (the run is incomplete)")
+        if subscription.get_publisher_count():
+            self.plant_seen = True
+            return
+        if self.state_gaps.count:
+            self.get_logger().warning(f"no node publishes {subscription.topic_name} any more and the trip-finished "
+                                      f"state never came: closing the bag (the run is incomplete)")
+        elif self.plant_seen:
+            # subscribed as the trip started, it missed all of a short lockstep trip
+            self.get_logger().warning(f"the node that published {subscription.topic_name} went away before any of "
+                                      f"its states reached this recorder: closing the bag (it holds no run)")
+        else:
+            return                       # no plant yet: wait for one
         self.finished.set_result(True)
 
     def _finish_if_answered(self):
