@@ -449,6 +449,14 @@ def test_separate_processes_in_realtime(inputs, tmp_path):
     assert period == pytest.approx(10.0, rel=0.002), summary
 
 
+def wait_until_subscribed(states, timeout_s=30.0):
+    """Until the recorder subscribes to the states (it does once it sees a controller)."""
+    deadline = time.monotonic() + timeout_s
+    while not states.get_subscription_count() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert states.get_subscription_count(), 'the recorder never subscribed to the states'
+
+
 def test_a_recorder_whose_plant_goes_away_mid_trip_closes_its_bag(tmp_path):
     """A plant gone before its trip-finished state (crashed, stopped, or its last state
     lost while the recorder was held up) must not leave the recorder waiting for ever: it
@@ -467,10 +475,7 @@ def test_a_recorder_whose_plant_goes_away_mid_trip_closes_its_bag(tmp_path):
         states = node.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
         recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={tmp_path / "bag"}')
         try:
-            deadline = time.monotonic() + 30
-            while not states.get_subscription_count() and time.monotonic() < deadline:
-                time.sleep(0.01)          # the recorder subscribes to states once it sees a controller
-            assert states.get_subscription_count(), 'the recorder never subscribed to the states'
+            wait_until_subscribed(states)
             commands.publish(PowertrainCommand(step=0))
             for step in range(20):
                 states.publish(PlantState(step=step))
@@ -508,10 +513,7 @@ def test_a_recorder_that_missed_the_whole_trip_closes_its_bag(tmp_path):
         states = node.create_publisher(PlantState, topics.STATE.name, topics.STATE.qos_profile())
         recorder = start('phev_bringup', 'recorder', domain, '-p', f'out:={tmp_path / "bag"}')
         try:
-            deadline = time.monotonic() + 30
-            while not states.get_subscription_count() and time.monotonic() < deadline:
-                time.sleep(0.01)
-            assert states.get_subscription_count(), 'the recorder never subscribed to the states'
+            wait_until_subscribed(states)
             time.sleep(1.5)                             # seen by the recorder's publisher checks
             node.destroy_publisher(states)              # gone, not one state published
             gone = time.monotonic()

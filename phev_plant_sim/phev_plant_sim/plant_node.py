@@ -244,9 +244,7 @@ class PlantNode(Node):
                     f"ROS domain {self.context.get_domain_id()}?")
         if self.unanswered_steps <= MAX_UNANSWERED_SHARE * steps:
             return None
-        def publishers(topic):           # one per endpoint: two nodes of one name show twice
-            return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                          for i in self.get_publishers_info_by_topic(topic))
+        publishers = lambda topic: sorted(self.publisher_names(topic))
         plants = publishers(self.state_topic)
         return (f"{self.unanswered_steps} of {steps} steps had a stale or no command "
                 f"({self.stale_commands} stale commands, {self.timeouts} timeouts; at most "
@@ -313,13 +311,17 @@ class PlantNode(Node):
             self.waiting_since = time.monotonic()
             self.publish_state()
 
+    def publisher_names(self, topic):
+        """namespace/name of each publisher on ``topic``, one per endpoint (two nodes of one
+        name show twice)."""
+        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(topic)]
+
     def warn_of_other_controllers(self):
         """One line (per set of nodes, checked every second of the trip) when more than one
         node publishes commands: another stack, or a node left running, on this ROS domain,
         whose commands would mix with the controller's. Another node publishing states
-        (another plant) stops the trip: the run fails (``failure``).""" 
-        publishers = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                             for i in self.get_publishers_info_by_topic(self.command_topic)})
+        (another plant) stops the trip: the run fails (``failure``)."""
+        publishers = sorted(set(self.publisher_names(self.command_topic)))
         if len(publishers) > 1 and not set(publishers) <= self.warned_publishers:
             self.warned_publishers |= set(publishers)
             self.get_logger().warn(f"{len(publishers)} nodes publish on {self.command_topic} "
@@ -328,8 +330,7 @@ class PlantNode(Node):
                                    f"with this trip's")
         # a second plant (the same topic, a node left running): counted by endpoint, since two
         # plants of one name show as one node name twice
-        plants = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                  for i in self.get_publishers_info_by_topic(self.state_topic)]
+        plants = self.publisher_names(self.state_topic)
         me = f"{self.get_namespace().rstrip('/')}/{self.get_name()}"
         others = set(plants) - {me} if plants.count(me) <= 1 else set(plants)
         counts = (self.commands_received, self.states_published, self.stale_commands + self.timeouts)
