@@ -313,8 +313,10 @@ class PlantNode(Node):
 
     def publisher_names(self, topic):
         """namespace/name of each publisher on ``topic``, one per endpoint (two nodes of one
-        name show twice)."""
-        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(topic)]
+        name show twice); an endpoint whose node is not discovered yet (_NODE_NAME_UNKNOWN_)
+        is left for a later check, which names it."""
+        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(topic)
+                if i.node_name != '_NODE_NAME_UNKNOWN_']
 
     def warn_of_other_controllers(self):
         """One line (per set of nodes, checked every second of the trip) when more than one
