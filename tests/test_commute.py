@@ -311,7 +311,8 @@ def test_a_stopped_commute_ends_its_workers(tmp_path, signum, to_group, code, wo
     out = tmp_path / 'out'
     process = subprocess.Popen([str(COMMUTE), '--scenario', str(BAGS / 'gothenburg_commute' / 'scenario.yaml'),
                                 '--out', str(out), '--trips', '1', '--no-cache'], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=interruptible)
+                               stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=interruptible,
+                               env=dict(os.environ, PYTHONFAULTHANDLER='1'))
 
     def group():
         return subprocess.run(['pgrep', '-g', str(process.pid)], capture_output=True, text=True).stdout.split()
@@ -324,7 +325,12 @@ def test_a_stopped_commute_ends_its_workers(tmp_path, signum, to_group, code, wo
         os.killpg(process.pid, signum)
     else:
         os.kill(process.pid, signum)
-    _, err = process.communicate(timeout=60)
+    try:
+        _, err = process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:               # where it waits: every thread's stack (faulthandler)
+        os.killpg(process.pid, signal.SIGABRT)
+        _, err = process.communicate(timeout=30)
+        pytest.fail(f"commute still running 60 s after {signal.Signals(signum).name}:\n{err[-12000:]}")
     assert process.returncode == code, err[-3000:]
     assert 'Traceback' not in err, err[-4000:]
     if words:

@@ -1,11 +1,17 @@
 """phev_core.processes: a thread pool that unwinds (Ctrl-C, SIGTERM, an error) drops its
-queued jobs and stops the running ones at their next check instead of waiting for them."""
+queued jobs and stops the running ones at their next check instead of waiting for them;
+a command's stop signal is noted, so that an error it causes is reported as the stop."""
 
+import os
+import signal
+import subprocess
+import sys
+import textwrap
 import time
 
 import pytest
 
-from phev_core.processes import Stopped, check_stopping, worker_threads
+from phev_core.processes import Stopped, TerminatedAsInterrupt, check_stopping, worker_threads
 
 
 def test_an_unwinding_pool_stops_its_queued_and_running_jobs():
@@ -37,3 +43,53 @@ def test_a_pool_that_ends_normally_waits_for_its_jobs():
     with worker_threads(2) as pool:
         futures = [pool.submit(lambda: (time.sleep(0.1), check_stopping(), 'done')[2]) for _ in range(4)]
     assert [f.result() for f in futures] == ['done'] * 4
+
+
+@pytest.mark.parametrize('signum, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stop_signal_is_noted_and_the_handlers_restored(signum, code):
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM), sys.unraisablehook
+    with TerminatedAsInterrupt() as outer:
+        with pytest.raises(KeyboardInterrupt):
+            with TerminatedAsInterrupt() as inner:
+                assert not inner.requested
+                os.kill(os.getpid(), signum)
+                time.sleep(1.0)                   # the handler runs at the next bytecode
+                pytest.fail('the signal raised nothing')
+        assert inner.requested and outer.requested     # noted on the enclosing one too
+        assert inner.signum == outer.signum == signum and outer.exit_code == code
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM), sys.unraisablehook) == before
+
+
+def test_an_ignored_ctrl_c_stays_ignored():
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with TerminatedAsInterrupt() as stop:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)
+        assert not stop.requested and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def test_ctrl_c_inside_a_callback_is_left_to_the_command():
+    """A KeyboardInterrupt that Python cannot raise (it landed in a callback, as in numba's
+    compiler) prints no 'Exception ignored' traceback; other such errors still do. In a
+    process of its own: pytest puts a hook of its own in the way."""
+    script = textwrap.dedent('''
+        from phev_core.processes import TerminatedAsInterrupt
+
+        class Raises:
+            def __init__(self, error):
+                self.error = error
+
+            def __del__(self):
+                raise self.error
+
+        with TerminatedAsInterrupt():
+            Raises(KeyboardInterrupt())
+            Raises(ValueError('a callback failed'))
+        print('went on')
+    ''')
+    done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=60)
+    assert done.stdout == 'went on\n', done.stderr
+    assert 'KeyboardInterrupt' not in done.stderr and 'ValueError: a callback failed' in done.stderr

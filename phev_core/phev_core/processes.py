@@ -2,6 +2,7 @@
 process that started it, and SIGTERM stops a command the way Ctrl-C does."""
 
 import signal
+import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -28,18 +29,22 @@ def worker_initializer():
 
 class TerminatedAsInterrupt:
     """``with TerminatedAsInterrupt() as stop:`` SIGTERM raises KeyboardInterrupt like Ctrl-C
-    does (a command's clean-up then runs for both); ``stop.signum`` says which signal it was
-    and ``stop.exit_code`` is the shell's 128 + signal number. Nested (a command's and its
-    engine's), the signal is noted on every enclosing one too."""
+    does (a command's clean-up then runs for both); ``stop.signum`` says which signal it was,
+    ``stop.requested`` whether one came (an error raised after it, such as numba's when Ctrl-C
+    cut a compilation short, is part of the stop), and ``stop.exit_code`` is the shell's
+    128 + signal number. Nested (a command's and its engine's), the signal is noted on every
+    enclosing one too."""
 
     def __init__(self):
-        self.signum, self.previous = signal.SIGINT, None
+        self.signum, self.requested, self.previous, self.previous_interrupt = signal.SIGINT, False, None, None
 
     def _note(self, signum):
-        self.signum = signum
-        outer = getattr(self.previous, '__self__', None)
-        if isinstance(outer, TerminatedAsInterrupt):
-            outer._note(signum)
+        self.signum, self.requested = signum, True
+        for previous in (self.previous, self.previous_interrupt):
+            outer = getattr(previous, '__self__', None)
+            if isinstance(outer, TerminatedAsInterrupt):
+                outer._note(signum)
+                break
 
     def _raise(self, signum, frame):
         self._note(signum)
@@ -47,10 +52,25 @@ class TerminatedAsInterrupt:
 
     def __enter__(self):
         self.previous = signal.signal(signal.SIGTERM, self._raise)
+        current = signal.getsignal(signal.SIGINT)
+        # Ctrl-C keeps raising KeyboardInterrupt, now noted; an ignored SIGINT stays ignored
+        if current is signal.default_int_handler or isinstance(getattr(current, '__self__', None),
+                                                                TerminatedAsInterrupt):
+            self.previous_interrupt = signal.signal(signal.SIGINT, self._raise)
+        self.previous_unraisable, sys.unraisablehook = sys.unraisablehook, self._unraisable
         return self
+
+    def _unraisable(self, unraisable):
+        # Ctrl-C that lands in a callback (numba's compiler calls back into Python) is the
+        # command's to report, not an 'Exception ignored' traceback
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            self.previous_unraisable(unraisable)
 
     def __exit__(self, *exc):
         signal.signal(signal.SIGTERM, self.previous)
+        sys.unraisablehook = self.previous_unraisable
+        if self.previous_interrupt is not None:
+            signal.signal(signal.SIGINT, self.previous_interrupt)
         return False
 
     @property

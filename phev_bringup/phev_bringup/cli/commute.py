@@ -161,9 +161,11 @@ def _compare(args, out, strategies, disturbance, log, replaced, stop):
             print(f"commute: error: {error}; the run bags are kept in {out / 'runs'}: `report {out}` writes the "
                   f"report once there is space", file=sys.stderr)
             return 1
-    except KeyboardInterrupt:
+    except BaseException as error:
         if yardsticks:
             yardsticks.cancel()
+        if not (isinstance(error, KeyboardInterrupt) or stop.requested):
+            raise
         where = replaced.interrupted()   # beside an earlier output: that one stays as it was
         old = replaced.keep_old()
         kept = (f"; the output it replaces is kept in {old}" if old else
@@ -172,10 +174,6 @@ def _compare(args, out, strategies, disturbance, log, replaced, stop):
         print(f"commute: {how}; the bags in {where / 'runs'} are closed where the runs stopped "
               f"(`report {where}` shows what ran){kept}", file=sys.stderr)
         return stop.exit_code
-    except BaseException:
-        if yardsticks:
-            yardsticks.cancel()
-        raise
     print('\n' + text)
     for run in runs:
         if run.strategy == 'cdcs' and run.complete and run.final_soc > scenario.final_soc + 0.025 + 0.005:
