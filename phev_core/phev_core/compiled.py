@@ -77,10 +77,16 @@ def table2(data, offset, u, v):
     nu, nv = int(data[offset]), int(data[offset + 1])
     i, a = locate(data, offset + 2, nu, u)
     j, b = locate(data, offset + 2 + nu, nv, v)
-    row0 = offset + 2 + nu + nv + i * nv + j
-    row1 = row0 + nv
-    low = data[row0] + b * (data[row0 + 1] - data[row0])
-    high = data[row1] + b * (data[row1 + 1] - data[row1])
+    return bilinear(data, offset + 2 + nu + nv + i * nv + j, nv, a, b)
+
+
+@compiled
+def bilinear(data, corner, stride, a, b):
+    """The bilinear blend of the cell whose low corner is data[corner], in a row-major grid
+    of rows ``stride`` long, at weights a (across rows) and b (along a row)."""
+    far = corner + stride
+    low = data[corner] + b * (data[corner + 1] - data[corner])
+    high = data[far] + b * (data[far + 1] - data[far])
     return low + a * (high - low)
 
 

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phev_core.compiled import (CONTROLLER_SIGNATURE, FlatData, battery_power_limits, bisect_right, cell_current,
-                                compiled, compiled_with, locate, pack_table1, table1)
+from phev_core.compiled import (CONTROLLER_SIGNATURE, FlatData, battery_power_limits, bilinear, bisect_right,
+                                cell_current, compiled, compiled_with, locate, pack_table1, table1)
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, GRAVITY
 
 MAX_GEARS = 8
@@ -549,7 +549,8 @@ def _pi(law_state, law_data, time_s, error, position):
 
 @compiled
 def _cost_to_go_slope(law_data, position, soc):
-    """dJ/dx at (z, x): bilinear in the plan's positions and SoC grid."""
+    """dJ/dx at (z, x): bilinear in the plan's positions and SoC grid (a uniform axis,
+    located by arithmetic rather than by search)."""
     base = int(law_data[W_SLOPE])
     n, points = int(law_data[base]), int(law_data[base + 1])
     grid0, grid_step = law_data[base + 2], law_data[base + 3]
@@ -557,11 +558,7 @@ def _cost_to_go_slope(law_data, position, soc):
     u = (soc - grid0) / grid_step
     j = min(max(int(math.floor(u)), 0), points - 2)
     b = min(max(u - j, 0.0), 1.0)
-    row0 = base + 4 + n + i * points + j
-    row1 = row0 + points
-    low = law_data[row0] + b * (law_data[row0 + 1] - law_data[row0])
-    high = law_data[row1] + b * (law_data[row1 + 1] - law_data[row1])
-    return low + w * (high - low)
+    return bilinear(law_data, base + 4 + n + i * points + j, points, w, b)
 
 
 @compiled
