@@ -19,6 +19,7 @@ import numpy as np
 from phev_core.compiled import (CONTROLLER_SIGNATURE, FlatData, battery_power_limits, bilinear, bisect_right,
                                 cell_current, compiled, compiled_with, locate, pack_table1, table1)
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG, GRAVITY
+from phev_ecms.route_matching import MATCH_SLOTS, matched_position, pack_geometry
 
 MAX_GEARS = 8
 (E_STEP, E_START_PENALTY, E_DECISION_PERIOD, E_FUEL_PRICE, E_FINAL_RATIO, E_FINAL_EFFICIENCY, E_GEARS, E_IDLE_SPEED,
@@ -46,26 +47,13 @@ LAW_SOC_REFERENCE_CALIBRATED, LAW_COST_TO_GO_CALIBRATED = 4, 5
 (W_KIND, W_KP, W_KI, W_INTEGRAL_LIMIT, W_LAMBDA0, W_FINAL_SOC, W_SWITCH_SOC, W_REFERENCE, W_SLOPE,
  W_LANDING_LENGTH, W_LANDING_MIN, W_GEOMETRY, W_ROUTE_SPEED, W_PREVIEW_ROUTE) = range(14)
 W_SLOTS = 14
-# route position: the last match and the odometer then, whether there was one, and the
-# position of the last call (for the node's log and the tests)
-I_INTEGRAL, I_LAST_TIME, I_HAS_LAST_TIME, I_ROUTE_POSITION, I_MATCH_ODOMETER, I_HAS_MATCH, I_POSITION = range(7)
-LAW_STATE_SLOTS = 7
+# the PI's integrator, the GPS match's state (route_matching's MATCH_SLOTS from I_MATCH on) and
+# the route position of the last call (for the node's log and the tests)
+I_INTEGRAL, I_LAST_TIME, I_HAS_LAST_TIME = range(3)
+I_MATCH = 3
+I_POSITION = I_MATCH + MATCH_SLOTS
+LAW_STATE_SLOTS = I_POSITION + 1
 
-# route position from the GPS fix (``route_position``): a fix farther than OFF_ROUTE_M from
-# the route's polyline is off the route (a consumer GPS is within ~10 m; the polyline's
-# chords over 100 m segments cut curves of 200 m radius by 6 m); the match never steps back
-# (at 100 Hz, a few metres back per step would let it walk back along a road the route
-# drives both ways, as hilly_dc's does near its start) and steps ahead by at most what the
-# odometer ran since the last match plus MATCH_AHEAD_M, or, after SKIP_SEARCH_M of odometer
-# off the route, to the route's end (a trip that leaves out a loop the route drives). Off the route for more than
-# OFF_ROUTE_GIVE_UP x the route's length
-# (the GPS track and the route disagree), the position is dead-reckoned from the last match.
-OFF_ROUTE_M = 100.0
-MATCH_AHEAD_M = 50.0
-OFF_ROUTE_GIVE_UP = 0.5
-SKIP_SEARCH_M = 500.0
-ALONG_WEIGHT = 0.01
-METRES_PER_DEGREE = 6371000.0 * math.pi / 180.0
 
 
 def pack_fuel_rows(speeds, rows, kinks):
@@ -425,13 +413,7 @@ def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0
     if geometry is None:
         flat.set(W_GEOMETRY, -1.0)
     else:
-        positions, latitude, longitude = (np.asarray(values, float) for values in geometry)
-        # a local flat frame about the route's start (routes are tens of km: the error of
-        # the equirectangular projection is far below the GPS's)
-        lat0, lon0 = float(latitude[0]), float(longitude[0])
-        kx = METRES_PER_DEGREE * math.cos(math.radians(lat0))
-        flat.table(W_GEOMETRY, np.concatenate(([positions.size, lat0, lon0, kx], positions, (longitude - lon0) * kx,
-                                               (latitude - lat0) * METRES_PER_DEGREE)))
+        flat.table(W_GEOMETRY, pack_geometry(*geometry))
     length, least = (0.0, 0.0) if landing is None else landing
     for slot, value in ((W_KIND, kind), (W_KP, kp), (W_KI, ki), (W_INTEGRAL_LIMIT, integral_limit),
                         (W_LAMBDA0, lambda0), (W_FINAL_SOC, final_soc), (W_SWITCH_SOC, switch_soc),
@@ -462,64 +444,13 @@ def law_data(kind, kp=0.0, ki=0.0, integral_limit=50.0, lambda0=0.0, final_soc=0
 
 @compiled
 def route_position(law_state, law_data, odometer, latitude, longitude):
-    """Where on the route the car is [m]: the GPS fix's projection on the route's polyline
-    (the law's ``geometry``), searched from the last match on; the odometer without geometry.
-    Off the route (a trip that starts before the route does, or a detour) the position
-    holds where the car left it (0 before it first joins), so the plan's price and its
-    landing schedule wait for the car; without a fix it is dead-reckoned from the last
-    match by the odometer (a NaN or impossible fix is none)."""
-    position = _matched_position(law_state, law_data, odometer, latitude, longitude)
+    """Where on the route the car is [m]: the GPS fix matched to the law's ``geometry``
+    (route_matching.matched_position), the odometer without geometry."""
+    base = int(law_data[W_GEOMETRY])
+    position = odometer if base < 0 else matched_position(law_state, I_MATCH, law_data, base, odometer, latitude,
+                                                          longitude)
     law_state[I_POSITION] = position
     return position
-
-
-@compiled
-def _matched_position(law_state, law_data, odometer, latitude, longitude):
-    base = int(law_data[W_GEOMETRY])
-    if base < 0:
-        return odometer
-    n = int(law_data[base])
-    lat0, lon0, kx = law_data[base + 1], law_data[base + 2], law_data[base + 3]
-    positions, xs, ys = base + 4, base + 4 + n, base + 4 + 2 * n
-    length = law_data[positions + n - 1]
-    matched = law_state[I_HAS_MATCH] != 0.0
-    last = law_state[I_ROUTE_POSITION]
-    advance = max(odometer - law_state[I_MATCH_ODOMETER], 0.0)
-    if not (abs(latitude) <= 90.0 and abs(longitude) <= 180.0) or advance > OFF_ROUTE_GIVE_UP * length:
-        return min(last + advance, length)
-    x, y = (longitude - lon0) * kx, (latitude - lat0) * METRES_PER_DEGREE
-    low, high = last, last + advance + MATCH_AHEAD_M
-    if matched and advance > SKIP_SEARCH_M:
-        high = length                # off the route for a while: it may have skipped a loop of it
-    # between two points of the window about as near (a road driven both ways, a loop), the
-    # one nearer where the odometer puts the car: 10 m along the route weigh as 1 m across
-    predicted, along_weight = last + advance, ALONG_WEIGHT
-    if not matched:
-        low, along_weight = -1.0, 0.0
-    best, best_position = math.inf, -1.0
-    first = max(bisect_right(law_data, positions, n, low) - 1, 0)     # the segment holding ``low``
-    for i in range(first, n - 1):
-        s0, s1 = law_data[positions + i], law_data[positions + i + 1]
-        if s0 > high:
-            break
-        x0, y0 = law_data[xs + i], law_data[ys + i]
-        dx, dy = law_data[xs + i + 1] - x0, law_data[ys + i + 1] - y0
-        span = dx * dx + dy * dy
-        t = 0.0 if span <= 0.0 else ((x - x0) * dx + (y - y0) * dy) / span
-        # the part of the segment inside the window only (a road driven both ways)
-        t = min(max(t, max((low - s0) / (s1 - s0), 0.0)), min((high - s0) / (s1 - s0), 1.0))
-        ex, ey = x - x0 - t * dx, y - y0 - t * dy
-        distance2 = ex * ex + ey * ey
-        along = s0 + t * (s1 - s0)
-        score = distance2 + along_weight * (along - predicted) * (along - predicted)
-        if distance2 <= OFF_ROUTE_M * OFF_ROUTE_M and score < best:
-            best, best_position = score, along
-    if best_position < 0.0:
-        return last                              # off the route: hold
-    law_state[I_ROUTE_POSITION] = best_position
-    law_state[I_MATCH_ODOMETER] = odometer
-    law_state[I_HAS_MATCH] = 1.0
-    return best_position
 
 
 @compiled
