@@ -1,4 +1,4 @@
-"""ECMS benchmarks (issue: phev_ecms).
+"""ECMS benchmarks.
 
 1. Library: one ECMS step (Eq. 19 split + engine decision) on the states of a real
    closed-loop run, median and p99 against the budget (median <= 5 us), called from

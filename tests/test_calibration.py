@@ -53,7 +53,7 @@ def test_the_calibrated_soc_reference_law_by_hand():
 
 def test_the_calibrated_laws_pull_to_the_calibrations_reference_and_the_paper_law_to_the_plans():
     """A calibration carrying a reference (the plan's blended with the training trips'
-    hindsight trajectory): the calibrated laws pull to it, the paper's law on the same plan
+    oracle trajectory): the calibrated laws pull to it, the paper's law on the same plan
     still to the plan's own; by hand at 5 km (gain 2)."""
     from phev_ecms.equivalence import LawSettings
 
@@ -68,43 +68,43 @@ def test_the_calibrated_laws_pull_to_the_calibrations_reference_and_the_paper_la
 
 
 def test_the_blended_reference_by_hand():
-    """(1 - w) x the plan's reference + w x the hindsight trajectory, its ends the plan's
+    """(1 - w) x the plan's reference + w x the oracle trajectory, its ends the plan's
     x0 and x_f, as float32; nothing to blend when no training trip landed, w = 0 or the plan
     is a DP's."""
-    from phev_bringup.calibration import HindsightReference, blended_reference
+    from phev_bringup.calibration import OracleTrajectory, blended_reference
 
     plan = small_plan(None)
-    hindsight = HindsightReference(np.array([0.61, 0.55, 0.29]), (-5.2, -5.4), (True, True))
-    blended = blended_reference(plan, hindsight, 0.5)
+    oracle_runs = OracleTrajectory(np.array([0.61, 0.55, 0.29]), (-5.2, -5.4), (True, True))
+    blended = blended_reference(plan, oracle_runs, 0.5)
     assert list(blended) == pytest.approx([0.6, 0.5, 0.3])          # 0.5 x 0.45 + 0.5 x 0.55 inside
     assert [float(np.float32(x)) for x in blended] == list(blended)          # what the message carries
-    assert list(blended_reference(plan, hindsight, 1.0)) == pytest.approx([0.6, 0.55, 0.3])
-    assert blended_reference(plan, hindsight, 0.0) == ()
-    assert blended_reference(plan, HindsightReference(None, (-3.0,), (False,)), 0.5) == ()
+    assert list(blended_reference(plan, oracle_runs, 1.0)) == pytest.approx([0.6, 0.55, 0.3])
+    assert blended_reference(plan, oracle_runs, 0.0) == ()
+    assert blended_reference(plan, OracleTrajectory(None, (-3.0,), (False,)), 0.5) == ()
     dp = Plan(route_id='r', method='dp', route=plan.route, initial_soc=0.6, final_soc=0.3,
               soc_reference=plan.soc_reference, lambda0=-5.0)
-    assert blended_reference(dp, hindsight, 0.5) == ()                # the DP law keeps its own trajectory
+    assert blended_reference(dp, oracle_runs, 0.5) == ()                # the DP law keeps its own trajectory
 
 
-def test_the_hindsight_trajectory_runs_from_x0_to_x_f_and_leaves_out_a_trip_no_price_lands():
+def test_the_oracle_trajectory_runs_from_x0_to_x_f_and_leaves_out_a_trip_no_price_lands():
     """hilly_cd's training trips driven at their lambda*: the mean trajectory of those that
     end within 0.005 of x_f starts at x0 and ends within 0.005 of x_f at the route's
     boundaries; expressway_ba's one training trip ends near 0.37 at the constant lambda the
     oracle settles on (no constant lambda lands it), so it gives no trajectory."""
-    from phev_bringup.calibration import hindsight_reference
+    from phev_bringup.calibration import oracle_trajectory
     from phev_planner.scenario_route import fit_scenario_route
 
     model = vehicle_model()
     scenario, fit = fit_scenario_route(BAGS / 'hilly_cd' / 'scenario.yaml', per_trip=False)
     trips = [read_trip_bag(bag) for bag in scenario.training]
-    hindsight = hindsight_reference(model, fit.model, trips, scenario.initial_soc, scenario.final_soc)
-    assert any(hindsight.landed) and len(hindsight.soc) == len(fit.model.boundaries_m), hindsight.landed
-    assert hindsight.soc[0] == pytest.approx(scenario.initial_soc, abs=1e-3)
-    assert abs(hindsight.soc[-1] - scenario.final_soc) <= LANDING_BAND
-    assert all(-7.0 < lam < -4.0 for lam in hindsight.lambda_stars), hindsight.lambda_stars
+    oracle_runs = oracle_trajectory(model, fit.model, trips, scenario.initial_soc, scenario.final_soc)
+    assert any(oracle_runs.landed) and len(oracle_runs.soc) == len(fit.model.boundaries_m), oracle_runs.landed
+    assert oracle_runs.soc[0] == pytest.approx(scenario.initial_soc, abs=1e-3)
+    assert abs(oracle_runs.soc[-1] - scenario.final_soc) <= LANDING_BAND
+    assert all(-7.0 < lam < -4.0 for lam in oracle_runs.lambda_stars), oracle_runs.lambda_stars
     scenario, fit = fit_scenario_route(BAGS / 'expressway_ba' / 'scenario.yaml', per_trip=False)
     trips = [read_trip_bag(bag) for bag in scenario.training]
-    alone = hindsight_reference(model, fit.model, trips, scenario.initial_soc, scenario.final_soc)
+    alone = oracle_trajectory(model, fit.model, trips, scenario.initial_soc, scenario.final_soc)
     assert alone.landed == (False,) and alone.soc is None
 
 

@@ -15,7 +15,7 @@ from phev_ecms.controller import EcmsController
 from phev_ecms.ecms import ECMS
 from phev_ecms.equivalence import CDCSLaw, CostToGoCalibratedLaw, CostToGoLaw, CostToGoPILaw, SoCReferenceLaw
 from phev_planner.methods import compute_plan
-from phev_planner.route_model import fit_route
+from phev_planner.route_fitting import fit_route
 from phev_plant_sim.plant import PlantConfig, simulate
 
 

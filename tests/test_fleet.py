@@ -3,8 +3,10 @@
 plans (idempotent rerun, failure recorded with its reason, index against the plan bags),
 evaluation with the library plant and the report."""
 
+import importlib.util
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -237,8 +239,8 @@ def test_evaluation_and_report(fleet):
     out = fleet_command('fleet_eval', '--fleet', str(fleet), '--trips', '1', '--no-bound')
     assert '3 of 4 commuters evaluated' in out and 'without a usable plan' in out
     runs = store.read_table(fleet / 'results' / 'runs.parquet')
-    assert {row['strategy'] for row in runs} == {'cdcs', 'soc_reference', 'cost_to_go_pi', 'soc_reference_calibrated',
-                                                 'cost_to_go_calibrated', 'constant_lambda_oracle'}
+    assert {row['strategy'] for row in runs} == {'cdcs', 'soc_ref_detailed', 'cost_to_go_pi', 'soc_ref_detailed_cal',
+                                                 'cost_to_go_cal', 'constant_lambda_oracle'}
     oracles = [row for row in runs if row['strategy'] == 'constant_lambda_oracle']
     assert len(oracles) == 3 and all(-30.0 <= row['lambda_star'] <= 0.0 for row in oracles)
     assert all(row['final_soc'] >= 0.30 - 0.002 for row in oracles)          # lands on x_f, or above it
@@ -249,6 +251,16 @@ def test_evaluation_and_report(fleet):
     assert 'SYNTHETIC' in report and '## By distance band' in report and 'c000003' in report
     for figure in ('fig_fleet_savings_hist.png', 'fig_fleet_savings_cdf.png'):
         assert (fleet / figure).stat().st_size > 5000
+    # the results page's fleet table carries the fleet report's medians (fuel change = -saving)
+    spec = importlib.util.spec_from_file_location('results_tool', Path(__file__).resolve().parents[1] / 'tools' /
+                                                  'results.py')
+    results_tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(results_tool)
+    table = '\n'.join(results_tool.fleet_lines(fleet))
+    assert table.startswith('## The fleet') and '| CDCS |' not in table
+    for label, median in re.findall(r'^- ([^:\n]+): median ([+-][0-9.]+) %, helps', report, re.M):
+        row = next(line for line in table.splitlines() if line.startswith(f'| {label} |'))
+        assert row.split(' | ')[2] == f"{-float(median):+.1f} %", (label, median, row)
     shutil.rmtree(fleet / 'results')
 
 
@@ -267,7 +279,7 @@ def test_the_preview_controller_s_plan_and_its_strategy(fleet):
         assert preview.lambda0 == pytest.approx(paper.lambda0, rel=1e-9)     # the same plan, its own calibration
     out = fleet_command('fleet_eval', '--fleet', str(fleet), '--trips', '1', '--no-bound')
     runs = store.read_table(fleet / 'results' / 'runs.parquet')
-    assert {row['commuter_id'] for row in runs if row['strategy'] == 'soc_reference_preview'} == \
+    assert {row['commuter_id'] for row in runs if row['strategy'] == 'soc_ref_detailed_preview'} == \
         {'c000000', 'c000001', 'c000002'}
     shutil.rmtree(fleet / 'results')
 
@@ -341,14 +353,34 @@ def test_planner_node_names_a_bad_commuter_in_one_line(fleet):
         assert expected in result.stderr.strip().splitlines()[-1]
 
 
+def test_the_strategy_summary_counts_only_commuters_that_burn_fuel():
+    """By hand: savings 5, 3, 6, -1 % and one electric commuter (NaN): 4 commuters, median
+    4.0 %, 3 of 4 helped (75 %), median 40 g per trip, shares of the bound's saving 50, 30,
+    60, -10 % (median 40) and of the oracle's 100, 60, 120, -20 % (median 80); the electric
+    commuter's share (900 %, the noise of a charge correction) is not counted."""
+    from phev_fleet.cli.fleet_report import electric_commuters, strategy_summary
+
+    values = ((5.0, 50.0, 50.0, 100.0), (3.0, 30.0, 30.0, 60.0), (6.0, 60.0, 60.0, 120.0), (-1.0, -10.0, -10.0, -20.0),
+              (math.nan, 2.0, 900.0, 900.0))
+    rows = [dict(commuter_id=f'c{k}', strategy='soc_ref_detailed_cal', saving_vs_cdcs_pct=saving,
+                 saving_g_per_trip=grams, share_of_bound_pct=bound, share_of_oracle_pct=oracle, trips_used=1)
+            for k, (saving, grams, bound, oracle) in enumerate(values)]
+    rows += [dict(commuter_id='c4', strategy='cdcs', saving_vs_cdcs_pct=math.nan, saving_g_per_trip=math.nan,
+                  share_of_bound_pct=math.nan, share_of_oracle_pct=math.nan, trips_used=1)]
+    summary = strategy_summary(rows, ['soc_ref_detailed_cal'])['soc_ref_detailed_cal']
+    assert summary == dict(commuters=4, median_saving=4.0, helped=75.0, grams_per_trip=40.0, bound_share=40.0,
+                           oracle_share=80.0)
+    assert electric_commuters(rows) == ['c4']
+
+
 def test_the_fleet_target_line_takes_the_strategy_with_the_best_median_and_gives_verdicts():
     """By hand: SoC-ref calibrated saves 5, 3, 6, -1 % (median 4.0, helps 3 of 4 = 75 %), the DP
     calibrated 2, 3, 4 % (median 3.0, helps all); commuters with no percentage (electric) are
     not counted; the oracle is not a precomputed strategy."""
     from phev_fleet.cli.fleet_report import target_line
 
-    rows = ([{'strategy': 'soc_reference_calibrated', 'saving_vs_cdcs_pct': v} for v in (5.0, 3.0, 6.0, -1.0, math.nan)]
-            + [{'strategy': 'cost_to_go_calibrated', 'saving_vs_cdcs_pct': v} for v in (2.0, 3.0, 4.0)]
+    rows = ([{'strategy': 'soc_ref_detailed_cal', 'saving_vs_cdcs_pct': v} for v in (5.0, 3.0, 6.0, -1.0, math.nan)]
+            + [{'strategy': 'cost_to_go_cal', 'saving_vs_cdcs_pct': v} for v in (2.0, 3.0, 4.0)]
             + [{'strategy': 'constant_lambda_oracle', 'saving_vs_cdcs_pct': 9.0}])
     line = target_line(rows)
     assert 'SoC-ref detailed, calibrated, median +4.0 % (met), helps 75 % of 4 (missed by 5.0 points)' in line

@@ -18,7 +18,7 @@ from phev_planner.dp import DPProblem
 from phev_core.plan import load_plan, plan_from_msg
 from phev_core.route_model import RouteModel
 from phev_planner.methods import compute_plan
-from phev_planner.route_model import fit_pwl, fit_route
+from phev_planner.route_fitting import fit_pwl, fit_route
 
 
 @pytest.fixture(scope='module')
@@ -237,7 +237,7 @@ def test_the_dp_over_the_trips_demands_plans_from_a_fitted_route_only(model, hil
     that round-trips through DischargePlan; a route with no trips' speeds (a plan's own,
     read from its message) is refused naming the method."""
     from phev_ecms.equivalence import LAWS, plan_refusal
-    from phev_planner.route_model import fit_route as fit
+    from phev_planner.route_fitting import fit_route as fit
 
     scenario, route_fit = hilly
     one = fit([read_trip_bag(scenario.training[0])], scenario.route_id).model

@@ -56,13 +56,11 @@ def test_ecms_variants_set_only_parameters_the_ecms_node_declares():
         assert (strategy.plan_key == strategy.plan_method) == (strategy.controller == ''), strategy.name
 
 
-def test_fleet_strategies_follow_plans_their_law_accepts_under_names_of_their_own():
+def test_fleet_strategies_are_rows_of_the_commute_s_table():
     from phev_fleet.evaluation import STRATEGIES
 
     for strategy in STRATEGIES:
-        law, method = LAWS[strategy.law], strategy.plan_method
-        assert (method is None) == (not law.plan_methods), strategy.name          # CDCS takes no plan
-        assert method is None or method in law.plan_methods, strategy.name
+        assert RUN_STRATEGIES[strategy.name] is strategy, strategy.name          # one name, one row
     # the results are keyed by strategy: two plans under one law must not share a name
     assert len({s.name for s in STRATEGIES}) == len({s.label for s in STRATEGIES}) == len(STRATEGIES)
     assert {s.plan_method for s in STRATEGIES if s.law == 'cost_to_go_calibrated'} == {'dp', 'dp_expected'}

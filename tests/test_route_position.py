@@ -13,7 +13,7 @@ from phev_core.route_model import RouteModel
 from phev_core.trip import haversine_m
 from phev_core.trip_bag import read_trip_bag
 from phev_ecms.equivalence import SoCReferenceLaw
-from phev_planner.route_model import fit_route
+from phev_planner.route_fitting import fit_route
 
 LAT0, LON0 = 57.0, 12.0
 M_PER_DEG = 6371000.0 * math.pi / 180.0          # the sphere of phev_core.trip.haversine_m

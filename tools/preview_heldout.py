@@ -71,7 +71,7 @@ def main(argv=None):
     from phev_ecms.equivalence import CDCSLaw, LawSettings
     from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig
-    from phev_planner.route_model import fit_route
+    from phev_planner.route_fitting import fit_route
 
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
     kg = kg_per_unit_soc(LawSettings().lambda0)

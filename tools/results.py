@@ -3,10 +3,12 @@ report's own (phev_bringup.report: the like-for-like trips, fuel at x_f, the sha
 oracle's and the bound's savings), with the commands and the commit that made them.
 
 Usage: python tools/results.py [--out-root out] [--routes gothenburg_commute hilly_cd ...]
-                               [--output docs/results.md]
+                               [--fleet FLEET] [--output docs/results.md]
 Run on a built tree (source install/setup.bash) after `commute` of each route into
 out/<route> (`make run` writes out/gothenburg_commute). The reports of those folders are
-written again on the way (the same report.md and report.csv, from the same bags).
+written again on the way (the same report.md and report.csv, from the same bags). With
+--fleet, the fleet table comes from that fleet's results (fleet_eval), with the fleet
+report's own figures (phev_fleet.cli.fleet_report.strategy_summary).
 """
 
 import argparse
@@ -38,6 +40,7 @@ def build_parser():
     parser = argparse.ArgumentParser(prog='results', description=__doc__.split('\n\n')[0].replace('\n', ' '))
     parser.add_argument('--out-root', default=str(ROOT / 'out'), help='folder holding one commute output per route')
     parser.add_argument('--routes', nargs='*', help='route folders under --out-root (default: every one with a report)')
+    parser.add_argument('--fleet', help='a fleet folder evaluated by fleet_eval (default: no fleet table)')
     parser.add_argument('--output', default=str(ROOT / 'docs' / 'results.md'))
     return parser
 
@@ -106,6 +109,39 @@ def route_rows(out_dir):
             table)
 
 
+def fleet_lines(fleet):
+    """The fleet's table: per strategy, over the commuters whose CDCS run burns fuel, the
+    median saving against CDCS, the share of them helped and the median shares of the
+    bound's and the oracle's savings, as fleet_report computes them."""
+    from phev_fleet import store
+    from phev_fleet.cli.fleet_report import LABELS, ORACLE, PRECOMPUTED, electric_commuters, strategy_summary
+
+    from phev_core.errors import InputError
+
+    fleet = Path(fleet)
+    table = fleet / 'results' / 'commuters.parquet'
+    rows = store.read_table(table)
+    if not rows:
+        raise InputError(table, 'file', str(table), f"no fleet results (run fleet_eval --fleet {fleet})")
+    strategies = [s for s in PRECOMPUTED + (ORACLE, 'hindsight_bound') if any(r['strategy'] == s for r in rows)]
+    summary = strategy_summary(rows, strategies)
+    commuters = len({r['commuter_id'] for r in rows})
+    share = lambda value: '-' if not math.isfinite(value) else f"{value:.0f} %"
+    lines = ['## The fleet', '',
+             f"`{shown(fleet)}`: {commuters} SYNTHETIC commuters (fleet_synth, fleet_plan, fleet_eval; its own "
+             f"report: fleet_report). Per commuter, fuel at x_f over its like-for-like trips against CDCS; medians "
+             f"over the commuters whose CDCS runs burn fuel ({len(electric_commuters(rows))} commuters' trips stay "
+             "electric under CDCS and are not counted).", '',
+             "| strategy | commuters | median fuel at x_f vs CDCS | commuters helped "
+             "| median share of the bound's saving | of the oracle's saving |", '|---|---|---|---|---|---|']
+    for strategy in strategies:
+        figures = summary[strategy]
+        lines.append(f"| {LABELS[strategy]} | {figures['commuters']} | {cell(-figures['median_saving'])} "
+                     f"| {share(figures['helped'])} | {share(figures['bound_share'])} "
+                     f"| {share(figures['oracle_share']) if strategy != ORACLE else '100 %'} |")
+    return lines + ['']
+
+
 def main(argv=None):
     from phev_bringup.report import STRATEGY_LABELS
     from phev_core.errors import InputError
@@ -158,6 +194,15 @@ def main(argv=None):
             lines.append(f"| {STRATEGY_LABELS[strategy]} | " + ' | '.join(
                 cell(rows[strategy][index], unit='share') if strategy in rows else '-'
                 for _, _, _, rows, _, _ in results) + ' |')
+    if args.fleet:
+        try:
+            lines += [''] + fleet_lines(args.fleet)
+        except InputError as error:
+            print(f"results: error: {error}", file=sys.stderr)
+            return 2
+    else:
+        lines += ['', '## The fleet', '', "Not on this page: `python tools/results.py --fleet F` after `fleet_eval "
+                  "--fleet F` adds it. The last 50-commuter fleet's report: docs/fleet/fleet_report.md."]
     lines += ['', "Why the ECMS with a preview (`soc_ref_detailed_preview`): docs/decomposition.md measures what each "
               "freedom of the bound is worth; the engine decision's foresight is most of the gap.", '']
     output = Path(args.output)

@@ -20,7 +20,7 @@ The grid's kp is the calibration's first gain: a plan whose training trips it do
 is searched again at kp times config/calibration.yaml's kp_factors, as in every calibration
 (``--kp-factors ''`` turns that off, as it was before 2026-12-21).
 
-The hindsight trajectory a plan's reference is blended with (phev_bringup.calibration) comes
+The oracle trajectory a plan's reference is blended with (phev_bringup.calibration) comes
 from the trips the plan is fitted to: held out, from the fold's fitted trips only.
 
 Usage: python tools/tune_landing.py [--routes hilly_cd,...] [--kp 2.5,5,10] [--landing-min 500,1000,2000]
@@ -37,14 +37,14 @@ from pathlib import Path
 import numpy as np
 
 from phev_bringup.calibration import (CALIBRATED_LAW, LANDING_BAND, CalibrationSettings, calibrate_plan,
-                                      hindsight_reference, score_runs)
+                                      oracle_trajectory, score_runs)
 from phev_bringup.library_engine import drive, vehicle_model
 from phev_core.charge_balance import kg_per_unit_soc
 from phev_core.trip_bag import read_trip_bag
 from phev_ecms.equivalence import LAWS, LawSettings
 from phev_plant_sim.plant import PlantConfig
 from phev_planner.methods import PLANNER_METHODS, compute_plan
-from phev_planner.route_model import fit_route
+from phev_planner.route_fitting import fit_route
 from phev_planner.scenario_route import fit_scenario_route
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -99,15 +99,15 @@ def in_sample_cases(args, model):
         config = PlantConfig(initial_soc=scenario.initial_soc)
         cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], trips, scenario, config)
         print(f"{route}: {len(trips)} training trips, CDCS fuel at x_f {cdcs_fuel:.4f} kg", flush=True)
-        hindsight = hindsight_reference(model, fit.model, trips, scenario.initial_soc, scenario.final_soc, args.jobs)
-        cases.append((route, scenario, trips, plans, cdcs_fuel, hindsight))
+        oracle_runs = oracle_trajectory(model, fit.model, trips, scenario.initial_soc, scenario.final_soc, args.jobs)
+        cases.append((route, scenario, trips, plans, cdcs_fuel, oracle_runs))
 
     def score_point(settings):
         score, details = 0.0, []
-        for route, scenario, trips, plans, cdcs_fuel, hindsight in cases:
+        for route, scenario, trips, plans, cdcs_fuel, oracle_runs in cases:
             for method, plan in plans.items():
                 calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings, jobs=args.jobs,
-                                                    hindsight=hindsight)
+                                                    oracle_runs=oracle_runs)
                 best = min(trials[1:], key=lambda t: t.objective_kg)
                 score += best.objective_kg / cdcs_fuel
                 details.append(f"{route}/{method} x{best.price_scale:.2f} "
@@ -134,19 +134,19 @@ def held_out_folds(args, model):
             plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, m)
                      for m in PLANNER_METHODS}
             cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], [trips[left]], scenario, config)
-            # the fitted trips' hindsight trajectory: the left-out trip's is never seen
-            hindsight = hindsight_reference(model, fit.model, fitted, scenario.initial_soc, scenario.final_soc,
+            # the fitted trips' oracle trajectory: the left-out trip's is never seen
+            oracle_runs = oracle_trajectory(model, fit.model, fitted, scenario.initial_soc, scenario.final_soc,
                                             args.jobs)
             print(f"{route}: {trips[left].name} left out, CDCS fuel at x_f {cdcs_fuel:.4f} kg, "
-                  f"{sum(hindsight.landed)} of {len(fitted)} fitted trips land at a constant lambda", flush=True)
-            folds.append((route, scenario, fitted, trips[left], plans, cdcs_fuel, config, hindsight))
+                  f"{sum(oracle_runs.landed)} of {len(fitted)} fitted trips land at a constant lambda", flush=True)
+            folds.append((route, scenario, fitted, trips[left], plans, cdcs_fuel, config, oracle_runs))
 
     def score_point(settings):
         score, misses, details, by_method = 0.0, 0, [], {}
-        for route, scenario, fitted, left, plans, cdcs_fuel, config, hindsight in folds:
+        for route, scenario, fitted, left, plans, cdcs_fuel, config, oracle_runs in folds:
             for method, plan in plans.items():
                 calibrated, _ = calibrate_plan(model, plan, fitted, scenario.initial_soc, settings, jobs=args.jobs,
-                                               hindsight=hindsight)
+                                               oracle_runs=oracle_runs)
                 law = LAWS[CALIBRATED_LAW[method]](calibrated, calibrated.calibration)
                 run = score_runs([drive(model, left, law, config, record=False).result], plan.final_soc,
                                  kg_per_unit_soc(plan.lambda0))

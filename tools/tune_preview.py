@@ -42,7 +42,7 @@ def build_parser():
 
 
 def main(argv=None):
-    from phev_bringup.calibration import CalibrationSettings, calibrate_plan, hindsight_reference, uses_hindsight
+    from phev_bringup.calibration import CalibrationSettings, calibrate_plan, oracle_trajectory, uses_oracle_trajectory
     from phev_bringup.run_spec import ecms_variant_settings
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.trip_bag import read_trip_bag
@@ -62,13 +62,15 @@ def main(argv=None):
         scenario, fit = fit_scenario_route(f'bags/{route}/scenario.yaml', per_trip=False)
         training = [read_trip_bag(bag) for bag in scenario.training]
         plan = compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, 'detailed')
-        hindsight = hindsight_reference(model, fit.model, training, scenario.initial_soc, scenario.final_soc,
-                                        args.jobs) if uses_hindsight('detailed', settings.reference_blend) else None
+        oracle_runs = None
+        if uses_oracle_trajectory('detailed', settings.reference_blend):
+            oracle_runs = oracle_trajectory(model, fit.model, training, scenario.initial_soc, scenario.final_soc,
+                                            args.jobs)
         for horizon, settle in grid:
             started = time.monotonic()
             preview = replace(current, horizon_s=horizon, settle_s=settle)
             _, trials = calibrate_plan(model, plan, training, scenario.initial_soc, settings, jobs=args.jobs,
-                                       decision_period_s=period, hindsight=hindsight, preview=preview)
+                                       decision_period_s=period, oracle_runs=oracle_runs, preview=preview)
             best = min(trials[1:], key=lambda t: t.objective_kg)      # trials[0]: the paper's law
             scores[(horizon, settle)][route] = best.objective_kg
             print(f"{route} horizon {horizon:g} s, settle {settle:g} s: objective {best.objective_kg:.4f} kg, fuel "

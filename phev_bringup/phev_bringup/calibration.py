@@ -23,10 +23,10 @@ lands a plan whose price is far off (a fleet commuter's detailed plan priced cha
 and one gain tuned over the shipped routes does not suit it.
 
 The reference the calibrated SoC-reference law pulls to is the plan's own blended with the training
-trips' hindsight trajectory (hindsight_reference: each training trip driven at the
+trips' oracle trajectory (oracle_trajectory: each training trip driven at the
 constant lambda that lands it on x_f, chosen in hindsight, its SoC taken at the share of
 the trip the route's boundaries mark, averaged over the trips whose run ends within
-x_f +- 0.005): x_cal = (1 - w) x_plan + w x_hindsight, w = ``reference_blend``. Why: the
+x_f +- 0.005): x_cal = (1 - w) x_plan + w x_oracle, w = ``reference_blend``. Why: the
 plans take their SoC shape from the planning model on the mean route, and that shape, not
 the price, decides the calibrated laws' fuel; on the synthetic commute
 the calibrated detailed law spent on the motorway charge that the constant-lambda oracle
@@ -68,7 +68,7 @@ class CalibrationSettings:
     price_scales: tuple = (0.6, 0.8, 1.0, 1.2, 1.4)     # the coarse grid
     refine_steps: tuple = (0.1, 0.05)                     # then the best +- each step in turn
     kp_factors: tuple = (2.0, 4.0)                        # while the best leaves a trip outside the band
-    reference_blend: float = 0.75                         # w: the hindsight trajectory's share of the reference
+    reference_blend: float = 0.75                         # w: the oracle trajectory's share of the reference
 
     @classmethod
     def from_config(cls, path=None):
@@ -179,8 +179,8 @@ def search_gains(trial, tried, settings):
 
 
 @dataclass(frozen=True)
-class HindsightReference:
-    """The training trips' hindsight trajectory at a route's boundaries (None: no trip's
+class OracleTrajectory:
+    """The training trips' oracle trajectory at a route's boundaries (None: no trip's
     run landed), and each trip's lambda* and whether its run landed."""
 
     soc: object
@@ -188,13 +188,14 @@ class HindsightReference:
     landed: tuple
 
 
-def hindsight_reference(model, route, trips, initial_soc, final_soc, jobs=2, decision_period_s=2.0):
+def oracle_trajectory(model, route, trips, initial_soc, final_soc, jobs=2, decision_period_s=2.0, preview=None):
     """Each trip driven at its constant-lambda oracle's lambda* (phev_ecms.oracle: the one
     price that lands it on x_f, chosen in hindsight), its SoC taken where the trip has driven
     the share z / L of its distance that each of ``route``'s boundaries marks; the mean over
     the trips whose run ends within LANDING_BAND of x_f (the oracle aims at 0.002 but the
     final SoC jumps with lambda on some trips: hilly_cd's end 0.305-0.307; a trip no
-    constant lambda brings near x_f says nothing about where charge is best spent)."""
+    constant lambda brings near x_f says nothing about where charge is best spent).
+    ``decision_period_s`` and ``preview``: the ECMS that drives them (library_engine.drive's)."""
     from phev_ecms.oracle import ConstantLambdaLaw, constant_lambda_oracle
     from phev_plant_sim import plant_core
     from phev_plant_sim.plant import PlantConfig
@@ -206,8 +207,8 @@ def hindsight_reference(model, route, trips, initial_soc, final_soc, jobs=2, dec
 
     def one(trip):
         oracle = constant_lambda_oracle(lambda law: drive(model, trip, law, config, decision_period_s,
-                                                          record=False).result, final_soc)
-        run = drive(model, trip, ConstantLambdaLaw(oracle.lambda_star), config, decision_period_s)
+                                                          record=False, preview=preview).result, final_soc)
+        run = drive(model, trip, ConstantLambdaLaw(oracle.lambda_star), config, decision_period_s, preview=preview)
         driven = run.record[:, position]
         landed = abs(run.result.final_soc - final_soc) <= LANDING_BAND and driven[-1] > 0.0
         curve = np.interp(share, driven / max(driven[-1], 1e-9), run.record[:, soc]) if landed else None
@@ -216,19 +217,19 @@ def hindsight_reference(model, route, trips, initial_soc, final_soc, jobs=2, dec
     with worker_threads(jobs) as pool:
         runs = list(pool.map(one, trips))
     curves = [curve for _, landed, curve in runs if landed]
-    return HindsightReference(np.mean(curves, axis=0) if curves else None,
+    return OracleTrajectory(np.mean(curves, axis=0) if curves else None,
                               tuple(float(lam) for lam, _, _ in runs), tuple(bool(landed) for _, landed, _ in runs))
 
 
-def uses_hindsight(method, blend):
-    """Whether a plan of ``method`` is calibrated with the training trips' hindsight
-    trajectory at ``blend`` (settings.reference_blend): a SoC-reference plan at blend > 0
+def uses_oracle_trajectory(method, blend):
+    """Whether a plan of ``method`` is calibrated with the training trips' oracle trajectory
+    at ``blend`` (settings.reference_blend): a SoC-reference plan at blend > 0
     (blended_reference says why not a DP plan)."""
     return blend > 0.0 and not PLAN_METHODS[method].cost_to_go
 
 
-def blended_reference(plan, hindsight, blend):
-    """(1 - blend) x the plan's SoC reference + blend x the hindsight trajectory, its ends
+def blended_reference(plan, oracle_runs, blend):
+    """(1 - blend) x the plan's SoC reference + blend x the oracle trajectory, its ends
     the plan's (x0 and x_f), as float32 values (what the plan message carries); () when
     there is nothing to blend, and for a cost-to-go plan: the DP law prices charge by
     dJ/dx(z, x), which already says where charge is worth more, and its pull to the DP's own
@@ -236,21 +237,21 @@ def blended_reference(plan, hindsight, blend):
     held out (fuel at x_f against CDCS, mean of 13 folds: DP -6.60 -> -6.45 %, DP over the
     demands -6.63 -> -6.43 %), the SoC-reference laws less (detailed -6.55 -> -6.68 %,
     simplified -6.41 -> -7.03 %; docs/tuning/tune_landing_heldout_2026-12-21_blend.txt)."""
-    if hindsight is None or hindsight.soc is None or not uses_hindsight(plan.method, blend):
+    if oracle_runs is None or oracle_runs.soc is None or not uses_oracle_trajectory(plan.method, blend):
         return ()
     own = np.asarray(plan.soc_reference, float)
-    mixed = (1.0 - blend) * own + blend * np.asarray(hindsight.soc, float)
+    mixed = (1.0 - blend) * own + blend * np.asarray(oracle_runs.soc, float)
     mixed[0], mixed[-1] = own[0], own[-1]
     return tuple(float(x) for x in mixed.astype(np.float32))
 
 
 def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings(), paper_settings=None,
-                   jobs=2, decision_period_s=2.0, log=None, hindsight=None, preview=None):
+                   jobs=2, decision_period_s=2.0, log=None, oracle_runs=None, preview=None):
     """The plan with its calibration (``Plan.calibration``) on ``trips`` (the training
     trips), and the scores of every scale tried [TrialScore], the paper's law first
-    (price_scale 0 marks it). ``hindsight``: the trips' HindsightReference on the plan's
+    (price_scale 0 marks it). ``oracle_runs``: the trips' OracleTrajectory on the plan's
     route, when the caller has it (the same for every plan of a scenario); computed here
-    otherwise, where the plan uses it (uses_hindsight), with the paper's ECMS.
+    otherwise, where the plan uses it (uses_oracle_trajectory), with the paper's ECMS.
     ``decision_period_s`` and ``preview``: the ECMS the law is calibrated for
     (library_engine.drive's)."""
     from phev_ecms.equivalence import LAWS, LawSettings
@@ -263,10 +264,10 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     config = PlantConfig(initial_soc=initial_soc)
     kg_per_soc = kg_per_unit_soc(plan.lambda0)
     law_class = LAWS[CALIBRATED_LAW[plan.method]]
-    if hindsight is None and uses_hindsight(plan.method, settings.reference_blend):
-        # the paper ECMS's hindsight runs, whatever ECMS the law is calibrated for (as plan_scenario's)
-        hindsight = hindsight_reference(model, plan.route, trips, initial_soc, plan.final_soc, jobs)
-    reference = blended_reference(plan, hindsight, settings.reference_blend)
+    if oracle_runs is None and uses_oracle_trajectory(plan.method, settings.reference_blend):
+        # the paper ECMS's oracle runs, whatever ECMS the law is calibrated for (as plan_scenario's)
+        oracle_runs = oracle_trajectory(model, plan.route, trips, initial_soc, plan.final_soc, jobs)
+    reference = blended_reference(plan, oracle_runs, settings.reference_blend)
 
     with worker_threads(jobs) as pool:       # the compiled loop lets go of the GIL
         def results_of(make_law):
@@ -300,11 +301,11 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     return replace(plan, calibration=calibration), [paper] + trials
 
 
-def hindsight_line(hindsight, blend):
-    """One line on the training trips' hindsight trajectory."""
-    landed = sum(hindsight.landed)
-    text = (f"hindsight reference: {landed} of {len(hindsight.landed)} training trips land at a constant lambda* "
-            f"({', '.join(f'{lam:.3f}' for lam in hindsight.lambda_stars)} EUR per unit SoC)")
+def oracle_trajectory_line(oracle_runs, blend):
+    """One line on the training trips' oracle trajectory."""
+    landed = sum(oracle_runs.landed)
+    text = (f"oracle trajectory: {landed} of {len(oracle_runs.landed)} training trips land at a constant lambda* "
+            f"({', '.join(f'{lam:.3f}' for lam in oracle_runs.lambda_stars)} EUR per unit SoC)")
     return text + (f"; the calibrated SoC-reference laws pull to {1 - blend:g} x the plan's reference + {blend:g} x "
                    f"their mean" if landed else "; the calibrated laws pull to the plan's own reference")
 
@@ -315,10 +316,11 @@ def calibration_line(plan):
     if c is None:
         return f"plan {plan.method}: not calibrated"
     change = (c.fuel_after_kg / c.fuel_before_kg - 1.0) * 100.0 if c.fuel_before_kg > 0 else 0.0
+    reference = "the plan's blended with the oracle trajectory" if c.soc_reference else "the plan's"
     return (f"calibrated {plan.method} on {c.trips} training trips: price scale {c.price_scale:.3f}, kp {c.kp:g}, "
             f"landing from {c.landing_min_m:.0f} m; training fuel at x_f {c.fuel_before_kg:.4f} -> "
             f"{c.fuel_after_kg:.4f} kg ({change:+.1f} %), mean final SoC {c.final_soc_before:.4f} -> "
-            f"{c.final_soc_after:.4f}; reference: {'blended with the hindsight' if c.soc_reference else 'the plan'}'s")
+            f"{c.final_soc_after:.4f}; reference: {reference}")
 
 
 def write_calibration_scores(path, trials):

@@ -25,8 +25,8 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
-    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line, hindsight_line,
-                                          hindsight_reference, uses_hindsight, write_calibration_scores)
+    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line, oracle_trajectory_line,
+                                          oracle_trajectory, uses_oracle_trajectory, write_calibration_scores)
     from phev_bringup.run_spec import ecms_variant_settings
     from phev_bringup.strategies import CONTROLLERS, plan_key
 
@@ -45,7 +45,7 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
               'training': [bag_fingerprint(bag) for bag in scenario.training], 'per_trip_fit': per_trip,
               'vehicle': fingerprint(vehicle_data)} if cache.enabled else {}
     # computed only when a plan is not in the cache
-    training, hindsight, plans = None, None, {}
+    training, oracle_runs, plans = None, None, {}
     plan_lines, shown = {}, set()     # the plan line of each method, and the methods whose line was logged
     paths = {}
     for method in methods:
@@ -82,15 +82,16 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
             if key in calibrated:
                 if training is None:
                     training = [read_trip_bag(bag) for bag in scenario.training]
-                if hindsight is None and uses_hindsight(method, settings.reference_blend):
+                if oracle_runs is None and uses_oracle_trajectory(method, settings.reference_blend):
                     started = time.monotonic()
-                    hindsight = hindsight_reference(model, fit.model, training, scenario.initial_soc,
+                    oracle_runs = oracle_trajectory(model, fit.model, training, scenario.initial_soc,
                                                     scenario.final_soc, jobs)
-                    log(f"  {hindsight_line(hindsight, settings.reference_blend)} ({time.monotonic() - started:.1f} s)")
+                    log(f"  {oracle_trajectory_line(oracle_runs, settings.reference_blend)} "
+                        f"({time.monotonic() - started:.1f} s)")
                 period, preview = variant
                 started = time.monotonic()
                 result, trials = calibrate_plan(model, result, training, scenario.initial_soc, settings, jobs=jobs,
-                                                decision_period_s=period, hindsight=hindsight, preview=preview)
+                                                decision_period_s=period, oracle_runs=oracle_runs, preview=preview)
                 lines.append(f"  {calibration_line(result)}{f' (ECMS {controller})' if controller else ''} "
                              f"({len(trials) * len(training)} closed-loop runs, {time.monotonic() - started:.1f} s)")
                 log(lines[-1])

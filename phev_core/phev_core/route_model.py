@@ -15,7 +15,7 @@ that the car can find where on the route it is by its GPS fix (phev_ecms.ecms_co
 or leaves it for a detour, has an odometer that runs ahead of the route. None for a model
 without GPS (e.g. one built by hand); the ECMS then uses the odometer.
 
-The fit itself (cvxpy) stays in phev_planner.route_model; this module is numpy only.
+The fit itself (cvxpy) stays in phev_planner.route_fitting; this module is numpy only.
 """
 
 from dataclasses import dataclass

@@ -165,8 +165,8 @@ def _events(route, rng, styles):
     return sorted((e for e in events if e[1] is not None), key=lambda e: e[0])
 
 
-def drive(route, rng, departure='free', styles=None):
-    """Drive the route once at 10 Hz; returns (time s, speed m/s, position m) at 10 Hz."""
+def driven_speed_profile(route, rng, departure='free', styles=None):
+    """One driver on the route at 10 Hz: (time s, speed m/s, position m, the driver's speed factor)."""
     styles = styles or DRIVING_STYLES
     mean, std, low, high = DRIVER_FACTOR
     driver = float(np.clip(rng.normal(mean, std), low, high))
@@ -242,7 +242,7 @@ def drive(route, rng, departure='free', styles=None):
 def synthetic_trip(route, seed, index, departure, styles=None):
     """One synthetic trip, logged at 1 Hz like the real loggers."""
     rng = np.random.default_rng([seed, index])
-    time, speed, position, driver = drive(route, rng, departure, styles)
+    time, speed, position, driver = driven_speed_profile(route, rng, departure, styles)
     second = np.floor(time + 1e-9).astype(int)                      # mean over each second, as the real logs
     counts = np.bincount(second)
     keep = counts > 0

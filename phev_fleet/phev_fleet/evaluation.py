@@ -13,25 +13,15 @@ import math
 import time
 from pathlib import Path
 
-from phev_bringup.strategies import RunStrategy
+from phev_bringup.strategies import RUN_STRATEGIES
 
-# The strategies fleet_eval drives (the commute's RunStrategy record: results' name, law, plan
-# method, label, ECMS variant), where the commuter has the plan (fleet_plan --methods: the
-# method's, or for an ECMS variant its plan key, detailed_preview) and, for a calibrated law,
-# its calibration. The name is the law's, but for a law that follows two plan
-# methods; CDCS takes x_f and lambda0 from the detailed plan.
-STRATEGIES = (RunStrategy('cdcs', 'cdcs', None, 'CDCS'),
-              RunStrategy('soc_reference', 'soc_reference', 'detailed', 'SoC-ref detailed'),
-              RunStrategy('cost_to_go_pi', 'cost_to_go_pi', 'dp', 'DP cost-to-go + PI'),
-              RunStrategy('soc_reference_calibrated', 'soc_reference_calibrated', 'detailed',
-                          'SoC-ref detailed, calibrated'),
-              RunStrategy('soc_reference_simplified_calibrated', 'soc_reference_calibrated', 'simplified',
-                          'SoC-ref simplified, calibrated'),
-              RunStrategy('cost_to_go_calibrated', 'cost_to_go_calibrated', 'dp', 'DP cost-to-go, calibrated'),
-              RunStrategy('cost_to_go_expected_calibrated', 'cost_to_go_calibrated', 'dp_expected',
-                          'DP expected cost-to-go, calibrated'),
-              RunStrategy('soc_reference_preview', 'soc_reference_calibrated', 'detailed',
-                          'SoC-ref detailed, calibrated, 30 s preview', 'preview'))
+# The strategies fleet_eval drives: rows of the commute's table (phev_bringup.strategies),
+# where the commuter has the plan (fleet_plan --methods: the method's, or for an ECMS
+# variant its plan key, detailed_preview) and, for a calibrated law, its calibration;
+# CDCS takes x_f from the detailed plan.
+STRATEGIES = tuple(RUN_STRATEGIES[name] for name in (
+    'cdcs', 'soc_ref_detailed', 'cost_to_go_pi', 'soc_ref_detailed_cal', 'soc_ref_simplified_cal', 'cost_to_go_cal',
+    'cost_to_go_expected_cal', 'soc_ref_detailed_preview'))
 ORACLE = 'constant_lambda_oracle'
 
 
@@ -69,12 +59,12 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     for bag in scenario.validation[:trips]:
         trip = read_trip_bag(bag)
         for strategy in STRATEGIES:
-            key = strategy.plan_key            # None for CDCS, which takes no plan
-            if key is not None and key not in plans:
+            key = strategy.plan_key
+            if key not in plans:
                 continue
             if LAWS[strategy.law].needs_calibration and plans[key].calibration is None:
                 continue
-            law = LAWS[strategy.law].from_plan(plans.get(key, plans['detailed']), settings)
+            law = LAWS[strategy.law].from_plan(plans[key], settings)
             began = time.perf_counter()
             result = drive(trip, law, strategy.controller)
             runs.append(_run_row(commuter, trip.name, strategy.name, result.fuel_kg, result.final_soc,

@@ -2,7 +2,7 @@
 
 from phev_core.scenario import load_scenario
 from phev_core.trip_bag import read_trip_bag
-from phev_planner.route_model import fit_route
+from phev_planner.route_fitting import fit_route
 
 
 def fit_scenario_route(scenario_path, segment_m=100.0, grid_m=10.0, per_trip=True):

@@ -40,8 +40,8 @@ def main(argv=None):
 
 
 def _calibrate(args):
-    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line, hindsight_line,
-                                          hindsight_reference, uses_hindsight, write_calibration_scores)
+    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line, oracle_trajectory_line,
+                                          oracle_trajectory, uses_oracle_trajectory, write_calibration_scores)
     from phev_bringup.library_engine import vehicle_model
     from phev_core.plan import load_plan
     from phev_core.scenario import load_scenario
@@ -61,15 +61,15 @@ def _calibrate(args):
     print(f"calibrate: {len(plans)} plans on {len(trips)} training trips of {scenario.route_id} "
           f"(kp {settings.kp:g}, landing from {settings.landing_min_m:.0f} m, price scales "
           f"{', '.join(f'{x:g}' for x in settings.price_scales)})", flush=True)
-    hindsight = {}            # by route boundaries: the plans of one `plan` run share their route
+    oracle_runs = {}            # by route boundaries: the plans of one `plan` run share their route
     for path, plan in plans:
         key = tuple(plan.route.boundaries_m)
-        if uses_hindsight(plan.method, settings.reference_blend) and key not in hindsight:
-            hindsight[key] = hindsight_reference(model, plan.route, trips, scenario.initial_soc, plan.final_soc,
+        if uses_oracle_trajectory(plan.method, settings.reference_blend) and key not in oracle_runs:
+            oracle_runs[key] = oracle_trajectory(model, plan.route, trips, scenario.initial_soc, plan.final_soc,
                                                  args.jobs)
-            print(f"  {hindsight_line(hindsight[key], settings.reference_blend)}", flush=True)
+            print(f"  {oracle_trajectory_line(oracle_runs[key], settings.reference_blend)}", flush=True)
         calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings, jobs=args.jobs,
-                                            log=lambda text: print(text, flush=True), hindsight=hindsight.get(key))
+                                            log=lambda text: print(text, flush=True), oracle_runs=oracle_runs.get(key))
         target = Path(args.out) / path.name if args.out else path
         saved = calibrated.save(target, force=True)
         write_calibration_scores(target.parent / f"{target.name}_calibration.csv", trials)

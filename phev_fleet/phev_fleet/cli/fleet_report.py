@@ -18,7 +18,7 @@ from phev_fleet.evaluation import ORACLE, STRATEGIES
 LABELS = {**{s.name: s.label for s in STRATEGIES}, ORACLE: 'constant-lambda oracle',
           'hindsight_bound': 'hindsight bound'}
 # the plans' strategies, in the report's column order (CDCS is what they are measured against)
-PRECOMPUTED = tuple(s.name for s in STRATEGIES if s.plan_method is not None)
+PRECOMPUTED = tuple(s.name for s in STRATEGIES if s.name != 'cdcs')
 
 
 def build_parser():
@@ -34,6 +34,33 @@ def finite(values):
 def helped_pct(values):
     """The share of the commuters a strategy saved fuel for, per cent (``values``: finite savings)."""
     return sum(v > 0 for v in values) / len(values) * 100.0
+
+
+def electric_commuters(rows):
+    """The commuters whose like-for-like trips stay electric under CDCS (no fuel to save)."""
+    return sorted({r['commuter_id'] for r in rows if r['strategy'] == 'cdcs' and r['trips_used']
+                   and not math.isfinite(r['saving_vs_cdcs_pct'])})
+
+
+def strategy_summary(rows, strategies):
+    """Per strategy, over the commuters whose CDCS run burns fuel: their number, the median
+    saving against CDCS %, the share of them it helps %, the median grams saved per trip and
+    the median shares of the bound's and the oracle's savings % (NaN where none). On trips
+    that stay electric under CDCS the "saving" is the charge correction of small SoC
+    differences, not fuel, and a share of it is noise."""
+    median = lambda values: statistics.median(values) if values else math.nan
+    summary = {}
+    for strategy in strategies:
+        mine = [r for r in rows if r['strategy'] == strategy and r['saving_vs_cdcs_pct'] is not None
+                and math.isfinite(r['saving_vs_cdcs_pct'])]
+        savings = [r['saving_vs_cdcs_pct'] for r in mine]
+        summary[strategy] = dict(
+            commuters=len(mine), median_saving=median(savings),
+            helped=helped_pct(savings) if savings else math.nan,
+            grams_per_trip=median(finite(r['saving_g_per_trip'] for r in mine)),
+            bound_share=median(finite(r['share_of_bound_pct'] for r in mine)),
+            oracle_share=median(finite(r.get('share_of_oracle_pct', math.nan) for r in mine)))
+    return summary
 
 
 def summary_line(values):
@@ -119,36 +146,26 @@ def main(argv=None):
              f"CDCS. A commuter "
              "whose charge-corrected CDCS fuel is not positive (trips that stay electric) has no percentage.", '',
              '## Fuel saving against CDCS, per commuter', '']
-    # grams only where the percentage exists: on trips that stay electric under CDCS the
-    # "saving" is the charge correction of small SoC differences between the plant and the
-    # bound's model, not fuel
-    electric = sorted({r['commuter_id'] for r in rows if r['strategy'] == 'cdcs' and r['trips_used']
-                       and not math.isfinite(r['saving_vs_cdcs_pct'])})
+    summary = strategy_summary(rows, strategies)
     for strategy in strategies:
-        grams = finite(r['saving_g_per_trip'] for r in rows if r['strategy'] == strategy
-                       and math.isfinite(r['saving_vs_cdcs_pct']))
+        figures = summary[strategy]
         lines.append(f"- {LABELS[strategy]}: " + summary_line(r['saving_vs_cdcs_pct'] for r in rows
                                                                  if r['strategy'] == strategy)
-                     + (f"; median {statistics.median(grams):+.0f} g of fuel per trip" if grams else ''))
+                     + (f"; median {figures['grams_per_trip']:+.0f} g of fuel per trip"
+                        if math.isfinite(figures['grams_per_trip']) else ''))
     target = target_line(rows)
     if target:
         lines.append(target)
+    electric = electric_commuters(rows)
     if electric:
         lines.append(f"- {len(electric)} commuters' like-for-like trips stay electric under CDCS (no fuel to save; "
                      "not in these figures)")
-    # shares over the same commuters as the savings: on a trip that stays electric the bound's
-    # and the oracle's "savings" are grams of charge correction, and a share of them is noise
-    burns_fuel = lambda r: math.isfinite(r['saving_vs_cdcs_pct'])
-    shares = {s: finite(r['share_of_bound_pct'] for r in rows if r['strategy'] == s and burns_fuel(r))
-              for s in strategies}
-    oracle_shares = {s: finite(r.get('share_of_oracle_pct', math.nan) for r in rows if r['strategy'] == s
-                               and burns_fuel(r)) for s in strategies}
     for strategy in strategies[:-1] if 'hindsight_bound' in strategies else []:
-        if shares[strategy]:
-            lines.append(f"- {LABELS[strategy]}: median share of the bound's saving "
-                         f"{statistics.median(shares[strategy]):.0f} %"
-                         + (f", of the oracle's {statistics.median(oracle_shares[strategy]):.0f} %"
-                            if oracle_shares[strategy] and strategy != 'constant_lambda_oracle' else ''))
+        figures = summary[strategy]
+        if math.isfinite(figures['bound_share']):
+            lines.append(f"- {LABELS[strategy]}: median share of the bound's saving {figures['bound_share']:.0f} %"
+                         + (f", of the oracle's {figures['oracle_share']:.0f} %"
+                            if math.isfinite(figures['oracle_share']) and strategy != ORACLE else ''))
     for key, title in (('band', 'distance band'), ('route_type', 'route type'), ('hilliness', 'hilliness')):
         lines += ['', f'## By {title}', '',
                   f"| {title} | commuters | " + ' | '.join(LABELS[s] for s in strategies) + ' |',
