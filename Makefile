@@ -42,15 +42,20 @@ $(BUILD_STAMP): $(VENV_STAMP) $(PACKAGE_SOURCES)
 # output shown as it comes, pytest's summary line last), `colcon test-result` then fails
 # the target if any test failed or errored (colcon test itself exits 0 then).
 # PYTEST_ARGS='-x -k bags' reaches pytest (each word passed on with colcon's leading space).
+# TEST_WORKERS pytest-xdist workers run the test files side by side (one file per worker at
+# a time, so a module's fixtures are built once; a test marked serial runs alone); 1: none.
+TEST_WORKERS ?= 2
+TEST_PARALLEL = $(if $(filter-out 0 1,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadfile)
 test: build
 	$(ROS_ENV) && colcon test --packages-select phev_tests --event-handlers console_direct+ summary- \
-	  $(if $(PYTEST_ARGS),--pytest-args $(foreach arg,$(PYTEST_ARGS),' $(arg)')) && \
+	  $(if $(strip $(TEST_PARALLEL) $(PYTEST_ARGS)),--pytest-args \
+	    $(foreach arg,$(TEST_PARALLEL) $(PYTEST_ARGS),' $(arg)')) && \
 	  colcon test-result --test-result-base build/phev_tests --verbose
 
 # The developer's loop: the suite without the end-to-end modules (pytest marker end_to_end),
 # straight through pytest; `make test` (what CI runs) runs them all.
 test-fast: build
-	$(ROS_ENV) && python -m pytest -q -m 'not end_to_end' $(PYTEST_ARGS)
+	$(ROS_ENV) && python -m pytest -q -m 'not end_to_end' $(TEST_PARALLEL) $(PYTEST_ARGS)
 
 bags: build
 	$(ROS_ENV) && bash bags/import_motives.sh && \

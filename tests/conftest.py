@@ -1,9 +1,12 @@
-"""Shared fixtures: project paths and short real trip segments."""
+"""Shared fixtures: project paths and short real trip segments; the suite's cache and the
+lock that keeps a ``serial`` test alone when pytest-xdist runs the suite in parallel."""
 
 import atexit
+import fcntl
 import os
 import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -15,10 +18,42 @@ BAGS = ROOT / 'bags'
 # Tests talk over DDS only on this machine.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 # The commutes the tests run share one cache of plans and yardsticks (phev_core.cache), of
-# this session only: never the user's, and what one test computes another reuses.
-_CACHE = tempfile.mkdtemp(prefix='phev-test-cache-')
-os.environ['PHEV_CACHE_DIR'] = _CACHE
-atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+# this session only: never the user's, and what one test computes another reuses. The
+# pytest-xdist workers take their controller's (they inherit its environment).
+if os.environ.get('PYTEST_XDIST_WORKER') and os.environ.get('PHEV_CACHE_DIR', '').startswith(
+        os.path.join(tempfile.gettempdir(), 'phev-test-cache-')):
+    _CACHE = os.environ['PHEV_CACHE_DIR']
+else:
+    _CACHE = tempfile.mkdtemp(prefix='phev-test-cache-')
+    os.environ['PHEV_CACHE_DIR'] = _CACHE
+    atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+
+
+@contextmanager
+def _alone_or_shared(serial):
+    """Held over one test (setup, call and teardown): shared by the tests of every worker; a
+    ``serial`` test takes it alone, so its wall-clock deadlines see no other test's load.
+    Two locks, so that a waiting serial test is not starved: new tests wait on the first
+    while it is held, the test the other worker is running finishes on the second."""
+    with open(os.path.join(_CACHE, '.serial-intent'), 'a') as intent, \
+            open(os.path.join(_CACHE, '.serial'), 'a') as test:
+        if serial:
+            fcntl.flock(intent, fcntl.LOCK_EX)
+            fcntl.flock(test, fcntl.LOCK_EX)
+        else:
+            fcntl.flock(intent, fcntl.LOCK_SH)
+            fcntl.flock(test, fcntl.LOCK_SH)
+            fcntl.flock(intent, fcntl.LOCK_UN)
+        yield
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    if not os.environ.get('PYTEST_XDIST_WORKER'):
+        yield
+        return
+    with _alone_or_shared(item.get_closest_marker('serial') is not None):
+        yield
 
 
 def write_csv(path, rows, header='t_s,speed_kmh,latitude_deg,longitude_deg,altitude_m',

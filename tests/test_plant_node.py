@@ -143,6 +143,7 @@ def test_stale_command_is_ignored_and_flagged(short_bag):
         rclpy.shutdown(context=context)
 
 
+@pytest.mark.serial
 def test_realtime_mode_runs_on_the_wall_clock(short_bag):
     context = rclpy.Context()
     rclpy.init(context=context)

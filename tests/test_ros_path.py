@@ -428,6 +428,7 @@ def test_a_plan_of_another_route_is_refused_and_every_command_flagged(inputs, tm
     assert "a trip of route 'hilly_cd'" in commands[0].fallback_reason
 
 
+@pytest.mark.serial
 def test_separate_processes_in_realtime(inputs, tmp_path):
     root, bag, plan_bag, trip = inputs
     short = write_trip_bag(trip_segment(trip, 15.0), tmp_path / 'trip_15s')
