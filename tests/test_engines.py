@@ -99,6 +99,16 @@ def test_both_engines_record_the_same_messages(plans, strategy, tmp_path):
     assert lib_info['custom_data'].pop('phev.engine') == 'library'
     assert ros_info['custom_data'] == lib_info['custom_data']
     assert lib_info['custom_data']['phev.time_base'] == 'sim time: ns from the start of the trip'
+    # what the run's law says it priced charge from and pulled to: CDCS the vehicle's own price
+    # (-5.41, the ECMS node's default), a calibrated law the plan's lambda0 times its price scale,
+    # the others the plan's; the calibration's own reference, the plan's, or none (cost-to-go)
+    plan, law = lib['/phev/plan'][0], RUN_STRATEGIES[strategy].law
+    calibrated = law.endswith('_calibrated')
+    expected = -5.41 if law == 'cdcs' else plan.lambda0 * (plan.calibration_price_scale if calibrated else 1.0)
+    assert float(lib_info['custom_data']['phev.law_lambda0']) == pytest.approx(expected, rel=1e-5)
+    own = calibrated and len(plan.calibration_soc_reference) > 0
+    source = 'calibration' if own else '' if law in ('cdcs', 'cost_to_go') else 'plan'
+    assert lib_info['custom_data']['phev.law_reference'] == source
     assert ros_info['starting_time'] == lib_info['starting_time'] == {'nanoseconds_since_epoch': 0}
     # log times: the library logs each message at its stamp; the recorder on receipt, at the
     # sim time of the last /clock it had taken, at most one step behind

@@ -123,3 +123,21 @@ def test_the_prediction_of_a_steady_drive_is_the_drive_itself():
         assert future[:, layer].min(axis=1) == pytest.approx(np.full(future.shape[0], steady), rel=1e-9)
     assert np.array_equal(preview_decisions(options, lam, predicted=predicted)[0],
                           preview_decisions(options, lam, horizon=10)[0][:len(options.stage_s)])
+
+
+def test_the_predicted_speed_keeps_the_car_s_acceleration_for_the_persistence_then_settles():
+    """By hand, at 10 m/s accelerating at 1 m/s^2 on a route model at 15 m/s, settle 10 s:
+    persisting 2 s, 11 and 12 m/s after 1 and 2 s, then 15 - 3 exp(-0.1) = 12.2855 m/s;
+    without persistence 15 - 5 exp(-0.1) = 10.4758 m/s after 1 s. Braking at 4 m/s^2 from
+    6 m/s with a 3 s persistence stops the car (speeds never negative)."""
+    from phev_planner.preview import predicted_speeds
+
+    at_15 = lambda position: np.full_like(position, 15.0)
+    speeds, positions = predicted_speeds(np.array([10.0]), np.array([1.0]), np.array([0.0]), at_15, 3, 10.0, 2.0)
+    assert speeds[0] == pytest.approx([10.0, 11.0, 12.0, 15.0 - 3.0 * np.exp(-0.1)], abs=1e-12)
+    assert positions[0, 1:] == pytest.approx(np.cumsum(0.5 * (speeds[0, 1:] + speeds[0, :-1])), abs=1e-12)
+    speeds, _ = predicted_speeds(np.array([10.0]), np.array([1.0]), np.array([0.0]), at_15, 1, 10.0, 0.0)
+    assert speeds[0, 1] == pytest.approx(15.0 - 5.0 * np.exp(-0.1), abs=1e-12)
+    at_6 = lambda position: np.full_like(position, 6.0)
+    speeds, _ = predicted_speeds(np.array([6.0]), np.array([-4.0]), np.array([0.0]), at_6, 3, 10.0, 3.0)
+    assert speeds[0] == pytest.approx([6.0, 2.0, 0.0, 0.0], abs=1e-12)

@@ -78,7 +78,7 @@ def test_the_preview_prices_ending_the_period_on_as_every_engine_sequence_says(m
     costs = predicted_costs(model, ecms, settings, position, speed, gear, soc, lam, 1.0)
     assert len(costs) == 7
     expected = cheapest(costs, 0, ecms.start_penalty) - cheapest(costs, 1, ecms.start_penalty)
-    found = core.preview_advantage(ecms.data, law, position, speed / metres, gear, soc, lam)
+    found = core.preview_advantage(ecms.data, law, position, speed / metres, gear, soc, lam, 0.0)  # no persistence
     assert found == pytest.approx(expected, rel=1e-9, abs=1e-12)
     # entering on can only save: a start is never cheaper than no start
     assert -1e-12 <= found <= ecms.start_penalty + 1e-12

@@ -43,7 +43,7 @@ def test_run_strategies_follow_plans_their_law_accepts():
 
 def test_ecms_variants_set_only_parameters_the_ecms_node_declares():
     from phev_bringup.strategies import CONTROLLERS
-    from phev_ecms.ecms_node import PARAMETERS
+    from phev_ecms.node_parameters import PARAMETERS
 
     declared = {name: default for name, default, *_ in PARAMETERS}
     assert CONTROLLERS[''] == ()
@@ -80,6 +80,13 @@ def test_importing_the_ecms_node_loads_neither_the_optimisers_nor_the_plant():
     code = ("import sys, phev_ecms.ecms_node; "
             "print(sorted({m.split('.')[0] for m in sys.modules} & {'cvxpy', 'phev_planner', 'phev_plant_sim'} "
             "| {m for m in sys.modules if m.startswith('scipy.optimize')}))")
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == '[]'
+
+
+def test_the_node_parameter_tables_the_library_engine_reads_load_no_rclpy():
+    code = ("import sys, phev_ecms.node_parameters, phev_planner.node_parameters, phev_bringup.run_spec; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces')))")
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == '[]'
 

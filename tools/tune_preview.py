@@ -1,7 +1,8 @@
-"""Sweep the preview ECMS's horizon and settle time (soc_ref_detailed_preview's controller,
-phev_ecms.ecms_core.PreviewSettings) on the training trips of the shipped routes.
+"""Sweep the preview ECMS's horizon, settle time and acceleration persistence
+(soc_ref_detailed_preview's controller, phev_ecms.ecms_core.PreviewSettings) on the training
+trips of the shipped routes.
 
-For every (horizon, settle) of the grid and every route, the detailed plan is calibrated for
+For every (horizon, settle, persist) of the grid and every route, the detailed plan is calibrated for
 that ECMS on the route's training trips (phev_bringup.calibration.calibrate_plan, the
 calibration's own objective: mean fuel at x_f plus the landing penalty) and the best
 candidate's objective, fuel at x_f, price scale, gain and final SoCs are printed, then the
@@ -11,7 +12,7 @@ driven. In sample: the route model is fitted to the same trips, so its predicted
 better than on a new trip (a held-out check is still to be made before a default moves).
 
 Usage: python tools/tune_preview.py [--routes gothenburg_commute,hilly_cd,...] [--horizons 15,30,60]
-       [--settles 5,10,20,40] [--jobs 2]
+       [--settles 5,10,20,40] [--persists 0] [--jobs 2]
 """
 
 import argparse
@@ -37,6 +38,8 @@ def build_parser():
     parser.add_argument('--routes', default=','.join(ROUTES), help='shipped routes (bags/<route>/scenario.yaml)')
     parser.add_argument('--horizons', type=numbers, default=[15.0, 30.0, 60.0], help='preview horizons, s')
     parser.add_argument('--settles', type=numbers, default=[5.0, 10.0, 20.0, 40.0], help='settle times, s')
+    parser.add_argument('--persists', type=numbers, default=[0.0], help="how long the car's acceleration is "
+                        "predicted to go on, s")
     parser.add_argument('--jobs', type=int, default=2, help='trips driven at a time (default %(default)s)')
     return parser
 
@@ -54,9 +57,9 @@ def main(argv=None):
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
     settings = CalibrationSettings.from_config()
     period, current = ecms_variant_settings('preview')
-    grid = [(h, s) for h in args.horizons for s in args.settles]
-    if (current.horizon_s, current.settle_s) not in grid:
-        grid.append((current.horizon_s, current.settle_s))
+    grid = [(h, s, p) for h in args.horizons for s in args.settles for p in args.persists]
+    if (current.horizon_s, current.settle_s, current.persist_s) not in grid:
+        grid.append((current.horizon_s, current.settle_s, current.persist_s))
     scores = {point: {} for point in grid}
     for route in args.routes.split(','):
         scenario, fit = fit_scenario_route(f'bags/{route}/scenario.yaml', per_trip=False)
@@ -66,22 +69,24 @@ def main(argv=None):
         if uses_oracle_trajectory('detailed', settings.reference_blend):
             oracle_runs = oracle_trajectory(model, fit.model, training, scenario.initial_soc, scenario.final_soc,
                                             args.jobs)
-        for horizon, settle in grid:
+        for horizon, settle, persist in grid:
             started = time.monotonic()
-            preview = replace(current, horizon_s=horizon, settle_s=settle)
+            preview = replace(current, horizon_s=horizon, settle_s=settle, persist_s=persist)
             _, trials = calibrate_plan(model, plan, training, scenario.initial_soc, settings, jobs=args.jobs,
                                        decision_period_s=period, oracle_runs=oracle_runs, preview=preview)
             best = min(trials[1:], key=lambda t: t.objective_kg)      # trials[0]: the paper's law
-            scores[(horizon, settle)][route] = best.objective_kg
-            print(f"{route} horizon {horizon:g} s, settle {settle:g} s: objective {best.objective_kg:.4f} kg, fuel "
-                  f"at x_f {best.fuel_at_target_kg:.4f} kg, price scale {best.price_scale:.3f}, kp {best.kp:g}, "
-                  f"final SoC {', '.join(f'{x:.3f}' for x in best.final_socs)} ({time.monotonic() - started:.0f} s)",
+            scores[(horizon, settle, persist)][route] = best.objective_kg
+            print(f"{route} horizon {horizon:g} s, settle {settle:g} s, persist {persist:g} s: objective "
+                  f"{best.objective_kg:.4f} kg, fuel at x_f {best.fuel_at_target_kg:.4f} kg, price scale "
+                  f"{best.price_scale:.3f}, kp {best.kp:g}, final SoC "
+                  f"{', '.join(f'{x:.3f}' for x in best.final_socs)} ({time.monotonic() - started:.0f} s)",
                   flush=True)
-    base = scores[(current.horizon_s, current.settle_s)]
+    base = scores[(current.horizon_s, current.settle_s, current.persist_s)]
     print(f"\nranked by the objective summed over the routes (change per route against the current "
-          f"{current.horizon_s:g} s / {current.settle_s:g} s):")
+          f"{current.horizon_s:g} s / {current.settle_s:g} s / {current.persist_s:g} s):")
     for point, by_route in sorted(scores.items(), key=lambda item: sum(item[1].values())):
-        print(f"  horizon {point[0]:g} s, settle {point[1]:g} s: {sum(by_route.values()):.4f} kg; "
+        print(f"  horizon {point[0]:g} s, settle {point[1]:g} s, persist {point[2]:g} s: "
+              f"{sum(by_route.values()):.4f} kg; "
               + ', '.join(f"{route} {(by_route[route] / base[route] - 1) * 100:+.1f} %" for route in by_route))
     return 0
 

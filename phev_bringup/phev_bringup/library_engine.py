@@ -109,22 +109,17 @@ def run_library(spec, shared, progress=None):
     from phev_core.trip import trip_segment, with_jam
     from phev_core.trip_bag import read_trip_bag
     from phev_ecms.ecms import controller_settings
-    from phev_ecms.ecms_node import PARAMETERS as ECMS_PARAMETERS
-    from phev_ecms.equivalence import LAWS, LawSettings, plan_refusal, route_refusal
+    from phev_ecms.equivalence import LAWS, plan_refusal, route_refusal
     from phev_plant_sim.plant import LEDGER_KEY, PlantConfig, ledger_text
-    from phev_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
-    from phev_bringup.run_spec import jam_custom_data, node_defaults, run_custom_data
+    from phev_planner.node_parameters import PARAMETERS as PLANNER_PARAMETERS
+    from phev_bringup.run_spec import ecms_values as run_ecms_values, jam_custom_data, law_settings, node_defaults, \
+        run_custom_data, run_law
     from phev_bringup.strategies import RUN_STRATEGIES
 
     began = time.perf_counter()
-    ecms_values = {**node_defaults(ECMS_PARAMETERS), **shared.get('ecms', {})}
+    ecms_values = run_ecms_values(spec, shared)
     planner_values = {**node_defaults(PLANNER_PARAMETERS), **shared.get('planner', {})}
-    if spec.kp is not None:
-        ecms_values['kp'] = spec.kp
-    if spec.ki is not None:
-        ecms_values['ki'] = spec.ki
     strategy = RUN_STRATEGIES[spec.strategy]
-    ecms_values.update(strategy.ecms_parameters)
     model = vehicle_model(spec.vehicle)
     vehicle = model.vehicle
     law_class = LAWS[strategy.law]
@@ -135,8 +130,7 @@ def run_library(spec, shared, progress=None):
     refusal = route_refusal(plan, route_of_trip_bag(spec.trip_bag))      # as the ECMS node refuses it
     if refusal is not None:
         raise InputError(spec.plan_bag, 'route_id', plan.route_id, f"{refusal} ({spec.trip_bag})")
-    settings = LawSettings(kp=ecms_values['kp'], ki=ecms_values['ki'], lambda0=ecms_values['cdcs_lambda0'],
-                           final_soc=ecms_values['final_soc'])
+    settings = law_settings(ecms_values)
     trip = trip_segment(read_trip_bag(spec.trip_bag), float(spec.max_duration_s))
     extra_aux, jam = None, None
     if spec.disturbance is not None:
@@ -147,8 +141,9 @@ def run_library(spec, shared, progress=None):
         replan = (jam[1], _replanner(model, plan, spec.final_soc, planner_values['soc_points'], law_class, settings,
                                      progress))
     period, preview = controller_settings(ecms_values.get)
-    run = drive(model, trip, law_class.from_plan(plan, settings), config, period, replan, preview=preview)
-    custom = {**run_custom_data(spec, ecms_values['cdcs_lambda0']), LEDGER_KEY: ledger_text(run.result.energy)}
+    law = run_law(spec, plan, ecms_values)
+    run = drive(model, trip, law, config, period, replan, preview=preview)
+    custom = {**run_custom_data(spec, law), LEDGER_KEY: ledger_text(run.result.energy)}
     if jam is not None:
         custom.update(jam_custom_data(jam))
     write_run_bag(spec.out_dir, run, plan, custom, dt=config.dt)

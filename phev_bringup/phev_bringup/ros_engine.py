@@ -16,7 +16,7 @@ import traceback
 from dataclasses import replace
 from pathlib import Path
 
-from phev_bringup.run_spec import jam_custom_data, node_defaults, run_custom_data, shared_parameters
+from phev_bringup.run_spec import ecms_values, jam_custom_data, run_custom_data, run_law, shared_parameters
 from phev_bringup.strategies import RUN_STRATEGIES
 from phev_core.processes import TerminatedAsInterrupt, die_with_parent
 
@@ -63,9 +63,12 @@ def _run_one(spec, progress, stop):
     from rclpy.signals import SignalHandlerOptions
 
     from phev_bringup.recorder import RecorderNode
-    from phev_ecms.ecms_node import PARAMETERS as ECMS_PARAMETERS, EcmsNode
+    from phev_ecms.ecms_node import EcmsNode
+    from phev_ecms.equivalence import LAWS, plan_refusal
     from phev_planner.planner_node import PlannerNode
     from phev_core.node_support import make_executor
+    from phev_core.plan import load_plan
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_plant_sim.plant import LEDGER_KEY, ledger_text
     from phev_plant_sim.plant_node import PlantNode
 
@@ -95,9 +98,12 @@ def _run_one(spec, progress, stop):
     recorder = None
     try:
         executor = make_executor(context)
-        cdcs_lambda0 = ecms_parameters.get('cdcs_lambda0', node_defaults(ECMS_PARAMETERS)['cdcs_lambda0'])
-        recorder = RecorderNode(context=context, custom_data={**run_custom_data(spec, cdcs_lambda0),
-                                                              'phev.engine': 'ros'},
+        # what the ECMS node's law prices charge from and pulls to, as the node builds it (None:
+        # the node refuses the plan and answers with its flagged fallback)
+        vehicle = load_vehicle(spec.vehicle or default_vehicle_path())
+        plan = load_plan(spec.plan_bag, (vehicle.soc_min, vehicle.soc_max))
+        law = None if plan_refusal(LAWS[strategy.law], plan) else run_law(spec, plan, ecms_values(spec, shared))
+        recorder = RecorderNode(context=context, custom_data={**run_custom_data(spec, law), 'phev.engine': 'ros'},
             parameter_overrides=[Parameter('out', value=spec.out_dir), Parameter('stop_on_trip_finished', value=False),
                                  sim_time])
         nodes.append(recorder)

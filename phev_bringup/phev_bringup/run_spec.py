@@ -32,7 +32,7 @@ def ecms_variant_settings(controller=''):
     and its plan is calibrated for."""
     from phev_bringup.strategies import CONTROLLERS
     from phev_ecms.ecms import controller_settings
-    from phev_ecms.ecms_node import PARAMETERS
+    from phev_ecms.node_parameters import PARAMETERS
 
     values = {**node_defaults(PARAMETERS), **shared_parameters().get('ecms', {}), **dict(CONTROLLERS[controller])}
     return controller_settings(values.get)
@@ -55,21 +55,50 @@ class RunSpec:
     vehicle: str = ''         # vehicle YAML ('' = phev_core's Table 1 vehicle)
 
 
-# The custom-data key of a CDCS run's charge-sustaining price (EUR per unit SoC, the ECMS's
-# cdcs_lambda0): the report's price-of-charge table reads it.
-CDCS_LAMBDA0_KEY = 'phev.cdcs_lambda0'
+# The custom-data keys of what a run's law says it priced charge from (EUR per unit SoC) and
+# which SoC reference it pulled to (phev_ecms.equivalence.CompiledLaw): the report reads them.
+LAW_LAMBDA0_KEY, LAW_REFERENCE_KEY = 'phev.law_lambda0', 'phev.law_reference'
 
 
-def run_custom_data(spec, cdcs_lambda0=None):
-    """The custom data of a run bag (what the report reads back: run, strategy, inputs; a CDCS
-    run's ``cdcs_lambda0`` too)."""
+def ecms_values(spec, shared=None):
+    """The ecms_node parameters of a run: the node's defaults, config/commute.yaml's
+    (``shared``: shared_parameters()), the strategy's ECMS variant's, then the run's own gains."""
+    from phev_ecms.node_parameters import PARAMETERS
+
+    strategy = RUN_STRATEGIES[spec.strategy]
+    shared = shared_parameters() if shared is None else shared
+    values = {**node_defaults(PARAMETERS), **shared.get('ecms', {}), **strategy.ecms_parameters}
+    if spec.kp is not None:
+        values['kp'] = spec.kp
+    if spec.ki is not None:
+        values['ki'] = spec.ki
+    return values
+
+
+def law_settings(values):
+    """The LawSettings of ecms_node parameters ``values``, as the node makes them."""
+    from phev_ecms.equivalence import LawSettings
+
+    return LawSettings(kp=values['kp'], ki=values['ki'], lambda0=values['cdcs_lambda0'], final_soc=values['final_soc'])
+
+
+def run_law(spec, plan, values=None):
+    """The law a run drives on ``plan``, built as the ECMS node builds it from its parameters
+    (``values``: ecms_values(spec))."""
+    from phev_ecms.equivalence import LAWS
+
+    return LAWS[RUN_STRATEGIES[spec.strategy].law].from_plan(plan, law_settings(values or ecms_values(spec)))
+
+
+def run_custom_data(spec, law):
+    """The custom data of a run bag (what the report reads back: run, strategy, inputs, and
+    what the run's ``law`` priced charge from and pulled to; None: no law of the strategy ran)."""
     relative = lambda path: os.path.relpath(path, spec.out_dir) if path else ''
     custom = {'phev.run': spec.name, 'phev.strategy': spec.strategy, 'phev.trip_bag': relative(spec.trip_bag),
               'phev.plan_bag': relative(spec.plan_bag), 'phev.initial_soc': str(spec.initial_soc),
               'phev.vehicle': relative(spec.vehicle)}
-    strategy = RUN_STRATEGIES.get(spec.strategy)
-    if strategy is not None and strategy.law == 'cdcs' and cdcs_lambda0 is not None:
-        custom[CDCS_LAMBDA0_KEY] = f'{float(cdcs_lambda0):.6g}'
+    if law is not None:
+        custom.update({LAW_LAMBDA0_KEY: f'{float(law.lambda0):.6g}', LAW_REFERENCE_KEY: law.reference_source})
     return custom
 
 

@@ -16,6 +16,7 @@ ecms:
     # soc_ref_detailed_preview strategy sets 30 s with decision_period_s 1.0)
     preview_horizon_s: 0.0
     preview_settle_s: 10.0
+    preview_persist_s: 0.0         # 0: the predicted speed settles from the start (tools/tune_preview.py)
     upshift_speed_radps: 230.0     # the car's shift schedule, for the preview's gear prediction
     downshift_speed_radps: 110.0
     # CDCS's price of charge: the vehicle's charge-sustaining lambda, not a plan's (another

@@ -52,7 +52,7 @@ class Split:
 def controller_settings(get):
     """(decision period s, PreviewSettings) of ecms_node's parameters (``get(name)`` their values)."""
     return get('decision_period_s'), core.PreviewSettings(
-        horizon_s=get('preview_horizon_s'), settle_s=get('preview_settle_s'),
+        horizon_s=get('preview_horizon_s'), settle_s=get('preview_settle_s'), persist_s=get('preview_persist_s'),
         upshift_speed=get('upshift_speed_radps'), downshift_speed=get('downshift_speed_radps'))
 
 

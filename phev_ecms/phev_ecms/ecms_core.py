@@ -33,10 +33,11 @@ E_METRES_PER_MOTOR_RADIAN = E_GEAR_EFFICIENCY + MAX_GEARS
 E_STOP_RECOVERY = E_METRES_PER_MOTOR_RADIAN + 1
 # the engine decision's preview (``preview_advantage``): its stages (0: none), the time in
 # which the predicted speed settles from the car's own to the route model's, Eq. 1's
-# road-load terms and the gearbox's shift speeds
+# road-load terms, the gearbox's shift speeds and how long the car's acceleration is
+# predicted to persist
 (E_PREVIEW_STAGES, E_PREVIEW_SETTLE, E_MASS, E_DRAG, E_ROLLING, E_EQUIVALENT_MASS, E_WHEEL_RADIUS, E_UPSHIFT,
- E_DOWNSHIFT) = range(E_STOP_RECOVERY + 1, E_STOP_RECOVERY + 10)
-E_SLOTS = E_DOWNSHIFT + 1
+ E_DOWNSHIFT, E_PREVIEW_PERSIST) = range(E_STOP_RECOVERY + 1, E_STOP_RECOVERY + 11)
+E_SLOTS = E_PREVIEW_PERSIST + 1
 E_ENGINE_ON, E_NEXT_DECISION, E_LAST_LAMBDA = range(3)
 ECMS_STATE_SLOTS = 3
 
@@ -75,12 +76,15 @@ class PreviewSettings:
     """The engine decision's preview: ``horizon_s`` of the route ahead (0: none, the paper's
     ECMS) in stages of the decision period; the predicted speed settles from the car's own
     to the route model's in ``settle_s``; the gearbox shifts up and down at these engine
-    speeds, rad/s (the car's own shift schedule)."""
+    speeds, rad/s (the car's own shift schedule); the car's acceleration (from its wheel
+    torque demand) is predicted to go on for ``persist_s`` before the speed settles (0:
+    the speed settles from the start)."""
 
     horizon_s: float = 0.0
     settle_s: float = 10.0
     upshift_speed: float = 230.0
     downshift_speed: float = 110.0
+    persist_s: float = 0.0
 
 
 def ecms_data(model, step_s, decision_period_s, preview=PreviewSettings()):
@@ -104,7 +108,7 @@ def ecms_data(model, step_s, decision_period_s, preview=PreviewSettings()):
                         (E_DRAG, 0.5 * v.air_density * v.drag_coefficient * v.frontal_area),
                         (E_ROLLING, v.rolling_resistance), (E_EQUIVALENT_MASS, v.equivalent_mass),
                         (E_WHEEL_RADIUS, v.wheel_radius), (E_UPSHIFT, preview.upshift_speed),
-                        (E_DOWNSHIFT, preview.downshift_speed)):
+                        (E_DOWNSHIFT, preview.downshift_speed), (E_PREVIEW_PERSIST, preview.persist_s)):
         flat.set(slot, value)
     flat.table(E_STOP_RECOVERY, pack_table1(*model.stop_recovery_table()))
     for g in range(MAX_GEARS):
@@ -570,24 +574,34 @@ def _predicted_demand(data, speed0, speed1, period, grade):
 
 
 @compiled
-def preview_advantage(data, law_data, position, motor_speed, gear, soc, lam):
+def preview_advantage(data, law_data, position, motor_speed, gear, soc, lam, demand):
     """V_off - V_on [EUR]: what the stages after the current decision period cost less when
     it ends with the engine on than off, from a two-state DP (engine off / on, the start
     penalty on each off-to-on switch, no cost beyond the horizon) over the route ahead as
     the car predicts it. The prediction needs only the plan's route model and the car's
-    own state: from its route position and speed, the speed settles exponentially (``E_PREVIEW_SETTLE``)
-    from its own to the route model's at the position it would reach, the road slope is
-    the route model's, and the gear follows the car's shift schedule (one shift a stage)
-    from the gear it is in. Each stage costs Eq. 19's best split for either engine state
-    at the current price and SoC; a stage nothing can serve costs PREVIEW_BEYOND_EUR."""
+    own state: from its route position and speed, the speed goes on changing at the car's
+    acceleration (its wheel torque ``demand`` against Eq. 1's road load on the route
+    model's slope) for ``E_PREVIEW_PERSIST`` s, then settles exponentially
+    (``E_PREVIEW_SETTLE``) from its own to the route model's at the position it would
+    reach; the road slope is the route model's, and the gear follows the car's shift
+    schedule (one shift a stage) from the gear it is in. Each stage costs Eq. 19's best
+    split for either engine state at the current price and SoC; a stage nothing can serve
+    costs PREVIEW_BEYOND_EUR."""
     period = data[E_DECISION_PERIOD]
     stages = int(data[E_PREVIEW_STAGES])
     steps = period / data[E_STEP]
     metres = data[E_METRES_PER_MOTOR_RADIAN]
     speed = abs(motor_speed) * metres
-    route_speed, _ = _route_speed_and_grade(law_data, position)
+    route_speed, grade = _route_speed_and_grade(law_data, position)
     gap = speed - route_speed
     settle = max(data[E_PREVIEW_SETTLE], 1e-6)
+    persist = data[E_PREVIEW_PERSIST]
+    acceleration = 0.0
+    if persist > 0.0:
+        road = _predicted_demand(data, speed, speed, period, grade)        # the road load at a steady speed
+        acceleration = (demand - road) / (data[E_WHEEL_RADIUS] * data[E_EQUIVALENT_MASS])
+        if speed < 0.1:
+            acceleration = max(acceleration, 0.0)      # a car held on its brakes stays, or drives off
     gears = int(data[E_GEARS])
     # the predicted speeds at the stages' ends, forward; then the DP, backward
     ends = np.empty(stages + 1)
@@ -597,7 +611,9 @@ def preview_advantage(data, law_data, position, motor_speed, gear, soc, lam):
     z = position
     for j in range(1, stages + 1):
         ahead, _ = _route_speed_and_grade(law_data, z)
-        ends[j] = max(ahead + gap * math.exp(-j * period / settle), 0.0)
+        t = j * period
+        deviation = gap + acceleration * min(t, persist)
+        ends[j] = max(ahead + deviation * math.exp(-max(t - persist, 0.0) / settle), 0.0)
         z += period * 0.5 * (ends[j] + ends[j - 1])
     z = position + period * 0.5 * (ends[0] + ends[1])
     g = gear
@@ -633,5 +649,5 @@ def ecms_controller(state, data, law_state, law_data, time_s, position, latitude
     state[E_LAST_LAMBDA] = lam
     advantage = 0.0
     if data[E_PREVIEW_STAGES] > 1.0 and law_data[W_PREVIEW_ROUTE] >= 0.0 and time_s >= state[E_NEXT_DECISION]:
-        advantage = preview_advantage(data, law_data, law_state[I_POSITION], motor_speed, gear, soc, lam)
+        advantage = preview_advantage(data, law_data, law_state[I_POSITION], motor_speed, gear, soc, lam, demand)
     return ecms_step(state, data, time_s, demand, motor_speed, gear, soc, lam, advantage)

@@ -55,9 +55,15 @@ NO_VEHICLE = np.full(core.E_SLOTS, -1.0)      # ECMS data with no vehicle tables
 
 
 class CompiledLaw:
-    """A law as (data, state) arrays for ``ecms_core.law_value``."""
+    """A law as (data, state) arrays for ``ecms_core.law_value``. Each law says what it
+    prices charge from, ``lambda0`` (EUR per unit SoC at the route's start: a plan's, scaled
+    by a calibration, or CDCS's own), and which SoC reference it pulls to,
+    ``reference_source``: 'plan' (the plan's soc_reference), 'calibration' (the plan
+    calibration's own) or '' (none); the run bags carry both (the report reads them)."""
 
     needs_calibration = False      # follows a plan's closed-loop calibration (refused without one)
+    lambda0 = math.nan
+    reference_source = ''
 
     def __call__(self, time_s, position, soc, latitude=math.nan, longitude=math.nan, motor_speed=0.0,
                  ecms_data=None):
@@ -135,6 +141,8 @@ class SoCReferenceLaw(CompiledLaw):
     def from_plan(cls, plan, settings):
         return cls(plan, settings.kp, settings.ki)
 
+    reference_source = 'plan'
+
     def __init__(self, plan, kp, ki, integral_limit=50.0):
         self.lambda0 = float(plan.lambda0)
         # the reference interpolated in distance, held past the ends
@@ -174,6 +182,7 @@ class CostToGoLaw(CompiledLaw):
         return cls(plan)
 
     def __init__(self, plan, smoothing_points=5, lambda_floor=-50.0, clip_before_smoothing=False):
+        self.lambda0 = float(plan.lambda0)       # dJ/dx prices charge; the plan's price at its start
         grid = np.asarray(plan.soc_grid, float)
         cost = np.asarray(plan.cost_to_go, float)
         slope = np.gradient(cost, grid, axis=1)
@@ -196,6 +205,7 @@ class CostToGoPILaw(CostToGoLaw):
     name = 'cost_to_go_pi'
     strategy_id = 3                # PowertrainCommand.STRATEGY_COST_TO_GO_PI
     plan_methods = ('dp', 'dp_expected')
+    reference_source = 'plan'
 
     @classmethod
     def from_plan(cls, plan, settings):
@@ -232,6 +242,7 @@ class SoCReferenceCalibratedLaw(CompiledLaw):
 
     def __init__(self, plan, calibration):
         self.lambda0 = float(calibration.price_scale * plan.lambda0)
+        self.reference_source = 'calibration' if calibration.soc_reference else 'plan'
         self._compile(plan.route, kp=calibration.kp, lambda0=self.lambda0,
                       reference=(plan.route.boundaries_m, calibration.reference(plan)),
                       landing=(float(plan.route.boundaries_m[-1]), calibration.landing_min_m),
@@ -271,6 +282,8 @@ class CostToGoCalibratedLaw(CostToGoLaw):
             cost_to_go.setdefault('lambda_floor', self.PRICE_FLOOR_FACTOR * float(plan.lambda0))
         cost_to_go.setdefault('clip_before_smoothing', True)
         super().__init__(plan, **cost_to_go)
+        self.lambda0 = float(calibration.price_scale * plan.lambda0)
+        self.reference_source = 'calibration' if calibration.soc_reference else 'plan'
 
     def _data(self, plan):
         c = self.calibration

@@ -33,19 +33,9 @@ from phev_core.vehicle import default_vehicle_path, load_vehicle
 from phev_msgs.msg import DischargePlan
 from phev_msgs.srv import ComputePlan
 from phev_planner.methods import PLANNER_METHODS, compute_plan
+from phev_planner.node_parameters import PARAMETERS
 from phev_planner.scenario_route import fit_scenario_route
 
-PARAMETERS = (
-    ('scenario', '', 'scenario YAML: fit the route to its training trips and plan its SoC window', None, True),
-    ('plan_file', '', 'plan bag to load and serve instead of computing one at start-up', None, True),
-    ('fleet', '', "a fleet's folder (phev_fleet): serve its plan store, stored plans or computed on a miss",
-     None, True),
-    ('route_id', '', 'with fleet: the commuter (c000123) whose plan the topic carries', None, True),
-    ('method', 'detailed', ' | '.join(PLANNER_METHODS) + ': the method computed at start-up', None, True),
-    ('vehicle', '', "vehicle YAML ('' = phev_core's Table 1 vehicle)", None, True),
-    ('segment_m', 100.0, 'route model segment length', (10.0, 10000.0), True),
-    ('soc_points', 400, 'DP SoC grid points M', (10, 5000), True),
-)
 
 
 class PlannerNode(Node):

@@ -18,9 +18,10 @@ as driven, and lambda is chosen in hindsight (tools/decompose.py bisects it so t
 decisions, replayed in the plant, land on x_f).
 
 ``predicted_stages`` replaces the preview after the current stage by what a car could
-know: from its odometer and speed at the stage's start, the speed it would drive settles
-from its own to the route model's speed at the position it would reach (exponentially,
-``settle_s``), the grade is the route model's, and the gear follows the plant's shift
+know: from its odometer, speed and acceleration at the stage's start (the current
+stage's, which its demand tells), the speed goes on changing at that acceleration for
+``persist_s``, then settles from its own to the route model's speed at the position it
+would reach (exponentially, ``settle_s``), the grade is the route model's, and the gear follows the plant's shift
 rule (one shift a stage on the engine speed's up- and downshift thresholds) from the gear
 the car is in. The decision then needs no knowledge of the trip beyond the current
 stage's demand; lambda is still chosen in hindsight.
@@ -80,7 +81,7 @@ class PredictedStages:
 
 
 def predicted_stages(model, route_model, trip, initial_soc, final_soc, horizon, gears, shift_speeds, settle_s=10.0,
-                     torque_levels=16):
+                     torque_levels=16, persist_s=0.0):
     """The stages a car would predict after each 1 s stage of ``trip`` from its odometer,
     its speed, its gear (``gears``, per stage, as the plant's shift schedule has it) and
     ``route_model`` (module docstring); ``shift_speeds`` the plant's (upshift, downshift)
@@ -90,17 +91,13 @@ def predicted_stages(model, route_model, trip, initial_soc, final_soc, horizon, 
     if m < 1:
         raise ValueError(f"horizon = {horizon}: a prediction needs a horizon of at least 2 stages")
     times = np.arange(n + 1, dtype=float)
-    speed = np.interp(times, trip.time_s, trip.speed_mps)[:n]
+    ends = np.interp(times, trip.time_s, trip.speed_mps)
+    speed, acceleration = ends[:n], np.diff(ends)
     odometer = np.concatenate(([0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]))))[:n]
     boundaries, length = route_model.boundaries_m, route_model.boundaries_m[-1]
     slope = np.diff(route_model.boundary_altitude) / np.diff(boundaries)
     route_speed = lambda z: np.interp(np.minimum(z, length), boundaries, route_model.boundary_speed)
-    gap = speed - route_speed(odometer)
-    predicted, position = np.empty((n, m + 2)), np.empty((n, m + 2))
-    predicted[:, 0], position[:, 0] = speed, odometer
-    for j in range(1, m + 2):
-        predicted[:, j] = np.maximum(route_speed(position[:, j - 1]) + gap * np.exp(-j / settle_s), 0.0)
-        position[:, j] = position[:, j - 1] + 0.5 * (predicted[:, j] + predicted[:, j - 1])
+    predicted, position = predicted_speeds(speed, acceleration, odometer, route_speed, m + 1, settle_s, persist_s)
     mean = 0.5 * (predicted[:, 1:m + 1] + predicted[:, 2:m + 2]).ravel()
     middle = (position[:, 1:m + 1] + 0.5 * 0.5 * (predicted[:, 1:m + 1] + predicted[:, 2:m + 2])).ravel()
     segment = np.clip(np.searchsorted(boundaries, np.minimum(middle, length)) - 1, 0, len(slope) - 1)
@@ -116,6 +113,22 @@ def predicted_stages(model, route_model, trip, initial_soc, final_soc, horizon, 
     usable = controls['feasible'] & np.isfinite(current) & (current <= v.cell_current_max) \
         & (current >= v.cell_current_min)
     return PredictedStages(controls['fuel_cost'], np.where(usable, current, np.nan), controls['on'][0] > 0, horizon)
+
+
+def predicted_speeds(speed, acceleration, odometer, route_speed, stages, settle_s, persist_s):
+    """(speed m/s, position m) at the ends of ``stages`` 1 s stages, column j the j-th, from
+    each row's ``speed``, ``acceleration`` and ``odometer`` (column 0): the deviation from the
+    route model's speed (``route_speed(position)``) grows at the acceleration for
+    ``persist_s``, then decays in ``settle_s``; speeds never negative."""
+    gap = speed - route_speed(odometer)
+    predicted, position = np.empty((speed.size, stages + 1)), np.empty((speed.size, stages + 1))
+    predicted[:, 0], position[:, 0] = speed, odometer
+    for j in range(1, stages + 1):
+        deviation = gap + acceleration * min(j, persist_s)
+        predicted[:, j] = np.maximum(route_speed(position[:, j - 1])
+                                     + deviation * np.exp(-max(j - persist_s, 0.0) / settle_s), 0.0)
+        position[:, j] = position[:, j - 1] + 0.5 * (predicted[:, j] + predicted[:, j - 1])
+    return predicted, position
 
 
 def _shifted_gears(vehicle, gears, motor_speed, upshift, downshift):

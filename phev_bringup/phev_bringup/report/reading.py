@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from phev_bringup.run_spec import CDCS_LAMBDA0_KEY
+from phev_bringup.run_spec import LAW_LAMBDA0_KEY, LAW_REFERENCE_KEY
 from phev_bringup.strategies import RUN_STRATEGIES
 from phev_bringup.yardsticks import BOUND_REPLAY_DIR, BOUNDS_DIR, ORACLE_DIR
 from phev_core import topics
@@ -117,15 +117,6 @@ def model_figures(figures, arrays, vehicle_path):
      figures.plant_soc_drop) = model_along_states(model, motor, dt, arrays)
 
 
-def _follows_calibration(strategy, plan_msg):
-    """Whether a run's law priced charge with its plan's calibration (the price scale)."""
-    from phev_ecms.equivalence import LAWS
-
-    run_strategy = RUN_STRATEGIES.get(strategy)
-    law = LAWS.get(run_strategy.law) if run_strategy else None
-    return law is not None and law.needs_calibration and int(plan_msg.calibration_trips) > 0
-
-
 def read_run(bag_dir, capacity_ah=None):
     """Figures of one run bag; ``capacity_ah`` None: of the vehicle the run recorded."""
     from phev_core.bag_reader import BagMessages
@@ -207,18 +198,20 @@ def read_run(bag_dir, capacity_ah=None):
         figures.plan_method = METHOD_BY_ID.get(int(plan[0].method), '?')
         figures.final_soc_target = float(plan[0].final_soc)
         figures.plan_lambda0 = float(plan[0].lambda0)
-        figures.law_lambda0 = figures.plan_lambda0 * (float(plan[0].calibration_price_scale)
-                                                      if _follows_calibration(figures.strategy, plan[0]) else 1.0)
-        # the reference the run's law pulls to: a calibrated law's calibration carries its own
-        calibrated = np.asarray(plan[0].calibration_soc_reference, float)
-        own = calibrated if calibrated.size and _follows_calibration(figures.strategy, plan[0]) else \
-            np.asarray(plan[0].soc_reference, float)
-        figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0, 'soc': own}
-    if CDCS_LAMBDA0_KEY in custom:
+        # the reference the run's law says it pulled to: its calibration's own, else the plan's
+        # (what a law with none, a cost-to-go's, is shown beside)
+        source = custom.get(LAW_REFERENCE_KEY, '')
+        if source not in ('', 'plan', 'calibration'):
+            raise InputError(metadata_path, f'custom_data.{LAW_REFERENCE_KEY}', source,
+                             "expected 'plan', 'calibration' or ''")
+        own = plan[0].calibration_soc_reference if source == 'calibration' else plan[0].soc_reference
+        figures.reference = {'position_km': np.asarray(plan[0].segment_boundaries_m) / 1000.0,
+                             'soc': np.asarray(own, float)}
+    if LAW_LAMBDA0_KEY in custom:
         try:
-            figures.law_lambda0 = float(custom[CDCS_LAMBDA0_KEY])       # the vehicle's price, not the plan's
+            figures.law_lambda0 = float(custom[LAW_LAMBDA0_KEY])       # what the run's law priced charge from
         except ValueError:
-            raise InputError(metadata_path, f'custom_data.{CDCS_LAMBDA0_KEY}', custom[CDCS_LAMBDA0_KEY],
+            raise InputError(metadata_path, f'custom_data.{LAW_LAMBDA0_KEY}', custom[LAW_LAMBDA0_KEY],
                              'not a number') from None
     if figures.jam is not None:
         t = arrays['time'] - arrays['time'][0]

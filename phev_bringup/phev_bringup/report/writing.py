@@ -146,8 +146,8 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "CDCS (the baseline): charge depleting at lambda 0 down to x_f + 0.025, then charge sustaining with "
              "the PI on x_f from the vehicle's own price of charge (the ECMS's cdcs_lambda0; -5.41 for the Table 1 "
              "vehicle: the constant lambda that sustains charge over WLTC class 3b, `cycle --mode cs-lambda`), "
-             "the same on every route and whatever the plan (the paper's CDCS took the detailed plan's lambda0; "
-             "runs without the phev.cdcs_lambda0 key in their bag's custom data were made that way).",
+             "the same on every route and whatever the plan (the paper's CDCS took the detailed plan's lambda0). "
+             "The price each run's law started from is in its bag's custom data (phev.law_lambda0).",
              "Bound replayed: the bound's decisions per 1 s stage (engine on/off, engine torque, inverter idle) "
              "driven feed-forward through the plant at 100 Hz (phev_plant_sim.replay): the motor takes the rest of "
              "each step's demand, the engine torque is sent one torque lag ahead. Its fuel at x_f beside the "
