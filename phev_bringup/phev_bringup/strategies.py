@@ -20,10 +20,11 @@ from dataclasses import dataclass
 
 # The ECMS variants a strategy can drive with: ecms_node parameters over config/commute.yaml's.
 # '' is the paper's (Sec. 5.1); 'preview' decides the engine every 1 s by a two-state DP
-# over the next 30 s of the route as the car predicts it (phev_ecms.ecms_core.preview_advantage).
+# over the next 30 s of the route as the car predicts it, its acceleration going on for 2 s
+# (phev_ecms.ecms_core.preview_advantage; docs/tuning/tune_preview_persist_2026-12-25.txt).
 CONTROLLERS = {
     '': (),
-    'preview': (('decision_period_s', 1.0), ('preview_horizon_s', 30.0)),
+    'preview': (('decision_period_s', 1.0), ('preview_horizon_s', 30.0), ('preview_persist_s', 2.0)),
 }
 
 

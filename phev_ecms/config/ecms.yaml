@@ -13,7 +13,7 @@ ecms:
     decision_period_s: 2.0
     # engine on/off by a DP over this much of the route ahead, predicted from the plan's
     # route model and the car's own state (0 = none, the paper's ECMS; the comparison's
-    # soc_ref_detailed_preview strategy sets 30 s with decision_period_s 1.0)
+    # soc_ref_detailed_preview strategy sets 30 s, decision_period_s 1.0 and preview_persist_s 2.0)
     preview_horizon_s: 0.0
     preview_settle_s: 10.0
     preview_persist_s: 0.0         # 0: the predicted speed settles from the start (tools/tune_preview.py)
