@@ -25,11 +25,11 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'commute = phev_bringup.cli.commute:main',
-            'report = phev_bringup.cli.report_cli:main',
-            'recorder = phev_bringup.recorder:main',
-            'cycle = phev_bringup.cli.cycle:main',
-            'calibrate = phev_bringup.cli.calibrate:main',
+            'commute = phev_bringup.commands:commute',
+            'report = phev_bringup.commands:report',
+            'recorder = phev_bringup.commands:recorder',
+            'cycle = phev_bringup.commands:cycle',
+            'calibrate = phev_bringup.commands:calibrate',
         ],
     },
 )

@@ -20,10 +20,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'import_trip = phev_core.cli.import_trip:main',
-            'trip_summary = phev_core.cli.trip_summary:main',
-            'model_fit = phev_core.cli.model_fit:main',
-            'synth_trips = phev_core.cli.synth_trips:main',
+            'import_trip = phev_core.commands:import_trip',
+            'trip_summary = phev_core.commands:trip_summary',
+            'model_fit = phev_core.commands:model_fit',
+            'synth_trips = phev_core.commands:synth_trips',
         ],
     },
 )

@@ -20,7 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'ecms_node = phev_ecms.ecms_node:main',
+            'ecms_node = phev_ecms.commands:ecms_node',
         ],
     },
 )

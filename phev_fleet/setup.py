@@ -18,10 +18,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'fleet_synth = phev_fleet.cli.fleet_synth:main',
-            'fleet_plan = phev_fleet.cli.fleet_plan:main',
-            'fleet_eval = phev_fleet.cli.fleet_eval:main',
-            'fleet_report = phev_fleet.cli.fleet_report:main',
+            'fleet_synth = phev_fleet.commands:fleet_synth',
+            'fleet_plan = phev_fleet.commands:fleet_plan',
+            'fleet_eval = phev_fleet.commands:fleet_eval',
+            'fleet_report = phev_fleet.commands:fleet_report',
         ],
     },
 )

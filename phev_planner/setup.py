@@ -20,9 +20,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'route_fit = phev_planner.cli.route_fit:main',
-            'plan = phev_planner.cli.plan:main',
-            'planner_node = phev_planner.planner_node:main',
+            'route_fit = phev_planner.commands:route_fit',
+            'plan = phev_planner.commands:plan',
+            'planner_node = phev_planner.commands:planner_node',
         ],
     },
 )

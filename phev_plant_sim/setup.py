@@ -20,7 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'plant_node = phev_plant_sim.plant_node:main',
+            'plant_node = phev_plant_sim.commands:plant_node',
         ],
     },
 )

@@ -93,3 +93,22 @@ def test_ctrl_c_inside_a_callback_is_left_to_the_command():
     done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=60)
     assert done.stdout == 'went on\n', done.stderr
     assert 'KeyboardInterrupt' not in done.stderr and 'ValueError: a callback failed' in done.stderr
+
+
+def test_ctrl_c_while_a_command_s_module_is_imported_ends_in_one_line(tmp_path):
+    """phev_core.commands.lazy_main: Ctrl-C while the command's module is still being
+    imported (a module that sleeps in its import stands in for numba's and rclpy's) exits
+    130 with one line naming the command, no traceback; a module that imports runs its main."""
+    (tmp_path / 'slow_import.py').write_text("print('importing', flush=True)\nimport time\ntime.sleep(30)\n")
+    (tmp_path / 'quick_import.py').write_text("def main():\n    print('ran')\n    return 3\n")
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from phev_core.commands import lazy_main; "
+            "sys.exit(lazy_main(sys.argv[2], sys.argv[3])())")
+    process = subprocess.Popen([sys.executable, '-c', code, str(tmp_path), 'slow', 'slow_import'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert process.stdout.readline().strip() == 'importing'
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=20)
+    assert process.returncode == 130 and err.strip() == 'slow: interrupted', err
+    done = subprocess.run([sys.executable, '-c', code, str(tmp_path), 'quick', 'quick_import'], capture_output=True,
+                          text=True, timeout=20)
+    assert done.returncode == 3 and done.stdout.strip() == 'ran', done.stderr
