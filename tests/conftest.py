@@ -28,6 +28,13 @@ else:
     os.environ['PHEV_CACHE_DIR'] = _CACHE
     atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 
+# Each pytest-xdist worker talks over a ROS domain of its own (the in-process node tests use
+# the default domain): the nodes of two workers' tests must not hear each other.
+if os.environ.get('PYTEST_XDIST_WORKER'):
+    from phev_bringup.ros_engine import claim_domain
+
+    os.environ['ROS_DOMAIN_ID'] = str(claim_domain())
+
 
 @contextmanager
 def _alone_or_shared(serial):

@@ -114,7 +114,9 @@ def test_the_ecms_keeps_its_plan_and_keeps_answering_after_each_bad_plan(plans, 
                                wheel_torque_demand_nm=250.0, position_m=1000.0 + 10 * step)
             state.header.stamp.sec = step + 1
             state_pub.publish(state)
-            assert spin(executor, lambda: len(commands) == step + 1), f'no answer after: {label}'
+            # (the first answer may wait for the compiled core's compilation after a change)
+            assert spin(executor, lambda: len(commands) == step + 1, timeout=60.0 if step == 0 else 10.0), \
+                f'no answer after: {label}'
             command = commands[-1]
             assert not command.fallback, f'{label}: {command.fallback_reason}'
             assert math.isfinite(command.equivalence_factor) and command.equivalence_factor <= 0.0
