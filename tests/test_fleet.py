@@ -144,6 +144,51 @@ def test_a_killed_worker_s_task_is_retried(fleet):
     assert all((fleet / row['path'] / 'metadata.yaml').exists() for row in index if row['status'] == 'ok')
 
 
+def descendants(pid):
+    """PIDs of the processes below ``pid`` (from /proc: Ray's raylet, GCS and workers)."""
+    children = {}
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                parent = int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(parent, []).append(int(entry.name))
+    found, queue = [], [pid]
+    while queue:
+        for child in children.get(queue.pop(), []):
+            found.append(child)
+            queue.append(child)
+    return found
+
+
+def test_sigterm_stops_a_fleet_command_as_ctrl_c_does_and_leaves_no_ray_process(fleet):
+    """SIGTERM while a plan task runs: one line, exit 143, no stack dump of Ray's own SIGTERM
+    handler, and Ray shut down (no process of its left); the plan is made by the next run."""
+    if not (fleet / store.PLAN_INDEX).exists():
+        pytest.skip('needs the plans of the tests above')
+    shutil.rmtree(store.plan_dir(fleet, 'c000001', 'detailed'))
+    from ament_index_python.packages import get_package_prefix
+
+    executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_plan'
+    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2'], text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
+    deadline, below = time.monotonic() + 120, []
+    while process.poll() is None and time.monotonic() < deadline and not task_workers():
+        time.sleep(0.05)
+    below = descendants(process.pid)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=120)
+    assert below, 'no Ray process seen'
+    assert process.returncode == 143 and err.strip().endswith('fleet_plan: interrupted'), err[-2000:]
+    assert 'SIGTERM received' not in err and 'Traceback' not in err, err[-2000:]
+    time.sleep(2.0)
+    assert not [pid for pid in below if Path(f'/proc/{pid}').exists()], 'Ray processes left'
+    again = fleet_command('fleet_plan', '--fleet', str(fleet))
+    assert '6 of 8 plans ok (5 already there), 2 failed' in again
+
+
 def test_planner_node_serves_the_fleet_s_plan_store(fleet, tmp_path):
     """planner_node as its executable with fleet:=DIR: the latched topic carries the started
     commuter's stored plan; the service returns two other commuters' plans, one stored and

@@ -29,18 +29,26 @@ class WriteError(InputError):
 
 def one_line_errors(program):
     """A decorator for a command's main(argv): an InputError ends it with one line
-    '<program>: error: ...' on stderr and exit status 2, never a traceback."""
+    '<program>: error: ...' on stderr and exit status 2, Ctrl-C or SIGTERM with
+    '<program>: interrupted' and the shell's 128 + signal number, never a traceback."""
     import functools
     import sys
+
+    from phev_core.processes import TerminatedAsInterrupt
 
     def decorate(main):
         @functools.wraps(main)
         def guarded(argv=None):
+            stop = TerminatedAsInterrupt()
             try:
-                return main(argv)
+                with stop:
+                    return main(argv)
             except InputError as error:
                 print(f"{program}: error: {error}", file=sys.stderr)
                 return 2
+            except KeyboardInterrupt:
+                print(f"{program}: interrupted", file=sys.stderr)
+                return stop.exit_code
         return guarded
     return decorate
 

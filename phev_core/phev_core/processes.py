@@ -67,7 +67,8 @@ class TerminatedAsInterrupt:
             self.previous_unraisable(unraisable)
 
     def __exit__(self, *exc):
-        signal.signal(signal.SIGTERM, self.previous)
+        # a handler installed from C (Ray's, say) reads back as None: Python's default then
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if self.previous is None else self.previous)
         sys.unraisablehook = self.previous_unraisable
         if self.previous_interrupt is not None:
             signal.signal(signal.SIGINT, self.previous_interrupt)

@@ -64,10 +64,15 @@ def longest_first(items, size):
 
 
 def run_on_ray(args, function, items, label):
-    """Start Ray (``start_ray``), run the tasks (``run_tasks``), shut it down; the rows."""
+    """Start Ray (``start_ray``), run the tasks (``run_tasks``), shut it down; the rows.
+    SIGTERM stops it as Ctrl-C does: ray.init puts a handler of its own on SIGTERM (a stack
+    dump, then the process dies without shutting Ray down), so the command's goes back."""
+    from phev_core.processes import TerminatedAsInterrupt
+
     ray = start_ray(args)
     try:
-        return run_tasks(ray, function, items, label, args.retries)
+        with TerminatedAsInterrupt():
+            return run_tasks(ray, function, items, label, args.retries)
     finally:
         ray.shutdown()
 
