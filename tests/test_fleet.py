@@ -162,33 +162,6 @@ def descendants(pid):
     return found
 
 
-def test_sigterm_stops_a_fleet_command_as_ctrl_c_does_and_leaves_no_ray_process(fleet):
-    """SIGTERM while a plan task runs: one line, exit 143, no stack dump of Ray's own SIGTERM
-    handler, and Ray shut down (no process of its left); the plan is made by the next run."""
-    if not (fleet / store.PLAN_INDEX).exists():
-        pytest.skip('needs the plans of the tests above')
-    shutil.rmtree(store.plan_dir(fleet, 'c000001', 'detailed'))
-    from ament_index_python.packages import get_package_prefix
-
-    executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_plan'
-    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2'], text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
-    deadline, below = time.monotonic() + 120, []
-    while process.poll() is None and time.monotonic() < deadline and not task_workers():
-        time.sleep(0.05)
-    below = descendants(process.pid)
-    process.send_signal(signal.SIGTERM)
-    _, err = process.communicate(timeout=120)
-    assert below, 'no Ray process seen'
-    assert process.returncode == 143 and err.strip().endswith('fleet_plan: interrupted'), err[-2000:]
-    assert 'SIGTERM received' not in err and 'Traceback' not in err, err[-2000:]
-    time.sleep(2.0)
-    assert not [pid for pid in below if Path(f'/proc/{pid}').exists()], 'Ray processes left'
-    again = fleet_command('fleet_plan', '--fleet', str(fleet))
-    assert '6 of 8 plans ok (5 already there), 2 failed' in again
-
-
 def test_planner_node_serves_the_fleet_s_plan_store(fleet, tmp_path):
     """planner_node as its executable with fleet:=DIR: the latched topic carries the started
     commuter's stored plan; the service returns two other commuters' plans, one stored and
@@ -431,3 +404,31 @@ def test_the_fleet_target_line_takes_the_strategy_with_the_best_median_and_gives
     assert 'SoC-ref detailed, calibrated, median +4.0 % (met), helps 75 % of 4 (missed by 5.0 points)' in line
     assert target_line(rows, median_target=4.5).count('median +4.0 % (missed by 0.5 points)') == 1
     assert target_line([{'strategy': 'cdcs', 'saving_vs_cdcs_pct': math.nan}]) is None
+
+
+def test_sigterm_stops_a_fleet_command_as_ctrl_c_does_and_leaves_no_ray_process(fleet):
+    """SIGTERM while a plan task runs: one line, exit 143, no stack dump of Ray's own SIGTERM
+    handler, Ray shut down (no process of its left) and the plan index as it was (last in
+    this file: the plan it stops is not made again)."""
+    if not (fleet / store.PLAN_INDEX).exists():
+        pytest.skip('needs the plans of the tests above')
+    index = store.read_table(fleet / store.PLAN_INDEX)
+    shutil.rmtree(store.plan_dir(fleet, 'c000001', 'detailed'))
+    from ament_index_python.packages import get_package_prefix
+
+    executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_plan'
+    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2'], text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
+    deadline, below = time.monotonic() + 120, []
+    while process.poll() is None and time.monotonic() < deadline and not task_workers():
+        time.sleep(0.05)
+    below = descendants(process.pid)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=120)
+    assert below, 'no Ray process seen'
+    assert process.returncode == 143 and err.strip().endswith('fleet_plan: interrupted'), err[-2000:]
+    assert 'SIGTERM received' not in err and 'Traceback' not in err, err[-2000:]
+    time.sleep(2.0)
+    assert not [pid for pid in below if Path(f'/proc/{pid}').exists()], 'Ray processes left'
+    assert store.read_table(fleet / store.PLAN_INDEX) == index
