@@ -141,7 +141,7 @@ def run_library(spec, shared, progress=None):
         replan = (jam[1], _replanner(model, plan, spec.final_soc, planner_values['soc_points'], law_class, settings,
                                      progress))
     period, preview = controller_settings(ecms_values.get)
-    law = run_law(spec, plan, ecms_values)
+    law = run_law(spec, plan, settings)
     run = drive(model, trip, law, config, period, replan, preview=preview)
     custom = {**run_custom_data(spec, law), LEDGER_KEY: ledger_text(run.result.energy)}
     if jam is not None:

@@ -16,7 +16,8 @@ import traceback
 from dataclasses import replace
 from pathlib import Path
 
-from phev_bringup.run_spec import ecms_values, jam_custom_data, run_custom_data, run_law, shared_parameters
+from phev_bringup.run_spec import ecms_values, jam_custom_data, law_settings, run_custom_data, run_law, \
+    shared_parameters
 from phev_bringup.strategies import RUN_STRATEGIES
 from phev_core.processes import TerminatedAsInterrupt, die_with_parent
 
@@ -74,12 +75,8 @@ def _run_one(spec, progress, stop):
 
     strategy = RUN_STRATEGIES[spec.strategy]
     shared = shared_parameters()
-    ecms_parameters = {**shared.get('ecms', {}), **strategy.ecms_parameters, 'strategy': strategy.law,
-                       'vehicle': spec.vehicle, 'command_subscribers': 2}
-    if spec.kp is not None:
-        ecms_parameters['kp'] = spec.kp
-    if spec.ki is not None:
-        ecms_parameters['ki'] = spec.ki
+    values = ecms_values(spec, shared)          # the library engine's, so the two build one law
+    ecms_parameters = {**values, 'strategy': strategy.law, 'vehicle': spec.vehicle, 'command_subscribers': 2}
     plant_parameters = {**shared.get('plant', {}), 'trip_bag': spec.trip_bag, 'initial_soc': spec.initial_soc,
                         'vehicle': spec.vehicle,
                         'max_duration_s': float(spec.max_duration_s), 'mode': 'lockstep', 'state_subscribers': 2}
@@ -102,7 +99,7 @@ def _run_one(spec, progress, stop):
         # the node refuses the plan and answers with its flagged fallback)
         vehicle = load_vehicle(spec.vehicle or default_vehicle_path())
         plan = load_plan(spec.plan_bag, (vehicle.soc_min, vehicle.soc_max))
-        law = None if plan_refusal(LAWS[strategy.law], plan) else run_law(spec, plan, ecms_values(spec, shared))
+        law = None if plan_refusal(LAWS[strategy.law], plan) else run_law(spec, plan, law_settings(values))
         recorder = RecorderNode(context=context, custom_data={**run_custom_data(spec, law), 'phev.engine': 'ros'},
             parameter_overrides=[Parameter('out', value=spec.out_dir), Parameter('stop_on_trip_finished', value=False),
                                  sim_time])

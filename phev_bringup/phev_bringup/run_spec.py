@@ -82,12 +82,12 @@ def law_settings(values):
     return LawSettings(kp=values['kp'], ki=values['ki'], lambda0=values['cdcs_lambda0'], final_soc=values['final_soc'])
 
 
-def run_law(spec, plan, values=None):
+def run_law(spec, plan, settings):
     """The law a run drives on ``plan``, built as the ECMS node builds it from its parameters
-    (``values``: ecms_values(spec))."""
+    (``settings``: law_settings(ecms_values(spec)))."""
     from phev_ecms.equivalence import LAWS
 
-    return LAWS[RUN_STRATEGIES[spec.strategy].law].from_plan(plan, law_settings(values or ecms_values(spec)))
+    return LAWS[RUN_STRATEGIES[spec.strategy].law].from_plan(plan, settings)
 
 
 def run_custom_data(spec, law):
