@@ -55,6 +55,23 @@ def start(package, name, domain, *ros_args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=die_with_parent)
 
 
+def wait_until_started(process, timeout_s=120.0):
+    """Until the ECMS node ``process`` logs its strategy (it is built and about to spin; on a
+    fresh clone its import compiles the numba core first, which can take longer than any
+    fixed sleep), then a second for its endpoints to be discovered."""
+    import select
+
+    deadline, seen, fd = time.monotonic() + timeout_s, b'', process.stderr.fileno()
+    while time.monotonic() < deadline and process.poll() is None:
+        ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
+        if ready:
+            seen += os.read(fd, 65536)       # raw reads: no line buffered out of select's sight
+            if b'strategy ' in seen:
+                time.sleep(1.0)
+                return
+    pytest.fail(f'{process.args[0]} did not start within {timeout_s:.0f} s: {seen.decode(errors="replace")[-2000:]}')
+
+
 def stop(process, signum):
     """Send ``signum``; the node must exit by itself within a second, without a traceback."""
     process.send_signal(signum)
@@ -332,7 +349,7 @@ def test_a_second_controller_on_the_domain_is_named_by_the_plant(inputs, tmp_pat
     other = start('phev_ecms', 'ecms_node', domain, '-r', '__node:=stray_ecms', '-p', 'strategy:=cdcs',
                   '-p', 'use_sim_time:=true', '-p', 'command_subscribers:=3')
     try:
-        time.sleep(2.0)
+        wait_until_started(other)
         plant_err, _ = run_stack(inputs, 'lockstep', domain, tmp_path / 'two_controllers')
     finally:
         stop(other, signal.SIGINT)
@@ -351,7 +368,7 @@ def test_a_second_controller_that_answers_fails_the_run(inputs, tmp_path):
     other = start('phev_ecms', 'ecms_node', domain, '-r', '__node:=left_running_ecms', '-p', 'strategy:=cdcs',
                   '-p', 'use_sim_time:=true', '-p', 'command_subscribers:=1')
     try:
-        time.sleep(2.0)
+        wait_until_started(other)
         plant_err, _ = run_stack(inputs, 'lockstep', domain, tmp_path / 'two_answering', plant_code=1)
     finally:
         stop(other, signal.SIGINT)
