@@ -55,10 +55,10 @@ def start(package, name, domain, *ros_args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=die_with_parent)
 
 
-def wait_until_started(process, timeout_s=120.0):
-    """Until the ECMS node ``process`` logs its strategy (it is built and about to spin; on a
-    fresh clone its import compiles the numba core first, which can take longer than any
-    fixed sleep), then a second for its endpoints to be discovered."""
+def wait_until_started(process, timeout_s=120.0, marker=b'strategy '):
+    """Until the ECMS node ``process`` logs ``marker`` (by default its strategy: it is built and
+    about to spin; on a fresh clone its import compiles the numba core first, which can take
+    longer than any fixed sleep), then a second for its endpoints to be discovered."""
     import select
 
     deadline, seen, fd = time.monotonic() + timeout_s, b'', process.stderr.fileno()
@@ -66,7 +66,7 @@ def wait_until_started(process, timeout_s=120.0):
         ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
         if ready:
             seen += os.read(fd, 65536)       # raw reads: no line buffered out of select's sight
-            if b'strategy ' in seen:
+            if marker in seen:
                 time.sleep(1.0)
                 return
     pytest.fail(f'{process.args[0]} did not start within {timeout_s:.0f} s: {seen.decode(errors="replace")[-2000:]}')
@@ -114,15 +114,29 @@ def kill_left(processes):
             process.kill()
 
 
-def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=(), logs=None, plant_code=0):
+def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=(), logs=None, plant_code=0,
+              controller_first=False):
     """The four executables as separate processes; returns the plant's and the ECMS's
-    stderr (``logs``, a dict, gets every node's). ``passive_listener``: the recorder is started first and the plant is
-    not told
-    of it (state_subscribers 1), as a user's own `ros2 bag record` or Foxglove would be.
-    ``plant_args``: more of the plant's parameters; ``plant_code``: the plant's exit code."""
+    stderr (``logs``, a dict, gets every node's). ``passive_listener``: the recorder is started
+    first and the plant is not told of it (state_subscribers 1), as a user's own `ros2 bag
+    record` or Foxglove would be.
+    ``plant_args``: more of the plant's parameters; ``plant_code``: the plant's exit code.
+    ``controller_first``: the ECMS and the planner are started first and the plant only once
+    the ECMS has its plan (by default the plant comes first, the planner a second later)."""
     root, bag, plan_bag, trip = inputs
     sim_time = 'true' if mode == 'lockstep' else 'false'
     recorder_args = ('phev_bringup', 'recorder', domain, '-p', f'out:={run_dir}', '-p', f'use_sim_time:={sim_time}')
+    ecms_args = ('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', f'use_sim_time:={sim_time}',
+                 '-p', f'command_subscribers:={1 if passive_listener else 2}')
+    planner_args = ('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}',
+                    '-p', f'use_sim_time:={sim_time}')
+    if controller_first:
+        ecms, planner = start(*ecms_args), start(*planner_args)
+        try:
+            wait_until_started(ecms, marker=b'using ')    # its plan received: its command publisher is up
+        except BaseException:
+            kill_left((ecms, planner))
+            raise
     if passive_listener:
         recorder = start(*recorder_args)
         time.sleep(2.0)                               # subscribed and discovered long before the nodes
@@ -130,11 +144,10 @@ def run_stack(inputs, mode, domain, run_dir, passive_listener=False, plant_args=
                   '-p', 'initial_soc:=0.40', '-p', f'state_subscribers:={1 if passive_listener else 2}', *plant_args)
     if not passive_listener:
         recorder = start(*recorder_args)
-    ecms = start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference', '-p', f'use_sim_time:={sim_time}',
-                 '-p', f'command_subscribers:={1 if passive_listener else 2}')
-    time.sleep(1.0)                                   # the ECMS is up long before the plan exists
-    planner = start('phev_planner', 'planner_node', domain, '-p', f'plan_file:={plan_bag}',
-                    '-p', f'use_sim_time:={sim_time}')
+    if not controller_first:
+        ecms = start(*ecms_args)
+        time.sleep(1.0)                               # the ECMS is up long before the plan exists
+        planner = start(*planner_args)
     try:
         plant_out, plant_err = plant.communicate(timeout=150)
         assert plant.returncode == plant_code, plant_err[-3000:]
@@ -363,13 +376,17 @@ def test_a_second_controller_that_answers_fails_the_run(inputs, tmp_path):
     """An ECMS left running on the domain that answers every state too: each step then has
     a stale command (the second answer to a step already driven), and the run is not the
     controller's. The plant drives to the end, then fails (exit 1) in one line that says
-    how many steps and names the publishers."""
+    how many steps and names the publishers. The stack's ECMS has its plan before the plant
+    starts: otherwise the stray (ready at once, as CDCS needs no plan) sometimes drove the
+    whole 2 s lockstep trip alone before the stack's ECMS was ready, and no step was
+    answered twice."""
     domain = ros_domain()
     other = start('phev_ecms', 'ecms_node', domain, '-r', '__node:=left_running_ecms', '-p', 'strategy:=cdcs',
-                  '-p', 'use_sim_time:=true', '-p', 'command_subscribers:=1')
+                  '-p', 'use_sim_time:=true', '-p', 'command_subscribers:=2')
     try:
         wait_until_started(other)
-        plant_err, _ = run_stack(inputs, 'lockstep', domain, tmp_path / 'two_answering', plant_code=1)
+        plant_err, _ = run_stack(inputs, 'lockstep', domain, tmp_path / 'two_answering', plant_code=1,
+                                 controller_first=True)
     finally:
         stop(other, signal.SIGINT)
     errors = [line for line in plant_err.splitlines() if line.startswith('plant_node: error:')]
