@@ -12,22 +12,31 @@ strictly: engine decisions switch, so it can jump). The search first runs lambda
 free charge already ends at x_f there is nothing to price), then brackets x_f from a
 starting price (``lambda_guess``) in steps that double, and closes the bracket
 [lambda_low, lambda_high] (final SoC above x_f at lambda_low, below at lambda_high) by
-regula falsi with the Illinois correction, falling back to bisection where a step does not
-halve the bracket. It stops when a run ends within ``tolerance`` of x_f; where a jump
+Brent's method (scipy.optimize.brentq). It stops when a run ends within ``tolerance`` of x_f; where a jump
 leaves no lambda that does (the bracket narrows below ``lambda_resolution``: on hilly_cd
 trip_059 the final SoC jumps from 0.271 to 0.353 between lambda = -5.740 and -5.750, one
 long engine-on stretch charging or not), the run closest above x_f is taken and flagged.
-The start only decides how many runs it takes (5-9 on the shipped trips instead of the
-11-21 of plain bisection on [-30, 0]); any lambda it returns lands within the tolerance.
+The start only decides how many runs it takes; any lambda it returns within the tolerance
+lands there.
 """
 
 import time
 from dataclasses import asdict, dataclass
 
+from scipy.optimize import brentq
+
 from phev_ecms import ecms_core as core
 from phev_ecms.equivalence import CompiledLaw
 
 ORACLE_TOLERANCE = 0.002      # the oracle's run ends within this of x_f
+
+
+class _Landed(Exception):
+    """A run ended within the tolerance of x_f: the root search stops there."""
+
+    def __init__(self, lam, result):
+        super().__init__(lam)
+        self.lam, self.result = lam, result
 
 
 class ConstantLambdaLaw(CompiledLaw):
@@ -112,29 +121,21 @@ def constant_lambda_oracle(drive, final_soc, trip='', tolerance=ORACLE_TOLERANCE
                 return finish(lam, result)          # even the dearest charge misses x_f (flagged)
             lam = max(lam - step, lowest)
         step *= 2.0
-    # close it: regula falsi with the Illinois correction; bisection where two steps do not halve it
-    side, steps, width = 0, 0, high - low
-    while len(runs) < max_runs and high - low > lambda_resolution:
-        guess = low + (high - low) * miss_low / (miss_low - miss_high)
-        if steps == 2:
-            steps, guess = 0, 0.5 * (low + high) if high - low > 0.5 * width else guess
-            width = high - low
-        if not low < guess < high:
-            guess = 0.5 * (low + high)
-        steps += 1
-        result, miss = run(guess)
+    # close it by Brent's method (scipy's brentq), stopping at the first run within the tolerance
+    ends = {low: miss_low, high: miss_high}         # the bracket's runs, not driven again
+
+    def miss_or_land(lam):
+        if lam in ends:
+            return ends[lam]
+        result, miss = run(lam)
         if abs(miss) <= tolerance:
-            return finish(guess, result)
-        if miss > 0.0:
-            low, miss_low = guess, miss
-            if side == 1:
-                miss_high *= 0.5                    # Illinois: an end kept twice in a row counts half
-            side = 1
-        else:
-            high, miss_high = guess, miss
-            if side == -1:
-                miss_low *= 0.5
-            side = -1
+            raise _Landed(lam, result)
+        return miss
+
+    try:
+        brentq(miss_or_land, low, high, xtol=lambda_resolution, maxiter=max(1, max_runs - len(runs)), disp=False)
+    except _Landed as landed:
+        return finish(landed.lam, landed.result)
     above = [(lam, r) for lam, r in runs if r.final_soc >= final_soc - tolerance]
     lam, result = min(above, key=lambda item: item[1].final_soc)
     return finish(lam, result)
