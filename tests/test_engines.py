@@ -132,14 +132,14 @@ def test_the_fast_reader_gives_the_messages_of_the_careful_one(plans, tmp_path):
 
 
 def test_write_rows_takes_arrays_of_cdr_rows_and_encoded_rows_alike(tmp_path):
-    """BagWriter.write_rows with a numpy array of CDR rows (MessageLayout.encode) and with
+    """RowsBagWriter.write_rows with a numpy array of CDR rows (MessageLayout.encode) and with
     the same messages as EncodedRows (MessageLayout.rows): both bags decode, with rosbags'
     own deserializer, to the values given."""
     from rosbags.rosbag2 import Reader
 
     from phev_core import topics
     from phev_core.bag_types import typestore
-    from phev_core.bag_writer import BagWriter
+    from phev_core.bag_writer import RowsBagWriter
     from phev_core.cdr_layout import MessageLayout
 
     n = 2500                                     # several chunks of 100 kB: blocks encoded one by one
@@ -151,7 +151,7 @@ def test_write_rows_takes_arrays_of_cdr_rows_and_encoded_rows_alike(tmp_path):
     store = typestore()
     for name, payloads in (('array', layout.encode(n, **values)), ('encoded', layout.rows(n, **values))):
         bag = tmp_path / name
-        with BagWriter(bag, {topics.COMMAND.absolute: (topics.COMMAND.type, topics.COMMAND.bag_qos())},
+        with RowsBagWriter(bag, {topics.COMMAND.absolute: (topics.COMMAND.type, topics.COMMAND.bag_qos())},
                        chunk_bytes=100_000) as writer:
             writer.write_rows([(topics.COMMAND.absolute, payloads, steps * 10_000_000)])
         with Reader(bag) as reader:

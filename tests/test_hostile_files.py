@@ -299,7 +299,7 @@ def test_a_run_bag_is_written_under_a_temporary_name_and_a_cut_one_is_never_repo
     write stopped part-way (Ctrl-C here; a SIGKILL leaves the hidden folder) leaves nothing
     under the run's name, and the report takes a hidden, cut bag for a run that never ran."""
     from phev_bringup.library_engine import drive, vehicle_model, write_run_bag
-    from phev_core.bag_writer import BagWriter as Writer
+    from phev_core.bag_writer import RowsBagWriter as Writer
     from phev_core.trip import trip_segment
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_plant_sim.plant import PlantConfig

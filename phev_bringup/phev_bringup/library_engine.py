@@ -20,7 +20,7 @@ state's time and the ECMS follows it from that state on (in the ROS engine the p
 arrives a few steps later, when the service has answered).
 
 A run costs the loop (~1 us per step) and the bag (~1 us per step, numpy CDR and
-MCAP records, phev_core.cdr_layout and phev_core.bag_writer.write_rows); ``run_all``
+MCAP records, phev_core.cdr_layout and phev_core.bag_writer.RowsBagWriter); ``run_all``
 runs ``jobs`` of them at a time on threads (the compiled loop releases the GIL).
 """
 
@@ -204,7 +204,7 @@ def run_messages(run, dt=0.01, frame_id='base_link'):
 def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
     """The run bag: the plan at sim time 0, then per step the state and its command; a
     re-plan is recorded at the time of the state it was made from."""
-    from phev_core.bag_writer import BagWriter
+    from phev_core.bag_writer import RowsBagWriter
 
     states, commands, stamps = run_messages(run, dt)
     recorded = {topic.absolute: (topic.type, topic.bag_qos()) for topic in topics.RUN_TOPICS}
@@ -218,9 +218,8 @@ def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
     try:
         # a finished run goes in whole: 1 MiB chunks (mcap's own default), where a recorder's
         # small ones are about what a kill can lose; a reader then has 16x fewer chunks to walk
-        writer = BagWriter(writing, recorded, custom, chunk_bytes=ROWS_CHUNK_BYTES,
-                           library='phev_bringup library engine',
-                           bag_name=out_dir.name)
+        writer = RowsBagWriter(writing, recorded, custom, chunk_bytes=ROWS_CHUNK_BYTES,
+                               library='phev_bringup library engine', bag_name=out_dir.name)
     except OSError as error:
         raise InputError(out_dir, 'out', str(out_dir), f"cannot create the bag: {error.strerror or error}") from None
     try:

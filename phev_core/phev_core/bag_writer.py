@@ -9,18 +9,19 @@ per type with the full definition, channels whose metadata carry
 them, and at close the 'rosbag2' metadata record holding the serialized bag metadata,
 so a bare .mcap keeps the custom data.
 
-Messages come one at a time (``write``: the recorder, trip and plan bags) or as whole
-arrays of fixed-size messages (``write_rows``: the library engine's run bags, 100 Hz
-states and commands built by numpy, phev_core.cdr_layout). Both go into the same
-uncompressed chunks with a message index per channel, and a summary (schemas, channels,
-statistics, chunk and metadata indexes, summary offsets) at close: the records are
-mcap's own (mcap.records), only the message records of ``write_rows`` are laid out by
-numpy, 10-20x faster than one Python call per message.
+Two writers:
+- ``BagWriter``: messages one at a time (the recorder, trip, plan and bound bags), through
+  mcap's own ``mcap.writer.Writer``, uncompressed.
+- ``RowsBagWriter``: whole arrays of fixed-size messages (the library engine's run bags,
+  100 Hz states and commands built by numpy, phev_core.cdr_layout), each block of rows an
+  uncompressed chunk laid out by numpy straight from its buffer, 10-20x faster than one
+  Python call per message; the records around them (header, schemas, channels, indexes,
+  summary) are mcap's own (mcap.records).
 
-Durability: small chunks (``chunk_bytes``, 64 KiB by default) are written and flushed
-as they fill, and metadata.yaml is written at open and rewritten at close, so a closed
-bag is complete and a killed writer leaves a file whose complete chunks can be
-recovered (phev_core.bag_reader).
+Durability: both write and flush small chunks (``chunk_bytes``, 64 KiB by default) as they
+fill, and metadata.yaml is written at open and rewritten at close, so a closed bag is
+complete and a killed writer leaves a file whose complete chunks can be recovered
+(phev_core.bag_reader).
 """
 
 import struct
@@ -63,17 +64,11 @@ def _yaml_text(data):
     return yaml.dump(data, Dumper=getattr(yaml, 'CSafeDumper', yaml.SafeDumper), default_flow_style=False)
 
 
-class BagWriter:
-    """Writes serialized (CDR) messages of known types into a rosbag2 MCAP directory."""
+class _RosbagDirectory:
+    """What both writers share: the bag's folder, its topics (schema text, QoS, type hash)
+    and message counts, and metadata.yaml."""
 
-    def __init__(self, path, topics, custom_data=None, chunk_bytes=CHUNK_BYTES, library='phev_core bag_writer',
-                 bag_name=None):
-        """``topics``: topic name -> (type name, QoS as phev_core.bag_types.qos). ``path``
-        must not exist yet (callers decide what may be replaced). ``bag_name``: the name the
-        MCAP file is named after, where the bag is written under a temporary folder name and
-        renamed once closed (default: the folder's)."""
-        from mcap.records import Channel, Header, Schema
-        from mcap.data_stream import RecordBuilder
+    def __init__(self, path, topics, custom_data=None, bag_name=None):
         from rosbags.rosbag2.metadata import dump_qos_v9
 
         from phev_core.bag_types import typestore
@@ -81,59 +76,146 @@ class BagWriter:
         self.path = Path(path)
         self.path.mkdir(parents=True, exist_ok=False)
         self.file_name = mcap_file_name(bag_name or self.path)
-        self.stream = open(self.path / self.file_name, 'wb')
-        self.chunk_bytes = chunk_bytes
-        self._records = RecordBuilder()
-        self._schemas, self._channels = [], []
-        self._chunk_indexes, self._metadata_indexes = [], []
-        self._chunk = bytearray()                 # message records of the chunk being filled
-        self._chunk_index = {}                    # channel id -> [(log time, offset in chunk)]
-        self._chunk_times = None                  # (first, last) log time in the chunk
-        self._channel_counts = {}                 # channel id -> messages, in the order of their first
-        self.chunk_count = 0
-        self.stream.write(MCAP_MAGIC)
-        Header(profile='ros2', library=library).write(self._records)
         store = typestore()
-        self.topics = {}
+        self.topics = {}                          # topic -> (channel id, type, QoS, RIHS01 hash)
+        self.definitions = {}                     # topic -> its type's full ros2msg definition
         self.counts = {}
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         for topic, (msgtype, qos) in topics.items():
-            definition, _ = store.generate_msgdef(msgtype, ros_version=2)
-            schema = Schema(id=len(self._schemas) + 1, name=msgtype, encoding='ros2msg', data=definition.encode())
-            rihs = store.hash_rihs01(msgtype)
-            qos_text = _yaml_text(dump_qos_v9([qos]))
-            channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding='cdr', schema_id=schema.id,
-                              metadata={'offered_qos_profiles': qos_text, 'topic_type_hash': rihs})
-            # as mcap's own writer does: schema and channel records open the first chunk
-            self._chunk += self._record_bytes(schema) + self._record_bytes(channel)
-            self._schemas.append(schema)
-            self._channels.append(channel)
-            self.topics[topic] = (channel.id, msgtype, qos, rihs)
+            self.definitions[topic] = store.generate_msgdef(msgtype, ros_version=2)[0]
+            self.topics[topic] = (len(self.topics) + 1, msgtype, qos, store.hash_rihs01(msgtype))
             self.counts[topic] = 0
-        self.stream.write(self._records.end())
-        self.stream.flush()
-        self._chunk_messages = 0
+        self.qos_texts = {topic: _yaml_text(dump_qos_v9([qos])) for topic, (_, _, qos, _) in self.topics.items()}
         self.first, self.last = None, None
         self.closed = False
+
+    def channel_metadata(self, topic):
+        return {'offered_qos_profiles': self.qos_texts[topic], 'topic_type_hash': self.topics[topic][3]}
+
+    def _count(self, topic, n, first, last):
+        self.counts[topic] += n
+        self.first = first if self.first is None else min(self.first, first)
+        self.last = last if self.last is None else max(self.last, last)
+
+    def metadata(self):
+        """The rosbag2 bag metadata (what metadata.yaml holds under rosbag2_bagfile_information)."""
+        from rosbags.rosbag2.metadata import dump_qos_v9
+
+        start = self.first or 0
+        duration = (self.last - self.first) if self.first is not None else 0
+        count = sum(self.counts.values())
+        return {
+            'version': 9, 'storage_identifier': 'mcap', 'relative_file_paths': [self.file_name],
+            'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': topic, 'type': msgtype, 'serialization_format': 'cdr',
+                                    'offered_qos_profiles': dump_qos_v9([qos]), 'type_description_hash': rihs},
+                 'message_count': self.counts[topic]}
+                for topic, (_, msgtype, qos, rihs) in self.topics.items()],
+            'compression_format': '', 'compression_mode': '',
+            'files': [{'path': self.file_name, 'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': duration}, 'message_count': count}],
+            'custom_data': self.custom_data or None, 'ros_distro': ROS_DISTRO,
+        }
+
+    def rosbag2_metadata_record(self):
+        """The 'rosbag2' MCAP metadata record's content, as rosbag2_storage_mcap writes it at close."""
+        return {'serialized_metadata': _yaml_text({'rosbag2_bagfile_information': self.metadata()}),
+                'ROS_DISTRO': ROS_DISTRO}
+
+    def write_metadata(self):
+        text = _yaml_text({'rosbag2_bagfile_information': self.metadata()})
+        temporary = self.path / 'metadata.yaml.tmp'
+        temporary.write_text(text)
+        temporary.replace(self.path / 'metadata.yaml')
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class BagWriter(_RosbagDirectory):
+    """Writes serialized (CDR) messages of known types, one at a time, into a rosbag2 MCAP
+    directory through mcap's Writer."""
+
+    def __init__(self, path, topics, custom_data=None, chunk_bytes=CHUNK_BYTES, library='phev_core bag_writer',
+                 bag_name=None):
+        """``topics``: topic name -> (type name, QoS as phev_core.bag_types.qos). ``path``
+        must not exist yet (callers decide what may be replaced). ``bag_name``: the name the
+        MCAP file is named after, where the bag is written under a temporary folder name and
+        renamed once closed (default: the folder's)."""
+        from mcap.writer import CompressionType, Writer
+
+        super().__init__(path, topics, custom_data, bag_name)
+        self.stream = open(self.path / self.file_name, 'wb')
+        self.writer = Writer(self.stream, chunk_size=chunk_bytes, compression=CompressionType.NONE)
+        self.writer.start(profile='ros2', library=library)
+        for topic, (channel, msgtype, _, _) in self.topics.items():
+            schema = self.writer.register_schema(msgtype, 'ros2msg', self.definitions[topic].encode())
+            registered = self.writer.register_channel(topic, 'cdr', schema, self.channel_metadata(topic))
+            assert registered == channel, (registered, channel)
+        self.stream.flush()
         self.write_metadata()
 
     def write(self, topic, raw, log_time_ns=None):
         """Add one message; ``log_time_ns`` None: the message's header stamp."""
         if self.closed:
             return
-        channel = self.topics[topic][0]
         stamp = header_stamp_ns(raw) if log_time_ns is None else int(log_time_ns)
-        self._chunk_index.setdefault(channel, []).append((stamp, len(self._chunk)))
-        self._chunk += _MESSAGE_HEAD.pack(MESSAGE_OPCODE, MESSAGE_FIXED + len(raw), channel,
-                                          self.counts[topic] & 0xFFFFFFFF,
-                                          stamp, stamp)
-        self._chunk += raw
-        self._chunk_messages += 1
-        self._count(topic, channel, 1, stamp, stamp)
-        times = self._chunk_times
-        self._chunk_times = (stamp, stamp) if times is None else (min(times[0], stamp), max(times[1], stamp))
-        if len(self._chunk) > self.chunk_bytes:
-            self._finish_chunk()
+        self.writer.add_message(self.topics[topic][0], stamp, raw, stamp, self.counts[topic] & 0xFFFFFFFF)
+        self._count(topic, 1, stamp, stamp)
+        self.stream.flush()                       # a chunk mcap's writer finished reaches the file now
+
+    def close(self):
+        """Finish the MCAP file (the 'rosbag2' metadata record, the last chunk, the summary
+        and footer) and metadata.yaml."""
+        if self.closed:
+            return
+        self.closed = True
+        self.writer.add_metadata('rosbag2', self.rosbag2_metadata_record())
+        self.writer.finish()
+        self.stream.close()
+        self.write_metadata()
+
+
+class RowsBagWriter(_RosbagDirectory):
+    """Writes arrays of fixed-size serialized (CDR) messages into a rosbag2 MCAP directory,
+    a block of rows per chunk laid out by numpy (and the odd single message as a block of one)."""
+
+    def __init__(self, path, topics, custom_data=None, chunk_bytes=CHUNK_BYTES, library='phev_core bag_writer',
+                 bag_name=None):
+        """As BagWriter's."""
+        from mcap.data_stream import RecordBuilder
+        from mcap.records import Channel, Header, Schema
+
+        super().__init__(path, topics, custom_data, bag_name)
+        self.stream = open(self.path / self.file_name, 'wb')
+        self.chunk_bytes = chunk_bytes
+        self._records = RecordBuilder()
+        self._chunk_indexes = []
+        self._channel_counts = {}                 # channel id -> messages, in the order of their first
+        self.chunk_count = 0
+        self.stream.write(MCAP_MAGIC)
+        Header(profile='ros2', library=library).write(self._records)
+        self._schemas, self._channels = [], []
+        for topic, (channel_id, msgtype, _, _) in self.topics.items():
+            self._schemas.append(Schema(id=channel_id, name=msgtype, encoding='ros2msg',
+                                        data=self.definitions[topic].encode()))
+            self._channels.append(Channel(id=channel_id, topic=topic, message_encoding='cdr', schema_id=channel_id,
+                                          metadata=self.channel_metadata(topic)))
+        # top-level records before the first chunk (and repeated in the summary)
+        self._opening = b''.join(self._record_bytes(record) for record in self._schemas + self._channels)
+        self.stream.write(self._records.end())
+        self.stream.flush()
+        self.write_metadata()
+
+    def write(self, topic, raw, log_time_ns=None):
+        """Add one message (a chunk of its own); ``log_time_ns`` None: the message's header stamp."""
+        stamp = header_stamp_ns(raw) if log_time_ns is None else int(log_time_ns)
+        self.write_rows([(topic, np.frombuffer(raw, np.uint8).reshape(1, -1), np.array([stamp], np.int64))])
 
     def write_rows(self, columns):
         """Add ``n`` rows of fixed-size messages, each row one message per column in column
@@ -144,10 +226,9 @@ class BagWriter:
         rows is a chunk of its own, written from the numpy buffer without further copies."""
         if self.closed or not columns:
             return
-        self._finish_chunk()                      # what came one at a time goes first
-        if self._chunk:                           # schemas and channels without a message yet
-            self.stream.write(self._chunk)
-            self._chunk = bytearray()
+        if self._opening:                         # the schemas and channels, before the first chunk
+            self.stream.write(self._opening)
+            self._opening = b''
         rows = len(columns[0][1])
         # a numpy array of CDR rows, or EncodedRows (an ndarray has a .fill too: its type decides)
         encoded = [not isinstance(payloads, np.ndarray) for _, payloads, _ in columns]
@@ -178,7 +259,7 @@ class BagWriter:
                 index[:, 0] = times
                 index[:, 1] = offsets[i] + np.arange(end - begin, dtype=np.uint64) * dtype.itemsize
                 indexes[channel] = index
-                self._count(topic, channel, end - begin, int(times[0]), int(times[-1]))
+                self._count(topic, end - begin, int(times[0]), int(times[-1]))
                 first = int(times[0]) if first is None else min(first, int(times[0]))
                 last = int(times[-1]) if last is None else max(last, int(times[-1]))
             self._write_chunk(memoryview(part).cast('B'), indexes, (first, last))
@@ -191,22 +272,10 @@ class BagWriter:
         record.write(builder)
         return builder.end()
 
-    def _count(self, topic, channel, n, first, last):
-        self.counts[topic] += n
+    def _count(self, topic, n, first, last):
+        super()._count(topic, n, first, last)
+        channel = self.topics[topic][0]
         self._channel_counts[channel] = self._channel_counts.get(channel, 0) + n
-        self.first = first if self.first is None else min(self.first, first)
-        self.last = last if self.last is None else max(self.last, last)
-
-    def _finish_chunk(self):
-        """The chunk of single messages in progress to the file (none without a message)."""
-        if not self._chunk_messages:
-            return
-        indexes = {channel: np.asarray(entries, '<u8').reshape(-1, 2) for channel, entries in self._chunk_index.items()}
-        self._write_chunk(self._chunk, indexes, self._chunk_times)
-        self._chunk = bytearray()
-        self._chunk_index = {}
-        self._chunk_times = None
-        self._chunk_messages = 0
 
     def _write_chunk(self, data, indexes, times):
         """An uncompressed chunk of message records, then its message index per channel,
@@ -236,34 +305,6 @@ class BagWriter:
             compression='', compressed_size=size, uncompressed_size=size))
         self.chunk_count += 1
 
-    def metadata(self):
-        """The rosbag2 bag metadata (what metadata.yaml holds under rosbag2_bagfile_information)."""
-        from rosbags.rosbag2.metadata import dump_qos_v9
-
-        start = self.first or 0
-        duration = (self.last - self.first) if self.first is not None else 0
-        count = sum(self.counts.values())
-        return {
-            'version': 9, 'storage_identifier': 'mcap', 'relative_file_paths': [self.file_name],
-            'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
-            'message_count': count,
-            'topics_with_message_count': [
-                {'topic_metadata': {'name': topic, 'type': msgtype, 'serialization_format': 'cdr',
-                                    'offered_qos_profiles': dump_qos_v9([qos]), 'type_description_hash': rihs},
-                 'message_count': self.counts[topic]}
-                for topic, (_, msgtype, qos, rihs) in self.topics.items()],
-            'compression_format': '', 'compression_mode': '',
-            'files': [{'path': self.file_name, 'starting_time': {'nanoseconds_since_epoch': start},
-                       'duration': {'nanoseconds': duration}, 'message_count': count}],
-            'custom_data': self.custom_data or None, 'ros_distro': ROS_DISTRO,
-        }
-
-    def write_metadata(self):
-        text = _yaml_text({'rosbag2_bagfile_information': self.metadata()})
-        temporary = self.path / 'metadata.yaml.tmp'
-        temporary.write_text(text)
-        temporary.replace(self.path / 'metadata.yaml')
-
     def close(self):
         """Finish the MCAP file (the last chunk, the 'rosbag2' metadata record, the summary
         and footer) and metadata.yaml."""
@@ -272,16 +313,12 @@ class BagWriter:
         if self.closed:
             return
         self.closed = True
-        # the byte order of mcap.Writer's add_metadata then finish: the metadata record, then
-        # the last chunk (still being filled when the metadata went out)
-        serialized = _yaml_text({'rosbag2_bagfile_information': self.metadata()})
+        if self._opening:
+            self.stream.write(self._opening)
         metadata_offset = self.stream.tell()
-        Metadata(name='rosbag2', metadata={'serialized_metadata': serialized, 'ROS_DISTRO': ROS_DISTRO}).write(
-            self._records)
-        self._metadata_indexes.append(MetadataIndex(offset=metadata_offset, length=self._records.count,
-                                                    name='rosbag2'))
+        Metadata(name='rosbag2', metadata=self.rosbag2_metadata_record()).write(self._records)
+        metadata_indexes = [MetadataIndex(offset=metadata_offset, length=self._records.count, name='rosbag2')]
         self.stream.write(self._records.end())
-        self._finish_chunk()
         DataEnd(data_section_crc=0).write(self._records)
         self.stream.write(self._records.end())
         summary_start = self.stream.tell()
@@ -291,7 +328,7 @@ class BagWriter:
             message_start_time=self.first or 0, message_end_time=self.last or 0,
             channel_message_counts=dict(self._channel_counts))
         groups = [(0x03, self._schemas), (0x04, self._channels), (0x0B, [statistics]),
-                  (0x08, self._chunk_indexes), (0x0A, []), (0x0D, self._metadata_indexes)]
+                  (0x08, self._chunk_indexes), (0x0A, []), (0x0D, metadata_indexes)]
         offsets = []
         for opcode, records in groups:
             begin = self._records.count
@@ -312,9 +349,3 @@ class BagWriter:
         self.stream.write(MCAP_MAGIC)
         self.stream.close()
         self.write_metadata()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
