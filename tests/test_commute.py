@@ -469,14 +469,16 @@ def test_the_message_path_evaluator_refuses_what_studio_would_not_plot():
 
 def test_the_results_page_shows_the_report_s_figures(commute_run, tmp_path):
     """tools/results.py on a commute output: each strategy's change against CDCS and its
-    share of the bound's saving are the report's own cells (one place computes a share)."""
+    share of the bound's saving are the report's own cells (one place computes a share), and
+    the FASTSim check of the road loads has a row per shipped validation trip."""
     import sys
 
     out, _ = commute_run
     page = tmp_path / 'results.md'
     tool = Path(__file__).resolve().parents[1] / 'tools' / 'results.py'
     result = subprocess.run([sys.executable, str(tool), '--out-root', str(out.parent), '--routes', out.name,
-                             '--output', str(page)], capture_output=True, text=True, timeout=300)
+                             '--fastsim-seconds', '20', '--output', str(page)], capture_output=True, text=True,
+                            timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     report_rows = {cells[1].strip(): [c.strip() for c in cells[1:-1]] for cells in
                    (line.split('|') for line in (out / 'report.md').read_text().splitlines()) if len(cells) > 17}
@@ -490,6 +492,11 @@ def test_the_results_page_shows_the_report_s_figures(commute_run, tmp_path):
         row = report_rows[label]
         assert f"| {label} | {row[change]} |" in fuel
         assert f"| {label} | {row[bound]} |" in shares
+    road_loads = next(s for s in sections if s.startswith('The road loads against FASTSim'))
+    validation = [(path.parent.name, name) for path in sorted(BAGS.glob('*/scenario.yaml'))
+                  for name in yaml.safe_load(path.read_text())['validation']]
+    rows = [line.split(' | ')[:2] for line in road_loads.splitlines() if line.startswith('| ') and ' / ' in line]
+    assert [(route.strip('| '), trip) for route, trip in rows] == validation
     # with nothing to read: one line, exit 2
     empty = subprocess.run([sys.executable, str(tool), '--out-root', str(tmp_path / 'none'), '--output',
                             str(page)], capture_output=True, text=True, timeout=120)

@@ -166,7 +166,7 @@ def test_the_suite_declares_what_it_imports_as_test_dependencies():
     """tests/ is the test-only package phev_tests (colcon test runs it): each package and
     third-party module the suite imports is a test_depend (under its rosdep key), or listed
     in its 'no rosdep key' comment; nothing declared is unused."""
-    local = {path.stem for path in (ROOT / 'tests').glob('*.py')} | {'reference_results'}   # tools/, on sys.path
+    local = {path.stem for path in (ROOT / 'tests').glob('*.py')} | {'reference_results', 'fastsim_check'}  # tools/
     imported = set()
     for path in set((ROOT / 'tests').glob('*.py')) - {ROOT / 'tests' / 'setup.py'}:     # setup.py: the build's
         for node in ast.walk(ast.parse(path.read_text())):

@@ -3,12 +3,13 @@ report's own (phev_bringup.report: the like-for-like trips, fuel at x_f, the sha
 oracle's and the bound's savings), with the commands and the commit that made them.
 
 Usage: python tools/results.py [--out-root out] [--routes gothenburg_commute hilly_cd ...]
-                               [--fleet FLEET] [--output docs/results.md]
+                               [--fleet FLEET] [--fastsim-seconds S] [--output docs/results.md]
 Run on a built tree (source install/setup.bash) after `commute` of each route into
 out/<route> (`make run` writes out/gothenburg_commute). The reports of those folders are
 written again on the way (the same report.md and report.csv, from the same bags). With
 --fleet, the fleet table comes from that fleet's results (fleet_eval), with the fleet
-report's own figures (phev_fleet.cli.fleet_report.strategy_summary).
+report's own figures (phev_fleet.cli.fleet_report.strategy_summary). The road loads are
+checked against FASTSim on every shipped validation trip (tools/fastsim_check.py).
 """
 
 import argparse
@@ -41,6 +42,9 @@ def build_parser():
     parser.add_argument('--out-root', default=str(ROOT / 'out'), help='folder holding one commute output per route')
     parser.add_argument('--routes', nargs='*', help='route folders under --out-root (default: every one with a report)')
     parser.add_argument('--fleet', help='a fleet folder evaluated by fleet_eval (default: no fleet table)')
+    parser.add_argument('--fastsim-seconds', type=float, default=0.0,
+                        help="the FASTSim check of the road loads on the first S s of each shipped validation trip "
+                             "(default 0: the whole trips; tools/fastsim_check.py)")
     parser.add_argument('--output', default=str(ROOT / 'docs' / 'results.md'))
     return parser
 
@@ -146,7 +150,10 @@ def main(argv=None):
     from phev_bringup.report import STRATEGY_LABELS
     from phev_core.errors import InputError
 
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not math.isfinite(args.fastsim_seconds) or args.fastsim_seconds < 0:
+        parser.error(f"--fastsim-seconds = {args.fastsim_seconds}: a duration >= 0")
     root = Path(args.out_root)
     folders = [root / name for name in args.routes] if args.routes else \
         sorted(p for p in root.iterdir() if (p / 'report.md').is_file()) if root.is_dir() else []
@@ -194,6 +201,10 @@ def main(argv=None):
             lines.append(f"| {STRATEGY_LABELS[strategy]} | " + ' | '.join(
                 cell(rows[strategy][index], unit='share') if strategy in rows else '-'
                 for _, _, _, rows, _, _ in results) + ' |')
+    sys.path.insert(0, str(ROOT / 'tools'))
+    from fastsim_check import table_lines as fastsim_lines
+
+    lines += [''] + fastsim_lines(ROOT / 'bags', args.fastsim_seconds)
     if args.fleet:
         try:
             lines += [''] + fleet_lines(args.fleet)
