@@ -206,3 +206,22 @@ def test_the_cdcs_baseline_does_not_move_with_a_plan(model, short_route):
     assert laws[0].lambda0 == CHARGE_SUSTAINING_LAMBDA and laws[0].final_soc == xf
     # at x_f on the trip's start, the PI's error is zero: lambda is the vehicle's price
     assert laws[0](0.0, 0.0, xf) == pytest.approx(CHARGE_SUSTAINING_LAMBDA)
+
+
+def test_a_law_driven_on_a_second_trip_starts_it_afresh(model, short_route):
+    """The compiled loop carries the law's state along a trip (route position, integral):
+    a law driven again, in the plant library and in the library engine, gives the run a
+    fresh law gives, not one that starts where the last trip ended."""
+    from phev_bringup.library_engine import drive
+
+    route, trip, x0, xf = short_route
+    plan = compute_plan(model, route, x0, xf, 'detailed')
+    law = SoCReferenceLaw(plan, kp=300.0, ki=0.3)
+    fresh = closed_loop(model, trip, SoCReferenceLaw(plan, kp=300.0, ki=0.3), x0)
+    first = closed_loop(model, trip, law, x0)
+    assert law.route_position > 3000.0 and law.integral != 0.0       # where the first trip left it
+    again = closed_loop(model, trip, law, x0)
+    assert (again.fuel_kg, again.final_soc) == (first.fuel_kg, first.final_soc) == (fresh.fuel_kg, fresh.final_soc)
+    config = PlantConfig(initial_soc=x0)
+    engine_runs = [drive(model, trip, law, config, record=False).result for _ in range(2)]
+    assert engine_runs[0].fuel_kg == engine_runs[1].fuel_kg and engine_runs[0].final_soc == engine_runs[1].final_soc

@@ -86,6 +86,7 @@ def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=T
     plant = Plant(model.vehicle, trip, config)
     ecms = ECMS(model, decision_period_s=decision_period_s, preview=preview or ecms_core.PreviewSettings())
     rows = np.zeros((plant.steps if record else 0, core.RECORD_COLUMNS))
+    law.reset()                      # a law driven before starts this trip afresh
     dt_ns = int(round(config.dt * 1e9))
     laws = [(0, law.strategy_id, None)]
     stop_ns = -1 if replan is None else int(round(replan[0] * 1e9))

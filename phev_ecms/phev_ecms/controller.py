@@ -31,6 +31,11 @@ class EcmsController:
             float(state.motor_speed_radps), gear, float(state.soc))
         return Command(on, engine, motor)
 
+    def reset(self):
+        """The ECMS and the law back to a new trip's state."""
+        self.ecms.reset()
+        self.law.reset()
+
     def compiled(self):
         """(kernel, state, data, law state, law data) for the plant's compiled loop."""
         return ecms_core.ecms_controller, self.ecms.state, self.ecms.data, self.law.law_state, self.law.law_data

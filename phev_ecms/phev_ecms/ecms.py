@@ -69,6 +69,10 @@ class ECMS:
         self.final_drive_ratio, self.final_drive_efficiency = v.final_drive_ratio, v.final_drive_efficiency
         self.idle_speed = v.engine_idle_speed
 
+    def reset(self):
+        """Back to a new trip's state (engine off, no decision made yet)."""
+        self.state[:] = 0.0
+
     @classmethod
     def from_parameters(cls, model, get):
         """The ECMS of ecms_node's parameters (``get(name)`` their values)."""

@@ -86,6 +86,7 @@ class EcmsNode(Node):
         self.command_pub = None
         self.create_subscription(DischargePlan, topics.PLAN.name, self.on_plan, topics.PLAN.qos_profile())
         self.trip_route = ''               # the route of the trip the plant replays (its latched TripInfo)
+        self.trip_name = ''
         self.create_subscription(TripInfo, topics.TRIP.name, self.on_trip, topics.TRIP.qos_profile())
         self.steady = SteadyClock(clock_type=ClockType.STEADY_TIME)
         self.match_timer = None
@@ -153,6 +154,12 @@ class EcmsNode(Node):
         return route_refusal(plan, self.trip_route)
 
     def on_trip(self, msg):
+        if self.trip_name and msg.trip_name != self.trip_name:
+            # another trip (the node was left running): its route position, integral and
+            # engine state start afresh, not where the last trip ended
+            self.controller.reset()
+            self.get_logger().info(f"new trip {msg.trip_name} (after {self.trip_name}): the controller starts afresh")
+        self.trip_name = msg.trip_name
         self.trip_route = msg.route_id
         if not msg.route_id:
             self.log_once(f"the plant's trip {msg.trip_name} has no route id: the plan's route cannot be checked")

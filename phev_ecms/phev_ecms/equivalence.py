@@ -86,6 +86,12 @@ class CompiledLaw:
         self.law_data = core.law_data(self.strategy_id, **data)
         self.law_state = np.zeros(core.LAW_STATE_SLOTS)
 
+    def reset(self):
+        """Back to a new trip's state: the compiled loop carries the law's state (route
+        position, integral) along a trip, so a law driven on a second trip would start where
+        the first ended."""
+        self.law_state[:] = 0.0
+
     @property
     def locates_by_gps(self):
         """Whether the law matches the GPS fix to its plan's geometry (else: the odometer)."""

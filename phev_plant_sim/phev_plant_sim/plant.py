@@ -304,9 +304,12 @@ def simulate(vehicle, trip, controller, config=PlantConfig(), trace_every=0):
     A controller with ``compiled()`` (the rule controller, phev_ecms' EcmsController) runs
     in the plant's compiled loop (``plant_core.run_loop``), any other callable step by step
     from Python; both give the same results. ``trace_every`` > 0 records every n-th state's
-    TRACE_FIELDS into the result's trace.
+    TRACE_FIELDS into the result's trace. A controller with ``reset()`` is reset first: the
+    compiled loop carries its state along a trip.
     """
     plant = Plant(vehicle, trip, config)
+    if hasattr(controller, 'reset'):
+        controller.reset()
     if hasattr(controller, 'compiled'):
         rows = plant.steps // trace_every + 1 if trace_every else 0
         trace = np.zeros((rows, len(TRACE_FIELDS)))
