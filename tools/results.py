@@ -146,6 +146,39 @@ def fleet_lines(fleet):
     return lines + ['']
 
 
+def shares_figure(results, path):
+    """One bar per strategy and route: its share of the hindsight bound's fuel saving (the
+    page's table), the constant-lambda oracle's as a line per route for reference."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from phev_bringup.report import STRATEGY_LABELS
+
+    strategies = [s for s in ROWS if s not in ('cdcs', 'constant_lambda_oracle', 'hindsight_bound')]
+    routes = [route for route, *_ in results]
+    width = 0.8 / len(strategies)
+    figure, axes = plt.subplots(figsize=(10, 4.5))
+    for i, strategy in enumerate(strategies):
+        shares = [rows[strategy][2] if strategy in rows else math.nan for _, _, _, rows, _, _ in results]
+        axes.bar([r + (i - (len(strategies) - 1) / 2) * width for r in range(len(routes))],
+                 [share if math.isfinite(share) else 0.0 for share in shares], width,
+                 label=STRATEGY_LABELS[strategy])
+    for r, (_, _, _, rows, _, _) in enumerate(results):
+        oracle = rows.get('constant_lambda_oracle', (math.nan,) * 3)[2]
+        if math.isfinite(oracle):
+            axes.hlines(oracle, r - 0.45, r + 0.45, colors='black', linestyles='dashed',
+                        label='constant-lambda oracle' if r == 0 else None)
+    axes.axhline(100.0, color='grey', linewidth=0.8)
+    axes.set_xticks(range(len(routes)), routes)
+    axes.set_ylabel("share of the hindsight bound's fuel saving, %")
+    axes.set_title("Fuel at x_f saved against CDCS, as a share of what the bound saves (validation trips)")
+    axes.legend(fontsize=7, ncol=2, loc='upper left')
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
 def main(argv=None):
     from phev_bringup.report import STRATEGY_LABELS
     from phev_core.errors import InputError
@@ -218,6 +251,10 @@ def main(argv=None):
               "freedom of the bound is worth; the engine decision's foresight is most of the gap.", '']
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
+    figure = output.with_name('fig_results_shares.png')
+    shares_figure(results, figure)
+    lines[lines.index("## Fuel at x_f against CDCS")] = \
+        f"![Each strategy's share of the bound's saving, per route]({figure.name})\n\n## Fuel at x_f against CDCS"
     output.write_text('\n'.join(lines))
     print(f"results: {output} written")
     return 0
