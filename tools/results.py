@@ -158,7 +158,7 @@ def shares_figure(results, path):
     strategies = [s for s in ROWS if s not in ('cdcs', 'constant_lambda_oracle', 'hindsight_bound')]
     routes = [route for route, *_ in results]
     width = 0.8 / len(strategies)
-    figure, axes = plt.subplots(figsize=(10, 4.5))
+    figure, axes = plt.subplots(figsize=(10, 5.2))
     for i, strategy in enumerate(strategies):
         shares = [rows[strategy][2] if strategy in rows else math.nan for _, _, _, rows, _, _ in results]
         axes.bar([r + (i - (len(strategies) - 1) / 2) * width for r in range(len(routes))],
@@ -169,11 +169,13 @@ def shares_figure(results, path):
         if math.isfinite(oracle):
             axes.hlines(oracle, r - 0.45, r + 0.45, colors='black', linestyles='dashed',
                         label='constant-lambda oracle' if r == 0 else None)
+        if not any(math.isfinite(row[2]) for row in rows.values()):
+            axes.text(r, 5.0, 'no trip that every\nstrategy completed\nwithin 0.005 of x_f', ha='center', fontsize=7)
     axes.axhline(100.0, color='grey', linewidth=0.8)
     axes.set_xticks(range(len(routes)), routes)
     axes.set_ylabel("share of the hindsight bound's fuel saving, %")
     axes.set_title("Fuel at x_f saved against CDCS, as a share of what the bound saves (validation trips)")
-    axes.legend(fontsize=7, ncol=2, loc='upper left')
+    axes.legend(fontsize=7, ncol=4, loc='upper center', bbox_to_anchor=(0.5, -0.08), frameon=False)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
