@@ -2,6 +2,7 @@
 
 import argparse
 import sys
+from pathlib import Path
 
 from phev_core.errors import InputError
 from phev_core.scenario import find_scenarios, load_scenario
@@ -44,7 +45,8 @@ def summarise(args):
         print(f"\n{scenario.route_id}{label}: {scenario.description}")
         print(f"  SoC window {scenario.initial_soc:.2f} -> {scenario.final_soc:.2f}; "
               f"{len(scenario.training)} training, {len(scenario.validation)} validation trips")
-        print(f"  {'trip':<12}{'set':<12}{'length km':>10}{'duration min':>14}{'max km/h':>10}"
+        width = max([len('trip')] + [len(Path(bag).name) for bag in scenario.trips]) + 2   # names stay apart
+        print(f"  {'trip':<{width}}{'set':<12}{'length km':>10}{'duration min':>14}{'max km/h':>10}"
               f"{'altitude m':>14}")
         training = set(scenario.training)
         for bag in scenario.trips:
@@ -56,7 +58,7 @@ def summarise(args):
                 continue
             role = 'training' if bag in training else 'validation'
             altitude = f"{trip.altitude_m.min():.0f}-{trip.altitude_m.max():.0f}"
-            print(f"  {trip.name:<12}{role:<12}{trip.length_m / 1000:>10.2f}{trip.duration_s / 60:>14.1f}"
+            print(f"  {trip.name:<{width}}{role:<12}{trip.length_m / 1000:>10.2f}{trip.duration_s / 60:>14.1f}"
                   f"{trip.speed_mps.max() * 3.6:>10.1f}{altitude:>14}")
     return 1 if failures else 0
 
