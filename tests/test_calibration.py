@@ -351,3 +351,19 @@ def test_the_calibrated_laws_pull_compares_energy_states():
     assert back_10 > 0.001                                          # a pull worth testing
     # without the vehicle's tables: the SoC alone (as the paper's laws always are)
     assert law(400.0, 5000.0, 0.44) == pytest.approx(-6.2)
+
+
+def test_an_ecms_variant_is_calibrated_with_its_own_gain_and_a_bad_one_is_named(tmp_path):
+    """config/calibration.yaml's controller_kp gives an ECMS variant (strategies.CONTROLLERS)
+    its own first gain; the others keep kp. A gain that is no number, or negative, is refused
+    in one line naming the file."""
+    config = tmp_path / 'calibration.yaml'
+    config.write_text('calibration:\n  kp: 10.0\n  controller_kp:\n    preview: 5.0\n')
+    settings = CalibrationSettings.from_config(config)
+    assert settings.for_controller('preview').kp == 5.0 and settings.for_controller('').kp == 10.0
+    assert settings.for_controller('preview').landing_min_m == settings.landing_min_m
+    for bad in ('preview: -1.0', 'preview: fast', '[5.0]'):
+        config.write_text(f'calibration:\n  kp: 10.0\n  controller_kp:\n    {bad}\n' if ':' in bad else
+                          f'calibration:\n  kp: 10.0\n  controller_kp: {bad}\n')
+        with pytest.raises(InputError, match=str(config)):
+            CalibrationSettings.from_config(config)

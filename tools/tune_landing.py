@@ -23,8 +23,12 @@ is searched again at kp times config/calibration.yaml's kp_factors, as in every 
 The oracle trajectory a plan's reference is blended with (phev_bringup.calibration) comes
 from the trips the plan is fitted to: held out, from the fold's fitted trips only.
 
+``--controller preview``: the plans of the strategies driven by that ECMS variant
+(phev_bringup.strategies.CONTROLLERS; soc_ref_detailed_preview's detailed plan), calibrated
+for it and driven with it; the best kp goes to config/calibration.yaml's controller_kp.
+
 Usage: python tools/tune_landing.py [--routes hilly_cd,...] [--kp 2.5,5,10] [--landing-min 500,1000,2000]
-       [--blend 0,0.5,1] [--kp-factors 2,4] [--jobs 2] [--held-out]
+       [--blend 0,0.5,1] [--kp-factors 2,4] [--jobs 2] [--held-out] [--controller preview]
 """
 
 import argparse
@@ -39,6 +43,8 @@ import numpy as np
 from phev_bringup.calibration import (CALIBRATED_LAW, LANDING_BAND, CalibrationSettings, calibrate_plan,
                                       oracle_trajectory, score_runs)
 from phev_bringup.library_engine import drive, vehicle_model
+from phev_bringup.run_spec import ecms_variant_settings
+from phev_bringup.strategies import CONTROLLERS, RUN_STRATEGIES
 from phev_core.charge_balance import kg_per_unit_soc
 from phev_core.trip_bag import read_trip_bag
 from phev_ecms.equivalence import LAWS, LawSettings
@@ -64,7 +70,12 @@ def main():
                              "'' none)")
     parser.add_argument('--held-out', action='store_true',
                         help='score each training trip left out of the fit (routes with >= 2 training trips)')
+    parser.add_argument('--controller', default='', choices=sorted(CONTROLLERS),
+                        help="the ECMS variant the plans are calibrated for and driven with (default: the paper's)")
     args = parser.parse_args()
+    args.methods = PLANNER_METHODS if not args.controller else sorted(
+        {s.plan_method for s in RUN_STRATEGIES.values() if s.controller == args.controller})
+    args.period, args.preview = ecms_variant_settings(args.controller)
     model = vehicle_model()
     base = CalibrationSettings.from_config(ROOT / 'phev_bringup' / 'config' / 'calibration.yaml')
     if args.kp_factors is not None:
@@ -95,7 +106,7 @@ def in_sample_cases(args, model):
         scenario, fit = fit_scenario_route(ROOT / 'bags' / route / 'scenario.yaml')
         trips = [read_trip_bag(bag) for bag in scenario.training]
         plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc,
-                                 m) for m in PLANNER_METHODS}
+                                 m) for m in args.methods}
         config = PlantConfig(initial_soc=scenario.initial_soc)
         cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], trips, scenario, config)
         print(f"{route}: {len(trips)} training trips, CDCS fuel at x_f {cdcs_fuel:.4f} kg", flush=True)
@@ -107,7 +118,8 @@ def in_sample_cases(args, model):
         for route, scenario, trips, plans, cdcs_fuel, oracle_runs in cases:
             for method, plan in plans.items():
                 calibrated, trials = calibrate_plan(model, plan, trips, scenario.initial_soc, settings, jobs=args.jobs,
-                                                    oracle_runs=oracle_runs)
+                                                    oracle_runs=oracle_runs, decision_period_s=args.period,
+                                                    preview=args.preview)
                 best = min(trials[1:], key=lambda t: t.objective_kg)
                 score += best.objective_kg / cdcs_fuel
                 details.append(f"{route}/{method} x{best.price_scale:.2f} "
@@ -132,7 +144,7 @@ def held_out_folds(args, model):
             fitted = [trip for q, trip in enumerate(trips) if q != left]
             fit = fit_route(fitted, scenario.route_id)
             plans = {m: compute_plan(model, fit.model, scenario.initial_soc, scenario.final_soc, m)
-                     for m in PLANNER_METHODS}
+                     for m in args.methods}
             cdcs_fuel = cdcs_fuel_at_target(model, plans['detailed'], [trips[left]], scenario, config)
             # the fitted trips' oracle trajectory: the left-out trip's is never seen
             oracle_runs = oracle_trajectory(model, fit.model, fitted, scenario.initial_soc, scenario.final_soc,
@@ -146,10 +158,11 @@ def held_out_folds(args, model):
         for route, scenario, fitted, left, plans, cdcs_fuel, config, oracle_runs in folds:
             for method, plan in plans.items():
                 calibrated, _ = calibrate_plan(model, plan, fitted, scenario.initial_soc, settings, jobs=args.jobs,
-                                               oracle_runs=oracle_runs)
+                                               oracle_runs=oracle_runs, decision_period_s=args.period,
+                                               preview=args.preview)
                 law = LAWS[CALIBRATED_LAW[method]](calibrated, calibrated.calibration)
-                run = score_runs([drive(model, left, law, config, record=False).result], plan.final_soc,
-                                 kg_per_unit_soc(plan.lambda0))
+                run = score_runs([drive(model, left, law, config, args.period, record=False,
+                                        preview=args.preview).result], plan.final_soc, kg_per_unit_soc(plan.lambda0))
                 score += run.objective_kg / cdcs_fuel
                 final = run.final_socs[0]
                 misses += abs(final - plan.final_soc) > LANDING_BAND + 1e-9

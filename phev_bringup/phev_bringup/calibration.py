@@ -69,6 +69,12 @@ class CalibrationSettings:
     refine_steps: tuple = (0.1, 0.05)                     # then the best +- each step in turn
     kp_factors: tuple = (2.0, 4.0)                        # while the best leaves a trip outside the band
     reference_blend: float = 0.75                         # w: the oracle trajectory's share of the reference
+    controller_kp: tuple = ()                             # (ECMS variant, its own first gain) where not kp
+
+    def for_controller(self, controller=''):
+        """The settings a plan is calibrated with for the ECMS variant ``controller``
+        (phev_bringup.strategies.CONTROLLERS): its own first gain where it has one."""
+        return replace(self, kp=dict(self.controller_kp).get(controller, self.kp))
 
     @classmethod
     def from_config(cls, path=None):
@@ -89,13 +95,17 @@ class CalibrationSettings:
                            price_scales=tuple(float(x) for x in values.get('price_scales', cls.price_scales)),
                            refine_steps=tuple(float(x) for x in values.get('refine_steps', cls.refine_steps)),
                            kp_factors=tuple(float(x) for x in values.get('kp_factors', cls.kp_factors)),
-                           reference_blend=float(values.get('reference_blend', cls.reference_blend)))
-        except (TypeError, ValueError) as error:
+                           reference_blend=float(values.get('reference_blend', cls.reference_blend)),
+                           controller_kp=tuple(sorted((str(name), float(kp)) for name, kp in
+                                                      (values.get('controller_kp') or {}).items())))
+        except (TypeError, ValueError, AttributeError) as error:
             raise InputError(path, 'calibration', values, f"expected numbers ({error})") from None
-        if settings.kp < 0 or settings.landing_min_m <= 0 or not settings.price_scales or \
+        if settings.kp < 0 or any(not kp >= 0 for _, kp in settings.controller_kp) or settings.landing_min_m <= 0 \
+                or not settings.price_scales or \
                 min(settings.price_scales) <= 0 or any(not factor > 1.0 for factor in settings.kp_factors):
             raise InputError(path, 'calibration', values,
-                             'expected kp >= 0, landing_min_m > 0, price_scales > 0, kp_factors > 1')
+                             'expected kp >= 0 (controller_kp too), landing_min_m > 0, price_scales > 0, '
+                             'kp_factors > 1')
         if not 0.0 <= settings.reference_blend <= 1.0:
             raise InputError(path, 'calibration.reference_blend', settings.reference_blend,
                              'expected a share in [0, 1]')

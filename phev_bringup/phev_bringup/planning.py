@@ -55,7 +55,8 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
                 continue                # a variant's plan exists only calibrated for it
             variant = ecms_variant_settings(controller) if key in calibrated else None
             entry_key = cache.key(PLAN_KIND, {**common, 'method': method, 'controller': controller,
-                                              'calibration': settings if key in calibrated else None,
+                                              'calibration': settings.for_controller(controller)
+                                              if key in calibrated else None,
                                               'variant': variant})
             files = {key: plans_dir / key}
             if key in calibrated:
@@ -90,7 +91,8 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
                         f"({time.monotonic() - started:.1f} s)")
                 period, preview = variant
                 started = time.monotonic()
-                result, trials = calibrate_plan(model, result, training, scenario.initial_soc, settings, jobs=jobs,
+                result, trials = calibrate_plan(model, result, training, scenario.initial_soc,
+                                                settings.for_controller(controller), jobs=jobs,
                                                 decision_period_s=period, oracle_runs=oracle_runs, preview=preview)
                 lines.append(f"  {calibration_line(result)}{f' (ECMS {controller})' if controller else ''} "
                              f"({len(trials) * len(training)} closed-loop runs, {time.monotonic() - started:.1f} s)")

@@ -42,8 +42,9 @@ def calibrated(plan, scenario, controller=''):
 
     period, preview = ecms_variant_settings(controller)
     trips = [read_trip_bag(bag) for bag in scenario.training]
-    plan, _ = calibrate_plan(vehicle_model(), plan, trips, scenario.initial_soc, CalibrationSettings.from_config(),
-                             jobs=1, decision_period_s=period, preview=preview)
+    plan, _ = calibrate_plan(vehicle_model(), plan, trips, scenario.initial_soc,
+                             CalibrationSettings.from_config().for_controller(controller), jobs=1,
+                             decision_period_s=period, preview=preview)
     return plan
 
 
