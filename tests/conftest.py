@@ -5,6 +5,7 @@ import atexit
 import fcntl
 import os
 import shutil
+import signal
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,6 +18,11 @@ BAGS = ROOT / 'bags'
 
 # Tests talk over DDS only on this machine.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+# Ctrl-C as a terminal delivers it: a suite started in the background (`&`, nohup) inherits an
+# ignored SIGINT, which its tests and every command they start would keep (the commands leave
+# an ignored Ctrl-C ignored), and the tests of Ctrl-C would then see none.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 # The commutes the tests run share one cache of plans and yardsticks (phev_core.cache), of
 # this session only: never the user's, and what one test computes another reuses. The
 # pytest-xdist workers take their controller's (they inherit its environment).

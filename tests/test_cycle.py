@@ -114,4 +114,6 @@ def test_the_vehicles_charge_sustaining_lambda_sustains_charge_over_wltc():
     result = run('--cycle', 'wltc_class3b', '--mode', 'cs-lambda')
     assert result.returncode == 0, result.stderr
     found = float(re.search(r'charge-sustaining lambda from SoC 0\.30: (-?[\d.]+) EUR', result.stdout).group(1))
-    assert found == pytest.approx(CHARGE_SUSTAINING_LAMBDA, abs=0.01)
+    # the final SoC is within the command's 0.0005 of 0.30 over a band of lambdas (-5.425 and
+    # -5.413 both are: the search stops at the first it meets), so the same price to 0.02
+    assert abs(final(found) - 0.30) <= 0.0005 and found == pytest.approx(CHARGE_SUSTAINING_LAMBDA, abs=0.02)

@@ -147,3 +147,60 @@ def test_invalid_states_get_a_safe_flagged_answer():
         executor.shutdown()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_an_ecms_left_running_answers_the_next_trip_as_a_fresh_one(tmp_path):
+    """One ECMS node serves two plants in turn (a trip, then another trip's plant on the same
+    graph): the second trip's commands are those a fresh node gives it, not flagged as
+    older than the first trip's last state nor priced from where the first trip ended."""
+    trips = [trip_segment(read_trip_bag(BAGS / 'hilly_cd' / name), 20.0) for name in ('trip_024', 'trip_059')]
+    bags = [write_trip_bag(trip, tmp_path / trip.name) for trip in trips]
+
+    def drive(bags):
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        nodes = []
+        try:
+            executor = make_executor(context)
+            planner = PlannerNode(context=context, parameter_overrides=[
+                Parameter('scenario', value=str(BAGS / 'hilly_cd' / 'scenario.yaml'))])
+            executor.add_node(planner)
+            for _ in range(5):
+                executor.spin_once(timeout_sec=0.05)
+            ecms = EcmsNode(context=context, parameter_overrides=[Parameter('strategy', value='soc_reference')])
+            commands = []
+            listener = rclpy.create_node('listener', context=context)
+            listener.create_subscription(PowertrainCommand, topics.COMMAND.name,
+                                         lambda msg: commands.append(serialize_message(msg)),
+                                         topics.COMMAND.qos_profile())
+            nodes += [planner, ecms, listener]
+            for node in (ecms, listener):
+                executor.add_node(node)
+            per_trip = []
+            for bag in bags:
+                plant = PlantNode(context=context, parameter_overrides=[
+                    Parameter('trip_bag', value=str(bag)), Parameter('initial_soc', value=0.40)])
+                executor.add_node(plant)
+                deadline = time.monotonic() + 120.0
+                while not plant.done and time.monotonic() < deadline:
+                    executor.spin_once(timeout_sec=0.1)
+                for _ in range(20):
+                    executor.spin_once(timeout_sec=0.01)
+                assert plant.done
+                per_trip.append([deserialize_message(raw, PowertrainCommand) for raw in commands])
+                commands.clear()
+                executor.remove_node(plant)
+                plant.destroy_node()
+            executor.shutdown()
+            return per_trip
+        finally:
+            for node in nodes:
+                node.destroy_node()
+            rclpy.shutdown(context=context)
+
+    left_running = drive(bags)[1]
+    fresh = drive(bags[1:])[0]
+    assert len(left_running) == len(fresh) > 1900
+    assert not any(c.fallback for c in left_running), [c.fallback_reason for c in left_running if c.fallback][:3]
+    assert [(c.step, c.engine_on, c.equivalence_factor) for c in left_running] == \
+        [(c.step, c.engine_on, c.equivalence_factor) for c in fresh]

@@ -155,9 +155,10 @@ class EcmsNode(Node):
 
     def on_trip(self, msg):
         if self.trip_name and msg.trip_name != self.trip_name:
-            # another trip (the node was left running): its route position, integral and
-            # engine state start afresh, not where the last trip ended
+            # another trip (the node was left running): its route position, integral,
+            # engine state and clock start afresh, not where the last trip ended
             self.controller.reset()
+            self.last_stamp, self.last_command = None, None
             self.get_logger().info(f"new trip {msg.trip_name} (after {self.trip_name}): the controller starts afresh")
         self.trip_name = msg.trip_name
         self.trip_route = msg.route_id

@@ -122,7 +122,7 @@ class CompiledLaw:
 
 # The Table 1 vehicle's charge-sustaining price of charge, EUR per unit SoC: the constant
 # lambda with which this ECMS ends WLTC class 3b where it started, at x_f = 0.30
-# (`cycle --cycle wltc_class3b --mode cs-lambda`: -5.413, within 0.0005 of x_f;
+# (`cycle --cycle wltc_class3b --mode cs-lambda`: -5.425, within 0.0005 of x_f, as -5.413 is;
 # tests/test_cycle.py holds it). CDCS sustains charge from it on every route, whatever plan.
 CHARGE_SUSTAINING_LAMBDA = -5.41
 
