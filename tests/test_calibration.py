@@ -354,16 +354,19 @@ def test_the_calibrated_laws_pull_compares_energy_states():
 
 
 def test_an_ecms_variant_is_calibrated_with_its_own_gain_and_a_bad_one_is_named(tmp_path):
-    """config/calibration.yaml's controller_kp gives an ECMS variant (strategies.CONTROLLERS)
-    its own first gain; the others keep kp. A gain that is no number, or negative, is refused
-    in one line naming the file."""
+    """config/calibration.yaml's controllers give an ECMS variant (strategies.CONTROLLERS)
+    its own kp and reference_blend; the others keep the general ones. A value that is no
+    number, out of range, or a field a variant cannot set is refused in one line naming the
+    file."""
     config = tmp_path / 'calibration.yaml'
-    config.write_text('calibration:\n  kp: 10.0\n  controller_kp:\n    preview: 5.0\n')
+    config.write_text('calibration:\n  kp: 10.0\n  reference_blend: 0.75\n  controllers:\n'
+                      '    preview: {kp: 5.0, reference_blend: 0.5}\n')
     settings = CalibrationSettings.from_config(config)
-    assert settings.for_controller('preview').kp == 5.0 and settings.for_controller('').kp == 10.0
+    assert (settings.for_controller('preview').kp, settings.for_controller('preview').reference_blend) == (5.0, 0.5)
+    assert (settings.for_controller('').kp, settings.for_controller('').reference_blend) == (10.0, 0.75)
     assert settings.for_controller('preview').landing_min_m == settings.landing_min_m
-    for bad in ('preview: -1.0', 'preview: fast', '[5.0]'):
-        config.write_text(f'calibration:\n  kp: 10.0\n  controller_kp:\n    {bad}\n' if ':' in bad else
-                          f'calibration:\n  kp: 10.0\n  controller_kp: {bad}\n')
+    for bad in ('{preview: {kp: -1.0}}', '{preview: {kp: fast}}', '[5.0]', '{preview: {reference_blend: 2}}',
+                '{preview: {landing_min_m: 10}}', '{preview: 5.0}'):
+        config.write_text(f'calibration:\n  kp: 10.0\n  controllers: {bad}\n')
         with pytest.raises(InputError, match=str(config)):
             CalibrationSettings.from_config(config)

@@ -25,7 +25,7 @@ from the trips the plan is fitted to: held out, from the fold's fitted trips onl
 
 ``--controller preview``: the plans of the strategies driven by that ECMS variant
 (phev_bringup.strategies.CONTROLLERS; soc_ref_detailed_preview's detailed plan), calibrated
-for it and driven with it; the best kp goes to config/calibration.yaml's controller_kp.
+for it and driven with it; the best kp and blend go to config/calibration.yaml's controllers.
 
 Usage: python tools/tune_landing.py [--routes hilly_cd,...] [--kp 2.5,5,10] [--landing-min 500,1000,2000]
        [--blend 0,0.5,1] [--kp-factors 2,4] [--jobs 2] [--held-out] [--controller preview]

@@ -21,11 +21,14 @@ calibration:
   # training trips' hindsight trajectory (each driven at the constant lambda that lands it; 0: the
   # plan's own). The DP laws keep the DP's trajectory. `tools/tune_landing.py --held-out --blend`
   reference_blend: 0.75
-  # An ECMS variant's own first gain (phev_bringup.strategies.CONTROLLERS), where kp does not
-  # suit it: the preview ECMS decides the engine on the price, and a stiff pull moves that price
-  # in the middle of a trip. `tools/tune_landing.py --held-out --controller preview` on the
-  # shipped routes' training trips: kp 2.5 / 4 / 5 / 7.5 / 10 scored 12.02 / 11.86 / 11.89 /
-  # 11.85 / 11.95 with 4 / 3 / 1 / 1 / 3 of 13 folds outside x_f +- 0.005
-  # (docs/tuning/tune_landing_heldout_preview_2026-12-25.txt).
-  controller_kp:
-    preview: 7.5
+  # An ECMS variant's own kp and reference_blend (phev_bringup.strategies.CONTROLLERS), where the
+  # above do not suit it: the preview ECMS decides the engine on the price, and a stiff pull
+  # moves that price in the middle of a trip. `tools/tune_landing.py --held-out --controller
+  # preview` on the shipped routes' training trips (13 folds): at blend 0.75, kp 2.5 / 4 / 5 /
+  # 7.5 / 10 scored 12.02 / 11.86 / 11.89 / 11.85 / 11.95 with 4 / 3 / 1 / 1 / 3 folds outside
+  # x_f +- 0.005; at kp 7.5, blend 0 / 0.25 / 0.5 / 0.75 / 1 scored 11.89 / 11.85 / 11.79 /
+  # 11.85 / 11.98 with 1 / 0 / 1 / 1 / 2 (docs/tuning/tune_landing_heldout_preview_2026-12-25.txt).
+  controllers:
+    preview:
+      kp: 7.5
+      reference_blend: 0.5

@@ -69,12 +69,13 @@ class CalibrationSettings:
     refine_steps: tuple = (0.1, 0.05)                     # then the best +- each step in turn
     kp_factors: tuple = (2.0, 4.0)                        # while the best leaves a trip outside the band
     reference_blend: float = 0.75                         # w: the oracle trajectory's share of the reference
-    controller_kp: tuple = ()                             # (ECMS variant, its own first gain) where not kp
+    # (ECMS variant, ((field, value), ...)): a variant's own kp and reference_blend, where not the above
+    controllers: tuple = ()
 
     def for_controller(self, controller=''):
         """The settings a plan is calibrated with for the ECMS variant ``controller``
-        (phev_bringup.strategies.CONTROLLERS): its own first gain where it has one."""
-        return replace(self, kp=dict(self.controller_kp).get(controller, self.kp))
+        (phev_bringup.strategies.CONTROLLERS): its own kp and reference_blend where it has them."""
+        return replace(self, **dict(dict(self.controllers).get(controller, ())))
 
     @classmethod
     def from_config(cls, path=None):
@@ -96,16 +97,23 @@ class CalibrationSettings:
                            refine_steps=tuple(float(x) for x in values.get('refine_steps', cls.refine_steps)),
                            kp_factors=tuple(float(x) for x in values.get('kp_factors', cls.kp_factors)),
                            reference_blend=float(values.get('reference_blend', cls.reference_blend)),
-                           controller_kp=tuple(sorted((str(name), float(kp)) for name, kp in
-                                                      (values.get('controller_kp') or {}).items())))
+                           controllers=tuple(sorted(
+                               (str(name), tuple(sorted((str(field), float(value)) for field, value in own.items())))
+                               for name, own in (values.get('controllers') or {}).items())))
         except (TypeError, ValueError, AttributeError) as error:
             raise InputError(path, 'calibration', values, f"expected numbers ({error})") from None
-        if settings.kp < 0 or any(not kp >= 0 for _, kp in settings.controller_kp) or settings.landing_min_m <= 0 \
-                or not settings.price_scales or \
+        own = [dict(fields) for _, fields in settings.controllers]
+        if any(set(fields) - {'kp', 'reference_blend'} for fields in own):
+            raise InputError(path, 'calibration.controllers', values.get('controllers'),
+                             'a variant sets only kp and reference_blend')
+        if any(not fields.get('kp', 0.0) >= 0 or not 0.0 <= fields.get('reference_blend', 0.0) <= 1.0
+               for fields in own):
+            raise InputError(path, 'calibration.controllers', values.get('controllers'),
+                             'expected kp >= 0 and reference_blend in [0, 1]')
+        if settings.kp < 0 or settings.landing_min_m <= 0 or not settings.price_scales or \
                 min(settings.price_scales) <= 0 or any(not factor > 1.0 for factor in settings.kp_factors):
             raise InputError(path, 'calibration', values,
-                             'expected kp >= 0 (controller_kp too), landing_min_m > 0, price_scales > 0, '
-                             'kp_factors > 1')
+                             'expected kp >= 0, landing_min_m > 0, price_scales > 0, kp_factors > 1')
         if not 0.0 <= settings.reference_blend <= 1.0:
             raise InputError(path, 'calibration.reference_blend', settings.reference_blend,
                              'expected a share in [0, 1]')

@@ -81,18 +81,18 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
             lines = [plan_lines[method]]
             result = plans[method]
             if key in calibrated:
+                own = settings.for_controller(controller)
                 if training is None:
                     training = [read_trip_bag(bag) for bag in scenario.training]
-                if oracle_runs is None and uses_oracle_trajectory(method, settings.reference_blend):
+                if oracle_runs is None and uses_oracle_trajectory(method, own.reference_blend):
                     started = time.monotonic()
                     oracle_runs = oracle_trajectory(model, fit.model, training, scenario.initial_soc,
                                                     scenario.final_soc, jobs)
-                    log(f"  {oracle_trajectory_line(oracle_runs, settings.reference_blend)} "
+                    log(f"  {oracle_trajectory_line(oracle_runs, own.reference_blend)} "
                         f"({time.monotonic() - started:.1f} s)")
                 period, preview = variant
                 started = time.monotonic()
-                result, trials = calibrate_plan(model, result, training, scenario.initial_soc,
-                                                settings.for_controller(controller), jobs=jobs,
+                result, trials = calibrate_plan(model, result, training, scenario.initial_soc, own, jobs=jobs,
                                                 decision_period_s=period, oracle_runs=oracle_runs, preview=preview)
                 lines.append(f"  {calibration_line(result)}{f' (ECMS {controller})' if controller else ''} "
                              f"({len(trials) * len(training)} closed-loop runs, {time.monotonic() - started:.1f} s)")
