@@ -94,7 +94,7 @@ def controller_steps(model, states, preview):
         if preview and due:
             start = clock()
             ecms_core.preview_advantage(ecms.data, law, float(state.position_m), float(state.motor_speed_radps),
-                                        int(state.gear), float(state.soc), -4.6)
+                                        int(state.gear), float(state.soc), -4.6, float(state.wheel_torque_demand_nm))
             solves.append(clock() - start)
     return np.array(steps) / 1000.0, np.array(solves) / 1000.0
 
