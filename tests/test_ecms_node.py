@@ -25,6 +25,16 @@ def short_bag(tmp_path_factory):
     return write_trip_bag(trip, tmp_path_factory.mktemp('bags') / 'short')
 
 
+def drive_to_the_end(executor, plant):
+    """Spin until ``plant`` has driven its trip (120 s at most), then the last answers."""
+    deadline = time.monotonic() + 120.0
+    while not plant.done and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.01)
+    assert plant.done
+
+
 def run(bag, strategy='soc_reference', with_plan=True, method='detailed', route='hilly_cd', plant_route=''):
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -51,12 +61,7 @@ def run(bag, strategy='soc_reference', with_plan=True, method='detailed', route=
         nodes += [ecms, plant, recorder]
         for node in (ecms, plant, recorder):
             executor.add_node(node)
-        deadline = time.monotonic() + 120.0
-        while not plant.done and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.1)
-        for _ in range(20):
-            executor.spin_once(timeout_sec=0.01)
-        assert plant.done
+        drive_to_the_end(executor, plant)
         result = plant.plant.result()
         executor.shutdown()
         return [deserialize_message(raw, PowertrainCommand) for raw in commands], result, plant
@@ -181,12 +186,7 @@ def test_an_ecms_left_running_answers_the_next_trip_as_a_fresh_one(tmp_path):
                 plant = PlantNode(context=context, parameter_overrides=[
                     Parameter('trip_bag', value=str(bag)), Parameter('initial_soc', value=0.40)])
                 executor.add_node(plant)
-                deadline = time.monotonic() + 120.0
-                while not plant.done and time.monotonic() < deadline:
-                    executor.spin_once(timeout_sec=0.1)
-                for _ in range(20):
-                    executor.spin_once(timeout_sec=0.01)
-                assert plant.done
+                drive_to_the_end(executor, plant)
                 per_trip.append([deserialize_message(raw, PowertrainCommand) for raw in commands])
                 commands.clear()
                 executor.remove_node(plant)
