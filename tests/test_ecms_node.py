@@ -114,7 +114,10 @@ def test_a_plan_of_another_route_than_the_plants_trip_is_refused(short_bag, plan
         assert not any(c.fallback for c in commands)
 
 
-def test_invalid_states_get_a_safe_flagged_answer():
+def test_invalid_states_get_a_safe_flagged_answer(capfd):
+    """Each invalid state is answered with the last valid command and flagged; the log warns
+    once per kind of problem and counts the rest at the end (a warning per state, its values
+    in the text, once filled an unread pipe and blocked the node)."""
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
@@ -132,8 +135,10 @@ def test_invalid_states_get_a_safe_flagged_answer():
                 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         states = []
+        older = [(0.5 - 0.01 * k, 0.5, 10.0) for k in range(30)]     # a second plant's stamps, say
         for step, (stamp, soc, speed) in enumerate([(1.0, 0.5, 10.0), (1.01, float('nan'), 10.0),
-                                                    (1.02, 0.5, -5.0), (0.5, 0.5, 10.0), (1.03, 0.5, 10.0)]):
+                                                    (1.02, 0.5, -5.0), (0.5, 0.5, 10.0), (1.03, 0.5, 10.0)]
+                                                   + older):
             msg = PlantState(step=step, soc=soc, speed_mps=speed, gear=3, motor_speed_radps=150.0,
                              wheel_torque_demand_nm=300.0)
             msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int(round((stamp % 1) * 1e9))
@@ -141,17 +146,23 @@ def test_invalid_states_get_a_safe_flagged_answer():
             publisher.publish(msg)
             for _ in range(20):
                 executor.spin_once(timeout_sec=0.01)
-        assert len(commands) == 5
-        assert [c.fallback for c in commands] == [False, True, True, True, False]
+        assert len(commands) == 35
+        assert [c.fallback for c in commands] == [False, True, True, True, False] + [True] * 30
         assert 'soc = nan' in commands[1].fallback_reason and 'speed_mps = -5.0' in commands[2].fallback_reason
         assert 'older than the last state' in commands[3].fallback_reason
         for bad in commands[1:4]:      # the last valid command is repeated
             assert (bad.engine_on, bad.motor_torque_reference_nm) == (commands[0].engine_on,
                                                                       commands[0].motor_torque_reference_nm)
             assert math.isfinite(bad.motor_torque_reference_nm)
+        ecms.close()
         executor.shutdown()
     finally:
         rclpy.shutdown(context=context)
+    log = capfd.readouterr().err
+    warned = [line for line in log.splitlines() if 'invalid state answered with a safe command' in line]
+    assert len(warned) == 3, log           # soc, speed_mps and stamp: one line each
+    assert sum('older than the last state' in line for line in warned) == 1
+    assert '33 invalid states and 0 controller failures were answered with a safe command' in log, log
 
 
 def test_an_ecms_left_running_answers_the_next_trip_as_a_fresh_one(tmp_path):

@@ -420,7 +420,10 @@ def test_a_second_plant_on_the_domain_stops_the_trip(inputs, tmp_path):
             _, plant_err = plant.communicate(timeout=60)
         except subprocess.TimeoutExpired:
             plant.send_signal(signal.SIGINT)
-            pytest.fail(f"the plant still drove 60 s on:\n{plant.communicate(timeout=10)[1][-3000:]}")
+            kill_left(stack[1:] + [other])
+            logs = '\n'.join(f"--- {name}:\n{process.communicate(timeout=10)[1][-2000:]}" for name, process
+                             in zip(('plant', 'ecms', 'planner', 'left-running plant'), stack + [other]))
+            pytest.fail(f"the plant still drove 60 s on:\n{logs}")
         for process in stack[1:]:
             stop(process, signal.SIGINT)
         if other.poll() is None:                    # it stops too once it sees this trip's plant

@@ -78,6 +78,8 @@ class EcmsNode(Node):
         self.last_stamp = None
         self.last_command = None
         self.states = 0
+        self.invalid_states = 0             # answered with a safe command (counted: warned once per kind)
+        self.failed_states = 0
         self.last_odometer = 0.0
         self.state_gaps = ArrivalGaps()     # the longest wait between two states, for the log at the end
         # The command publisher is created when the node is ready (its plan received, or
@@ -117,9 +119,13 @@ class EcmsNode(Node):
                           f"({self.fallback_reason}): answering with CDCS, flagged")
             self.become_ready()
 
-    def log_once(self, text):
-        if text not in self.logged:
-            self.logged.add(text)
+    def log_once(self, text, key=None):
+        """Warn of ``text`` once per ``key`` (the text itself by default): a problem that
+        recurs every state (its values in the text) must not flood the log, whose pipe,
+        when nobody reads it, would block the node."""
+        key = text if key is None else key
+        if key not in self.logged:
+            self.logged.add(key)
             self.get_logger().warn(text)
 
     def on_plan(self, msg):
@@ -186,7 +192,9 @@ class EcmsNode(Node):
         out.step = msg.step
         strategy_id = FALLBACK_LAW.strategy_id if self.fallback_reason else self.law.strategy_id
         if problem is not None:
-            self.log_once(f"invalid state answered with a safe command: {problem}")
+            self.invalid_states += 1
+            self.log_once(f"invalid state answered with a safe command: {problem} (further such states are "
+                          f"counted, not logged)", key=('invalid state', problem.split()[0]))
             engine_on, engine, motor, lam = self.safe_command(msg)
             out.fallback, out.fallback_reason = True, f'invalid state: {problem}'
         else:
@@ -202,7 +210,9 @@ class EcmsNode(Node):
                 self.last_command = (engine_on, engine, motor, lam)
                 out.fallback, out.fallback_reason = bool(self.fallback_reason), self.fallback_reason
             else:
-                self.log_once(f"controller failed, answered with a safe command: {problem}")
+                self.failed_states += 1
+                self.log_once(f"controller failed, answered with a safe command: {problem} (further failures "
+                              f"are counted, not logged)", key=('controller failed', problem.split(':')[0]))
                 engine_on, engine, motor, lam = self.safe_command(msg)
                 out.fallback, out.fallback_reason = True, f'controller failed: {problem}'
         out.strategy = strategy_id
@@ -222,6 +232,9 @@ class EcmsNode(Node):
                          f"{self.last_odometer:.0f} m)")
             self.get_logger().info(f"answered {self.states} states; the longest wait between two was "
                                    f"{gaps.longest_s * 1e3:.1f} ms (before step {gaps.longest_label}){where}")
+            if self.invalid_states or self.failed_states:
+                self.get_logger().warn(f"{self.invalid_states} invalid states and {self.failed_states} controller "
+                                       f"failures were answered with a safe command")
 
     def safe_command(self, msg):
         """The last valid command, or the engine alone meeting the demand."""

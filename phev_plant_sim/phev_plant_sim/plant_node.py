@@ -136,6 +136,7 @@ class PlantNode(Node):
         self.timeouts = 0
         self.unanswered_steps = 0       # steps integrated with a stale or missing command
         self.other_plants = set()       # other plants that drove beside this one
+        self.plants_seen_last = set()   # other state publishers at the last check of the graph
         self.stopped_at = None
         # per check of the graph (every second): commands in, states out and faulted steps
         # since the last one, so that another plant's effect can be told from its ghost
@@ -334,7 +335,10 @@ class PlantNode(Node):
         # plants of one name show as one node name twice
         plants = self.publisher_names(self.state_topic)
         me = f"{self.get_namespace().rstrip('/')}/{self.get_name()}"
-        others = set(plants) - {me} if plants.count(me) <= 1 else set(plants)
+        seen_now = set(plants) - {me} if plants.count(me) <= 1 else set(plants)
+        # with those of the last check: a plant that drove in this window and stopped (it saw
+        # this one first) has left the graph, but its answers went stale here all the same
+        others, self.plants_seen_last = seen_now | self.plants_seen_last, seen_now
         counts = (self.commands_received, self.states_published, self.stale_commands + self.timeouts)
         answers, states, faults = (now - before for now, before in zip(counts, self.counted))
         self.counted = counts
