@@ -1,4 +1,4 @@
-"""Plant benchmarks (issues: the vehicle and the forward plant; the compiled core).
+"""Plant benchmarks: the vehicle and the forward plant, the compiled core.
 
 1. Library simulation speed as a multiple of real time, whole real trips, rule
    controller (budget >= 5000x on one core): the compiled loop (plant_core.run_loop)

@@ -44,10 +44,16 @@ def fleet_command(name, *args, timeout=600):
     return result.stdout
 
 
+# Its four commuters: 31.6 km motorway, 8.5 km rural, 5.1 km urban and 15.2 km rural (made
+# infeasible below): each route type, and one commute that burns fuel, in half the driving
+# of a fleet of longer commutes (plans are calibrated in closed loop on every training trip).
+FLEET_SEED = 655
+
+
 @pytest.fixture(scope='module')
 def fleet(tmp_path_factory):
     folder = tmp_path_factory.mktemp('fleet') / 'fleet4'
-    out = fleet_command('fleet_synth', '--commuters', '4', '--seed', '7', '--out', str(folder))
+    out = fleet_command('fleet_synth', '--commuters', '4', '--seed', str(FLEET_SEED), '--out', str(folder))
     assert '4 of 4 commuters' in out and 'SYNTHETIC' in out
     return folder
 
@@ -330,9 +336,10 @@ def test_a_rerun_into_another_fleet_or_a_cut_table_is_refused_in_one_line(fleet,
 
     manifest = (fleet / store.MANIFEST).read_bytes()
     error = failing('fleet_synth', '--commuters', '4', '--seed', '99', '--out', str(fleet))
-    assert (f"{fleet / store.MANIFEST}: seed = 7: the fleet in {fleet} was made with another seed than --seed 99"
-            in error)
-    error = failing('fleet_synth', '--commuters', '4', '--seed', '7', '--final-soc', '0.25', '--out', str(fleet))
+    assert (f"{fleet / store.MANIFEST}: seed = {FLEET_SEED}: the fleet in {fleet} was made with another seed than "
+            f"--seed 99" in error)
+    error = failing('fleet_synth', '--commuters', '4', '--seed', str(FLEET_SEED), '--final-soc', '0.25', '--out',
+                    str(fleet))
     assert "initial_soc, final_soc = (0.85, 0.3): the fleet" in error and '--final-soc 0.25' in error
     assert (fleet / store.MANIFEST).read_bytes() == manifest
     cut = tmp_path / 'cut'
