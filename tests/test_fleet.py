@@ -282,7 +282,9 @@ def test_evaluation_and_report(fleet):
     spec.loader.exec_module(results_tool)
     table = '\n'.join(results_tool.fleet_lines(fleet))
     assert table.startswith('## The fleet') and '| CDCS |' not in table
-    for label, median in re.findall(r'^- ([^:\n]+): median ([+-][0-9.]+) %, helps', report, re.M):
+    medians = re.findall(r'^- ([^:\n]+): median ([+-][0-9.]+) %, helps', report, re.M)
+    assert medians, report                  # a commuter that burns fuel has a saving per strategy
+    for label, median in medians:
         row = next(line for line in table.splitlines() if line.startswith(f'| {label} |'))
         assert row.split(' | ')[2] == f"{-float(median):+.1f} %", (label, median, row)
     shutil.rmtree(fleet / 'results')
