@@ -206,6 +206,13 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
                                 capture_output=True, text=True, timeout=120)
         assert result.returncode == 2 and f"argument {flag}" in result.stderr and text in result.stderr, result.stderr
         assert 'Traceback' not in result.stderr and not (tmp_path / 'r').exists()
+    for value in ('nan:10', '100:inf', '100:-5', '100:0', '100:10:nan', '100'):
+        result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'),
+                                 '--disturbance', value], capture_output=True, text=True, timeout=120)
+        assert result.returncode == 2 and result.stderr.strip().splitlines() == [
+            f"commute: error: --disturbance: disturbance = {value!r}: expected POSITION_M:DURATION_S[:AUX_W], "
+            f"finite non-negative numbers, a duration above 0"], result.stderr
+        assert not (tmp_path / 'r').exists()
 
 
 def test_a_run_killed_mid_trip_leaves_a_readable_bag(tmp_path):

@@ -11,6 +11,7 @@ runs the plant and the ECMS in the compiled closed loop and writes the bag direc
 the recorder (the deployment path, 400-800x slower)."""
 
 import argparse
+import math
 import signal
 import sys
 import time
@@ -214,8 +215,10 @@ def parse_disturbance(text, source='--disturbance'):
         values = [float(p) for p in parts]
     except ValueError:
         values = []
-    if len(values) not in (2, 3) or values[0] < 0 or values[1] <= 0 or (len(values) == 3 and values[2] < 0):
-        raise InputError(source, 'disturbance', text, 'expected POSITION_M:DURATION_S[:AUX_W], non-negative numbers')
+    # not (x >= 0) also refuses NaN, which every comparison calls False
+    if (len(values) not in (2, 3) or not all(math.isfinite(v) and v >= 0 for v in values) or values[1] == 0):
+        raise InputError(source, 'disturbance', text, 'expected POSITION_M:DURATION_S[:AUX_W], finite non-negative '
+                         'numbers, a duration above 0')
     return (values[0], values[1], values[2] if len(values) == 3 else 0.0)
 
 
