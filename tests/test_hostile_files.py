@@ -201,7 +201,8 @@ def test_a_bag_with_a_time_jump_is_not_trained_on_or_driven(tmp_path):
     (b'route_id: x\ninitial_soc: 0.5\nfinal_soc: 0.3\ninitial_soc: 0.9\n',
      r"key 'initial_soc' is given twice \(lines 2 and 4\)"),
     (b'route_id: ' + b'[' * 5000 + b']' * 5000 + b'\n', 'nested too deeply'),
-    (b'route_id: x\ninitial_soc: ' + b'7' * 5000 + b'\n', 'holds a value that cannot be read'),
+    (b'route_id: x\ninitial_soc: ' + b'7' * 5000 + b'\n',
+     'holds a value that cannot be read: .*value has 5000 digits$'),
 ])
 def test_hostile_yaml_is_refused_at_once(tmp_path, content, words):
     path = tmp_path / 'scenario.yaml'

@@ -103,7 +103,9 @@ def load_yaml_mapping(path, what):
         raise InputError(path, 'file', str(path), "nested too deeply to be read (lists or mappings inside "
                                                   "each other thousands of levels deep)") from None
     except ValueError as error:        # an integer of thousands of digits (Python's limit on int(str))
-        raise InputError(path, 'file', str(path), f"holds a value that cannot be read: {error}") from None
+        # Python's text ends in advice on sys.set_int_max_str_digits, a fix for code, not for a file
+        raise InputError(path, 'file', str(path), f"holds a value that cannot be read: "
+                                                  f"{str(error).split(';')[0]}") from None
     if not isinstance(data, dict):
         raise InputError(path, 'file', data, f"expected a mapping of {what}")
     return data
