@@ -44,10 +44,11 @@ def fleet_command(name, *args, timeout=600):
     return result.stdout
 
 
-# Its four commuters: 31.6 km motorway, 8.5 km rural, 5.1 km urban and 15.2 km rural (made
-# infeasible below): each route type, and one commute that burns fuel, in half the driving
-# of a fleet of longer commutes (plans are calibrated in closed loop on every training trip).
-FLEET_SEED = 655
+# Its four commuters: 6.2 km urban, 31.3 km motorway (a commute that burns fuel), 3.7 km
+# urban and 9.3 km rural (made infeasible below): each route type in 51 km of commutes
+# (plans are calibrated in closed loop on every training trip, so driving is what the fleet
+# tests cost), the killed-worker test's commuter c000000 among the short ones.
+FLEET_SEED = 2440
 
 
 @pytest.fixture(scope='module')
