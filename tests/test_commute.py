@@ -206,13 +206,30 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
                                 capture_output=True, text=True, timeout=120)
         assert result.returncode == 2 and f"argument {flag}" in result.stderr and text in result.stderr, result.stderr
         assert 'Traceback' not in result.stderr and not (tmp_path / 'r').exists()
-    for value in ('nan:10', '100:inf', '100:-5', '100:0', '100:10:nan', '100'):
-        result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'),
-                                 '--disturbance', value], capture_output=True, text=True, timeout=120)
-        assert result.returncode == 2 and result.stderr.strip().splitlines() == [
-            f"commute: error: --disturbance: disturbance = {value!r}: expected POSITION_M:DURATION_S[:AUX_W], "
-            f"finite non-negative numbers, a duration above 0"], result.stderr
-        assert not (tmp_path / 'r').exists()
+    # a bad disturbance: through the executable once, the parser's other cases in-process
+    result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'),
+                             '--disturbance', 'nan:10'], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and result.stderr.strip().splitlines() == [
+        "commute: error: --disturbance: disturbance = 'nan:10': expected POSITION_M:DURATION_S[:AUX_W], "
+        "finite non-negative numbers, a duration above 0"], result.stderr
+    assert not (tmp_path / 'r').exists()
+
+
+@pytest.mark.parametrize('value', ['100:inf', '100:-5', '-1:10', '100:0', '100:10:nan', '100:10:-1', '100', 'a:b',
+                                   '1:2:3:4'])
+def test_a_bad_disturbance_is_refused(value):
+    from phev_bringup.cli.commute import parse_disturbance
+    from phev_core.errors import InputError
+
+    with pytest.raises(InputError, match='expected POSITION_M:DURATION_S'):
+        parse_disturbance(value)
+
+
+def test_a_disturbance_is_read_with_its_default_aux_power():
+    from phev_bringup.cli.commute import parse_disturbance
+
+    assert parse_disturbance('200:30') == (200.0, 30.0, 0.0)
+    assert parse_disturbance('0:1.5:1000') == (0.0, 1.5, 1000.0)
 
 
 def test_a_run_killed_mid_trip_leaves_a_readable_bag(tmp_path):
