@@ -215,8 +215,8 @@ def parse_disturbance(text, source='--disturbance'):
         values = [float(p) for p in parts]
     except ValueError:
         values = []
-    # not (x >= 0) also refuses NaN, which every comparison calls False
-    if (len(values) not in (2, 3) or not all(math.isfinite(v) and v >= 0 for v in values) or values[1] == 0):
+    # isfinite first: NaN passes a `< 0` test, since every comparison with it is False
+    if len(values) not in (2, 3) or not all(math.isfinite(v) and v >= 0 for v in values) or values[1] == 0:
         raise InputError(source, 'disturbance', text, 'expected POSITION_M:DURATION_S[:AUX_W], finite non-negative '
                          'numbers, a duration above 0')
     return (values[0], values[1], values[2] if len(values) == 3 else 0.0)
