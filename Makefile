@@ -9,7 +9,7 @@ PYTHON ?= python3
 VENV := .venv
 VENV_STAMP := $(VENV)/.requirements-installed
 BUILD_STAMP := install/.colcon-built
-PACKAGES := phev_msgs phev_core phev_planner phev_ecms phev_plant_sim phev_bringup phev_fleet
+PACKAGES := phev_msgs phev_core phev_planner phev_ecms phev_plant_sim phev_comparison phev_bringup phev_fleet
 PACKAGE_SOURCES := $(shell find $(PACKAGES) -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null) \
 	tests/package.xml tests/setup.py
 

@@ -70,7 +70,7 @@ def controller_steps(model, states, preview):
     ``preview`` the soc_ref_detailed_preview strategy's ECMS (30 s, engine every 1 s), else the
     paper's (2 s). Returns (step times us, horizon-solve times us: preview_advantage alone, at
     every decision)."""
-    from phev_bringup.run_spec import ecms_variant_settings
+    from phev_comparison.run_spec import ecms_variant_settings
     from phev_ecms import ecms_core
     from phev_ecms.ecms import ECMS
     from phev_planner.scenario_route import fit_scenario_route
@@ -203,7 +203,7 @@ def full_stack(duration_s, record):
     import rclpy
     from rclpy.parameter import Parameter
 
-    from phev_bringup.recorder import RecorderNode
+    from phev_comparison.recorder import RecorderNode
     from phev_ecms.ecms_node import EcmsNode
     from phev_planner.planner_node import PlannerNode
     from phev_core.node_support import make_executor
@@ -335,7 +335,7 @@ def collect(quick=False):
     realtime_s = 20 if quick else 60
     *_, realtime_busy = separate_processes(realtime_s, domain=228, mode='realtime', busy=True)
     *_, realtime_idle = separate_processes(realtime_s, domain=229, mode='realtime')
-    from phev_bringup.strategies import CONTROLLERS
+    from phev_comparison.strategies import CONTROLLERS
 
     preview = [f'{name}:={value}' for name, value in CONTROLLERS['preview']]
     *_, realtime_preview = separate_processes(realtime_s, domain=227, mode='realtime', busy=True,

@@ -33,10 +33,10 @@ TRIP = ROOT / 'bags' / 'gothenburg_commute' / 'synthetic_00'
 
 
 def engine_speeds(root, repeats, ros_seconds):
-    from phev_bringup.library_engine import run_library, vehicle_model
-    from phev_bringup.planning import plan_scenario
-    from phev_bringup.ros_engine import run_one
-    from phev_bringup.run_spec import RunSpec, shared_parameters
+    from phev_comparison.library_engine import run_library, vehicle_model
+    from phev_comparison.planning import plan_scenario
+    from phev_comparison.ros_engine import run_one
+    from phev_comparison.run_spec import RunSpec, shared_parameters
 
     scenario, plans = plan_scenario(SCENARIO, root, log=lambda text: None, calibrate=False)
     spec = lambda name, seconds=0.0: RunSpec(name=name, strategy='soc_ref_detailed', trip_bag=str(TRIP),
@@ -87,7 +87,7 @@ def collect(quick=False):
     rows.append((f'library engine, one run with its bag ({duration:.0f} s trip, {size:.0f} MB bag), 3 runs',
                  f'{statistics.median(speeds):.0f}x real time ({min(speeds):.0f}..{max(speeds):.0f}x)', '>= 5000x',
                  f'ROS engine (nodes + recorder, lockstep): {ros:.0f}x'))
-    from phev_bringup.strategies import TABLE3_STRATEGIES
+    from phev_comparison.strategies import TABLE3_STRATEGIES
 
     cold, warm = commute_times(1 if quick else 3, warm=True)
     paper, _ = commute_times(1 if quick else 3, '--strategies', 'soc_ref_detailed,soc_ref_simplified,cost_to_go,'

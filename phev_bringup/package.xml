@@ -3,25 +3,18 @@
 <package format="3">
   <name>phev_bringup</name>
   <version>0.1.0</version>
-  <description>Parameter files, launch file, in-process runner composing planner, ECMS and plant nodes, recorder and report.</description>
+  <description>Launch file and Foxglove layout of the PHEV stack, and the comparison commands of phev_comparison under this package's name.</description>
   <maintainer email="maintainers@phev-energy.org">PHEV energy-management maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>phev_msgs</exec_depend>
   <exec_depend>phev_core</exec_depend>
-  <exec_depend>phev_planner</exec_depend>
   <exec_depend>phev_ecms</exec_depend>
+  <exec_depend>phev_planner</exec_depend>
   <exec_depend>phev_plant_sim</exec_depend>
-  <exec_depend>rclpy</exec_depend>
+  <exec_depend>phev_comparison</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- the mcap Python writer has no rosdep key: pip install mcap (README.md, "With a ROS 2 Jazzy installation") -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

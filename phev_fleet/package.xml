@@ -11,7 +11,7 @@
   <exec_depend>phev_planner</exec_depend>
   <exec_depend>phev_ecms</exec_depend>
   <exec_depend>phev_plant_sim</exec_depend>
-  <exec_depend>phev_bringup</exec_depend>
+  <exec_depend>phev_comparison</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -37,7 +37,7 @@ else:
 # Each pytest-xdist worker talks over a ROS domain of its own (the in-process node tests use
 # the default domain): the nodes of two workers' tests must not hear each other.
 if os.environ.get('PYTEST_XDIST_WORKER'):
-    from phev_bringup.ros_engine import claim_domain
+    from phev_comparison.ros_engine import claim_domain
 
     os.environ['ROS_DOMAIN_ID'] = str(claim_domain())
 
@@ -93,9 +93,9 @@ def segment_csv(tmp_path):
 
 
 def ros_domain():
-    """A ROS domain no other run on this machine is using (phev_bringup.ros_engine.claim_domain,
+    """A ROS domain no other run on this machine is using (phev_comparison.ros_engine.claim_domain,
     the lock held until the test session ends): runs of the suite side by side, or a
     commute beside it, never hear each other's nodes."""
-    from phev_bringup.ros_engine import claim_domain
+    from phev_comparison.ros_engine import claim_domain
 
     return claim_domain()

@@ -13,6 +13,7 @@
   <test_depend>phev_planner</test_depend>
   <test_depend>phev_ecms</test_depend>
   <test_depend>phev_plant_sim</test_depend>
+  <test_depend>phev_comparison</test_depend>
   <test_depend>phev_bringup</test_depend>
   <test_depend>phev_fleet</test_depend>
   <test_depend>ament_index_python</test_depend>

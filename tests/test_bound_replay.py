@@ -1,4 +1,4 @@
-"""The hindsight bound made reachable (phev_plant_sim.replay, phev_bringup.yardsticks) and
+"""The hindsight bound made reachable (phev_plant_sim.replay, phev_comparison.yardsticks) and
 the plant's loss ledger: a hand-built decision sequence replayed at 100 Hz burns the fuel
 the engine map gives for it, the ledger balances and splits the fuel by what the engine
 did, and on a real trip the bound's own decisions replayed land within 2 % of its fuel."""
@@ -109,7 +109,7 @@ def test_the_bound_replayed_in_the_plant_lands_within_2_percent_and_stays_above_
     plant's gear schedule, its decisions driven through the plant; both charge-balanced
     to x_f. The replay is within 2 % of the bound's fuel and no lower than it (0.5 %
     slack: the bound's 1e-4 SoC grid)."""
-    from phev_bringup.yardsticks import plant_bound, replay_bound
+    from phev_comparison.yardsticks import plant_bound, replay_bound
 
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
     trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 480.0)

@@ -127,7 +127,7 @@ def route(tmp_path):
 
 
 def plan_log(route, out, cache, vehicle=''):
-    from phev_bringup.planning import plan_scenario
+    from phev_comparison.planning import plan_scenario
 
     lines = []
     plan_scenario(route, out, log=lines.append, vehicle=vehicle, calibrate=False, methods={'simplified'}, cache=cache)
@@ -174,7 +174,7 @@ def test_a_plan_is_reused_only_when_every_input_is_the_same(route, tmp_path, mon
 
 
 def test_the_yardsticks_of_a_trip_are_reused_only_when_every_input_is_the_same(route, tmp_path):
-    from phev_bringup.yardsticks import Yardsticks
+    from phev_comparison.yardsticks import Yardsticks
     from phev_core.scenario import load_scenario
 
     scenario = load_scenario(route)

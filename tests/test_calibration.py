@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from conftest import BAGS
-from phev_bringup.calibration import (LANDING_BAND, LANDING_PENALTY_KG_PER_SOC, CalibrationSettings, calibrate_plan,
+from phev_comparison.calibration import (LANDING_BAND, LANDING_PENALTY_KG_PER_SOC, CalibrationSettings, calibrate_plan,
                                       calibration_line)
-from phev_bringup.library_engine import drive, vehicle_model
+from phev_comparison.library_engine import drive, vehicle_model
 from phev_core.charge_balance import fuel_at_target, kg_per_unit_soc
 from phev_core.errors import InputError
 from phev_core.plan import Plan, PlanCalibration, load_plan, plan_from_msg, validate_plan
@@ -71,7 +71,7 @@ def test_the_blended_reference_by_hand():
     """(1 - w) x the plan's reference + w x the oracle trajectory, its ends the plan's
     x0 and x_f, as float32; nothing to blend when no training trip landed, w = 0 or the plan
     is a DP's."""
-    from phev_bringup.calibration import OracleTrajectory, blended_reference
+    from phev_comparison.calibration import OracleTrajectory, blended_reference
 
     plan = small_plan(None)
     oracle_runs = OracleTrajectory(np.array([0.61, 0.55, 0.29]), (-5.2, -5.4), (True, True))
@@ -91,7 +91,7 @@ def test_the_oracle_trajectory_runs_from_x0_to_x_f_and_leaves_out_a_trip_no_pric
     end within 0.005 of x_f starts at x0 and ends within 0.005 of x_f at the route's
     boundaries; expressway_ba's one training trip ends near 0.37 at the constant lambda the
     oracle settles on (no constant lambda lands it), so it gives no trajectory."""
-    from phev_bringup.calibration import oracle_trajectory
+    from phev_comparison.calibration import oracle_trajectory
     from phev_planner.scenario_route import fit_scenario_route
 
     model = vehicle_model()
@@ -257,7 +257,7 @@ def test_the_scale_search_goes_past_the_grid_when_its_best_is_at_an_edge(optimum
     """search_scales on a hand-made objective (fuel rising as |scale - optimum|, its minimum
     known): the coarse grid 0.6..1.4, steps of 0.2 outward while the best is the edge, then
     +- 0.1 and +- 0.05 around the best."""
-    from phev_bringup.calibration import TrialScore, search_scales
+    from phev_comparison.calibration import TrialScore, search_scales
 
     tried = []
 
@@ -279,7 +279,7 @@ def test_the_gain_is_raised_while_the_best_scale_leaves_a_training_trip_outside_
     band, at kp 20 none does and the best scale is 0.1 higher; the search tries kp 20 around
     the best scale at kp 10 (+- 0.2: twice the largest refine step), refines it, and does not
     go on to kp 40 once a pair lands."""
-    from phev_bringup.calibration import TrialScore, search_gains
+    from phev_comparison.calibration import TrialScore, search_gains
 
     def search(lands_from_kp):
         tried = []

@@ -13,7 +13,7 @@ from ament_index_python.packages import get_package_prefix
 
 from conftest import BAGS
 from phev_core.trip_bag import read_trip_bag
-from phev_bringup.report import read_run
+from phev_comparison.report import read_run
 
 # end to end: the executables as separate processes (`make test-fast` leaves them out)
 pytestmark = pytest.mark.end_to_end
@@ -218,7 +218,7 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
 @pytest.mark.parametrize('value', ['100:inf', '100:-5', '-1:10', '100:0', '100:10:nan', '100:10:-1', '100', 'a:b',
                                    '1:2:3:4'])
 def test_a_bad_disturbance_is_refused(value):
-    from phev_bringup.cli.commute import parse_disturbance
+    from phev_comparison.cli.commute import parse_disturbance
     from phev_core.errors import InputError
 
     with pytest.raises(InputError, match='expected POSITION_M:DURATION_S'):
@@ -226,7 +226,7 @@ def test_a_bad_disturbance_is_refused(value):
 
 
 def test_a_disturbance_is_read_with_its_default_aux_power():
-    from phev_bringup.cli.commute import parse_disturbance
+    from phev_comparison.cli.commute import parse_disturbance
 
     assert parse_disturbance('200:30') == (200.0, 30.0, 0.0)
     assert parse_disturbance('0:1.5:1000') == (0.0, 1.5, 1000.0)

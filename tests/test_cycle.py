@@ -11,7 +11,7 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
 CYCLE = Path(get_package_prefix('phev_bringup')) / 'lib' / 'phev_bringup' / 'cycle'
-WLTC = Path(get_package_share_directory('phev_bringup')) / 'cycles' / 'wltc_class3b.csv'
+WLTC = Path(get_package_share_directory('phev_comparison')) / 'cycles' / 'wltc_class3b.csv'
 
 
 def run(*args, timeout=300):
@@ -97,7 +97,7 @@ def test_the_vehicles_charge_sustaining_lambda_sustains_charge_over_wltc():
     dearer ends above, a bit cheaper below; the command finds the same lambda."""
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.vehicle import default_vehicle_path, load_vehicle
-    from phev_bringup.cli.cycle import read_cycle
+    from phev_comparison.cli.cycle import read_cycle
     from phev_ecms.controller import EcmsController
     from phev_ecms.ecms import ECMS
     from phev_ecms.equivalence import CHARGE_SUSTAINING_LAMBDA, LawSettings

@@ -212,7 +212,7 @@ def test_a_law_driven_on_a_second_trip_starts_it_afresh(model, short_route):
     """The compiled loop carries the law's state along a trip (route position, integral):
     a law driven again, in the plant library and in the library engine, gives the run a
     fresh law gives, not one that starts where the last trip ended."""
-    from phev_bringup.library_engine import drive
+    from phev_comparison.library_engine import drive
 
     route, trip, x0, xf = short_route
     plan = compute_plan(model, route, x0, xf, 'detailed')

@@ -11,11 +11,11 @@ import pytest
 import yaml
 
 from conftest import BAGS
-from phev_bringup.library_engine import run_library
-from phev_bringup.planning import plan_scenario
-from phev_bringup.ros_engine import run_one
-from phev_bringup.run_spec import RunSpec, shared_parameters
-from phev_bringup.strategies import RUN_STRATEGIES, TABLE3_STRATEGIES
+from phev_comparison.library_engine import run_library
+from phev_comparison.planning import plan_scenario
+from phev_comparison.ros_engine import run_one
+from phev_comparison.run_spec import RunSpec, shared_parameters
+from phev_comparison.strategies import RUN_STRATEGIES, TABLE3_STRATEGIES
 from phev_core.bag_reader import BagMessages, topic_rows
 from phev_core.topics import STATE
 

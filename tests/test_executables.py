@@ -14,11 +14,14 @@ from ament_index_python.packages import get_package_prefix, get_packages_with_pr
 
 from conftest import ROOT
 
-PACKAGES = ['phev_msgs', 'phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_bringup']
+PACKAGES = ['phev_msgs', 'phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_comparison', 'phev_bringup']
 EXECUTABLES = [('phev_core', 'import_trip'), ('phev_core', 'trip_summary'), ('phev_core', 'model_fit'),
                ('phev_core', 'synth_trips'),
                ('phev_plant_sim', 'plant_node'), ('phev_planner', 'route_fit'), ('phev_planner', 'plan'),
                ('phev_planner', 'planner_node'), ('phev_ecms', 'ecms_node'),
+               ('phev_comparison', 'commute'), ('phev_comparison', 'report'), ('phev_comparison', 'recorder'),
+               ('phev_comparison', 'cycle'), ('phev_comparison', 'calibrate'),
+               # phev_bringup forwards the comparison's commands under its own name (ros2 run phev_bringup commute)
                ('phev_bringup', 'commute'), ('phev_bringup', 'report'), ('phev_bringup', 'recorder'),
                ('phev_bringup', 'cycle'), ('phev_bringup', 'calibrate')]
 

@@ -13,10 +13,10 @@ import pytest
 from ament_index_python.packages import get_package_prefix
 
 from conftest import BAGS, real_rows, write_csv
-from phev_bringup.cli.commute import run_trip_names
-from phev_bringup.report import report, write_manifest
-from phev_bringup.strategies import TABLE3_STRATEGIES
-from phev_bringup.run_spec import RunSpec
+from phev_comparison.cli.commute import run_trip_names
+from phev_comparison.report import report, write_manifest
+from phev_comparison.strategies import TABLE3_STRATEGIES
+from phev_comparison.run_spec import RunSpec
 from phev_core.bag_types import qos, typestore
 from phev_core.bag_writer import BagWriter
 from phev_core.errors import InputError
@@ -299,7 +299,7 @@ def test_a_run_bag_is_written_under_a_temporary_name_and_a_cut_one_is_never_repo
     """The library engine writes a run bag beside its name and renames it when closed: a
     write stopped part-way (Ctrl-C here; a SIGKILL leaves the hidden folder) leaves nothing
     under the run's name, and the report takes a hidden, cut bag for a run that never ran."""
-    from phev_bringup.library_engine import drive, vehicle_model, write_run_bag
+    from phev_comparison.library_engine import drive, vehicle_model, write_run_bag
     from phev_core.bag_writer import RowsBagWriter as Writer
     from phev_core.trip import trip_segment
     from phev_ecms.equivalence import LAWS, LawSettings
@@ -553,7 +553,7 @@ def test_a_full_disk_is_refused_before_the_runs_and_a_report_is_never_left_empty
 def test_a_run_bag_that_fills_the_disk_is_removed_and_named(small_disk):
     """The library engine's bag writer on a disk that fills mid-bag: a WriteError naming the
     bag, and no cut bag left for a reader to trip on."""
-    from phev_bringup.library_engine import drive, vehicle_model, write_run_bag
+    from phev_comparison.library_engine import drive, vehicle_model, write_run_bag
     from phev_core.errors import WriteError
     from phev_core.trip import trip_segment
     from phev_ecms.equivalence import LAWS, LawSettings

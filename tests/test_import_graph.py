@@ -5,7 +5,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ('phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_bringup', 'phev_fleet')
+PACKAGES = ('phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_comparison', 'phev_bringup', 'phev_fleet')
 
 
 def module_imports():
@@ -61,5 +61,5 @@ def test_the_graph_search_finds_a_planted_circle():
 def test_no_module_of_the_project_imports_itself_back_through_others():
     graph = module_imports()
     # an import inside a function is seen: the ROS engine imports the recorder only in _run_one
-    assert 'phev_bringup.ros_engine' in graph and 'phev_bringup.recorder' in graph['phev_bringup.ros_engine']
+    assert 'phev_comparison.ros_engine' in graph and 'phev_comparison.recorder' in graph['phev_comparison.ros_engine']
     assert find_cycle(graph) is None, ' -> '.join(find_cycle(graph))

@@ -7,8 +7,8 @@ import sys
 
 from conftest import ROOT
 
-SOURCES = ['phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_bringup', 'phev_fleet', 'phev_msgs',
-           'tests', 'tools', 'bench']
+SOURCES = ['phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_comparison', 'phev_bringup', 'phev_fleet',
+           'phev_msgs', 'tests', 'tools', 'bench']
 
 
 def test_the_sources_pass_the_lint():

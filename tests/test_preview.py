@@ -63,7 +63,7 @@ def test_a_thirty_second_preview_replayed_in_the_plant_comes_near_the_bound():
     decisions at the price that lands them (the oracle's search) replayed in the plant land
     on x_f and burn within 3 % of the bound, charge-balanced; the bound stays below (0.5 %
     slack)."""
-    from phev_bringup.yardsticks import plant_bound
+    from phev_comparison.yardsticks import plant_bound
     from phev_core.charge_balance import fuel_at_target, kg_per_unit_soc
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.trip_bag import read_trip_bag

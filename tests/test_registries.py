@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ElementTree
 import pytest
 
 from conftest import ROOT
-from phev_bringup.strategies import RUN_STRATEGIES
+from phev_comparison.strategies import RUN_STRATEGIES
 from phev_core.plan import PLAN_METHODS
 from phev_ecms.equivalence import LAWS
 from phev_msgs.msg import DischargePlan, PlantState, PowertrainCommand
@@ -42,7 +42,7 @@ def test_run_strategies_follow_plans_their_law_accepts():
 
 
 def test_ecms_variants_set_only_parameters_the_ecms_node_declares():
-    from phev_bringup.strategies import CONTROLLERS
+    from phev_comparison.strategies import CONTROLLERS
     from phev_ecms.node_parameters import PARAMETERS
 
     declared = {name: default for name, default, *_ in PARAMETERS}
@@ -85,14 +85,14 @@ def test_importing_the_ecms_node_loads_neither_the_optimisers_nor_the_plant():
 
 
 def test_the_node_parameter_tables_the_library_engine_reads_load_no_rclpy():
-    code = ("import sys, phev_ecms.node_parameters, phev_planner.node_parameters, phev_bringup.run_spec; "
+    code = ("import sys, phev_ecms.node_parameters, phev_planner.node_parameters, phev_comparison.run_spec; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces')))")
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == '[]'
 
 
 SIBLINGS = ('phev_planner', 'phev_ecms', 'phev_plant_sim')
-PROJECT = ('phev_core', 'phev_msgs') + SIBLINGS + ('phev_bringup', 'phev_fleet')
+PROJECT = ('phev_core', 'phev_msgs') + SIBLINGS + ('phev_comparison', 'phev_bringup', 'phev_fleet')
 
 
 def imported_packages(package):

@@ -3,7 +3,7 @@ not complete for every strategy left out of the table (and listed), per-trip spr
 
 import pytest
 
-from phev_bringup.report import report
+from phev_comparison.report import report
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_L, FUEL_DENSITY_KG_PER_L
 from test_hostile_files import tiny_run_bag
 
@@ -65,7 +65,7 @@ def test_the_targets_compare_each_cost_to_go_law_with_the_soc_reference_law_of_i
 
 
 def test_a_share_that_misses_by_less_than_a_point_says_by_how_much():
-    from phev_bringup.report import share_verdict
+    from phev_comparison.report import share_verdict
 
     assert share_verdict(79.6, 80) == '79.6 % (MISSED by 0.4 points)'       # not '80 % (MISSED by 0 points)'
     assert share_verdict(84.2, 80) == '84 % (met)' and share_verdict(80.0, 80) == '80 % (met)'

@@ -25,7 +25,7 @@ from phev_ecms.equivalence import CDCSLaw, LawSettings
 from phev_ecms.oracle import ORACLE_TOLERANCE, ConstantLambdaLaw, constant_lambda_oracle
 from phev_plant_sim.model_check import model_along_states
 from phev_plant_sim.plant import PlantConfig, simulate
-from phev_bringup.yardsticks import plant_bound
+from phev_comparison.yardsticks import plant_bound
 
 SEGMENT_S = 1200.0
 # fuel per unit SoC for the charge correction: lambda = -5.2 EUR per unit SoC, inside the
@@ -57,8 +57,8 @@ def trip_and_scenario(route, name):
 
 
 def drive(model, trip, scenario, law, trace_every=0, controller=''):
-    """``trip`` in the plant with the ECMS variant ``controller`` (phev_bringup.strategies.CONTROLLERS)."""
-    from phev_bringup.run_spec import ecms_variant_settings
+    """``trip`` in the plant with the ECMS variant ``controller`` (phev_comparison.strategies.CONTROLLERS)."""
+    from phev_comparison.run_spec import ecms_variant_settings
 
     period, preview = ecms_variant_settings(controller)
     return simulate(model.vehicle, trip, EcmsController(ECMS(model, decision_period_s=period, preview=preview), law),
@@ -130,13 +130,13 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
     """Plans from the training trips (all three methods, calibrated), every strategy of the comparison
     driven in the plant on both validation trips (the library loop, the nodes' code): the
     bound burns no more fuel at x_f than any run that ends within the tolerance of x_f."""
-    from phev_bringup.strategies import RUN_STRATEGIES, TABLE3_STRATEGIES
+    from phev_comparison.strategies import RUN_STRATEGIES, TABLE3_STRATEGIES
     from phev_core.charge_balance import misses_target
     from phev_ecms.equivalence import LAWS
     from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
 
-    from phev_bringup.calibration import CalibrationSettings, calibrate_plan
+    from phev_comparison.calibration import CalibrationSettings, calibrate_plan
 
     scenario, fit = fit_scenario_route(BAGS / route / 'scenario.yaml')
     training = [read_trip_bag(bag) for bag in scenario.training]

@@ -30,9 +30,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def measure_trip(model, route_model, trip, scenario, horizons, predicted_horizons, log):
-    from phev_bringup.library_engine import drive
-    from phev_bringup.run_spec import ecms_variant_settings
-    from phev_bringup.yardsticks import plant_bound, replay_bound
+    from phev_comparison.library_engine import drive
+    from phev_comparison.run_spec import ecms_variant_settings
+    from phev_comparison.yardsticks import plant_bound, replay_bound
     from phev_ecms.equivalence import CDCSLaw, LawSettings
     from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig, simulate

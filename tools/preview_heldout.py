@@ -60,9 +60,9 @@ def main(argv=None):
         for name in set(changes) - known:
             parser.error(f"--settings {name}={changes[name]:g}: {name!r} is not a PreviewSettings field "
                          f"({', '.join(sorted(known))})")
-    from phev_bringup.library_engine import drive
-    from phev_bringup.run_spec import ecms_variant_settings
-    from phev_bringup.yardsticks import plant_bound
+    from phev_comparison.library_engine import drive
+    from phev_comparison.run_spec import ecms_variant_settings
+    from phev_comparison.yardsticks import plant_bound
     from phev_core.charge_balance import kg_per_unit_soc
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.scenario import load_scenario

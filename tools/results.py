@@ -1,5 +1,5 @@
 """docs/results.md from the commute outputs: one table per question, every figure the
-report's own (phev_bringup.report: the like-for-like trips, fuel at x_f, the shares of the
+report's own (phev_comparison.report: the like-for-like trips, fuel at x_f, the shares of the
 oracle's and the bound's savings), with the commands and the commit that made them.
 
 Usage: python tools/results.py [--out-root out] [--routes gothenburg_commute hilly_cd ...]
@@ -65,7 +65,7 @@ def cell(value, unit='%', digits=1):
 def table3_lines(table, trips):
     """The paper's Table 3 beside ours (the default scenario's report table: the paper's laws,
     uncalibrated, and CDCS), each with its change against CDCS."""
-    from phev_bringup.report import STRATEGY_LABELS, change
+    from phev_comparison.report import STRATEGY_LABELS, change
 
     if 'cdcs' not in table:
         return []
@@ -97,7 +97,7 @@ def table3_lines(table, trips):
 def route_rows(out_dir):
     """(route, trips in the table, total trips, {strategy: (fuel at x_f vs CDCS %, oracle share %,
     bound share %)}, synthetic, the report's table)."""
-    from phev_bringup.report import change, read_manifest, report
+    from phev_comparison.report import change, read_manifest, report
 
     _, runs, table = report(out_dir)
     manifest = read_manifest(out_dir)
@@ -153,7 +153,7 @@ def shares_figure(results, path):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from phev_bringup.report import STRATEGY_LABELS
+    from phev_comparison.report import STRATEGY_LABELS
 
     strategies = [s for s in ROWS if s not in ('cdcs', 'constant_lambda_oracle', 'hindsight_bound')]
     routes = [route for route, *_ in results]
@@ -182,7 +182,7 @@ def shares_figure(results, path):
 
 
 def main(argv=None):
-    from phev_bringup.report import STRATEGY_LABELS
+    from phev_comparison.report import STRATEGY_LABELS
     from phev_core.errors import InputError
 
     parser = build_parser()

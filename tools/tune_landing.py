@@ -2,7 +2,7 @@
 training trips of the shipped routes, with the calibration's own honest objective.
 
 For every (kp, landing_min_m) of the grid, every route and every plan method, the plan is
-calibrated on its scenario's training trips (phev_bringup.calibration: the best price
+calibrated on its scenario's training trips (phev_comparison.calibration: the best price
 scale by mean fuel at x_f plus the landing penalty); the score of a grid point is the sum
 over routes and methods of that objective divided by CDCS's mean fuel at x_f on the same
 trips (so that every route weighs the same). Nothing rewards tracking; validation trips
@@ -20,11 +20,11 @@ The grid's kp is the calibration's first gain: a plan whose training trips it do
 is searched again at kp times config/calibration.yaml's kp_factors, as in every calibration
 (``--kp-factors ''`` turns that off, as it was before 2026-12-21).
 
-The oracle trajectory a plan's reference is blended with (phev_bringup.calibration) comes
+The oracle trajectory a plan's reference is blended with (phev_comparison.calibration) comes
 from the trips the plan is fitted to: held out, from the fold's fitted trips only.
 
 ``--controller preview``: the plans of the strategies driven by that ECMS variant
-(phev_bringup.strategies.CONTROLLERS; soc_ref_detailed_preview's detailed plan), calibrated
+(phev_comparison.strategies.CONTROLLERS; soc_ref_detailed_preview's detailed plan), calibrated
 for it and driven with it; the best kp and blend go to config/calibration.yaml's controllers.
 
 Usage: python tools/tune_landing.py [--routes hilly_cd,...] [--kp 2.5,5,10] [--landing-min 500,1000,2000]
@@ -40,11 +40,11 @@ from pathlib import Path
 
 import numpy as np
 
-from phev_bringup.calibration import (CALIBRATED_LAW, LANDING_BAND, CalibrationSettings, calibrate_plan,
+from phev_comparison.calibration import (CALIBRATED_LAW, LANDING_BAND, CalibrationSettings, calibrate_plan,
                                       oracle_trajectory, score_runs)
-from phev_bringup.library_engine import drive, vehicle_model
-from phev_bringup.run_spec import ecms_variant_settings
-from phev_bringup.strategies import CONTROLLERS, RUN_STRATEGIES
+from phev_comparison.library_engine import drive, vehicle_model
+from phev_comparison.run_spec import ecms_variant_settings
+from phev_comparison.strategies import CONTROLLERS, RUN_STRATEGIES
 from phev_core.charge_balance import kg_per_unit_soc
 from phev_core.trip_bag import read_trip_bag
 from phev_ecms.equivalence import LAWS, LawSettings
@@ -77,7 +77,7 @@ def main():
         {s.plan_method for s in RUN_STRATEGIES.values() if s.controller == args.controller})
     args.period, args.preview = ecms_variant_settings(args.controller)
     model = vehicle_model()
-    base = CalibrationSettings.from_config(ROOT / 'phev_bringup' / 'config' / 'calibration.yaml')
+    base = CalibrationSettings.from_config(ROOT / 'phev_comparison' / 'config' / 'calibration.yaml')
     if args.kp_factors is not None:
         try:
             factors = tuple(float(x) for x in args.kp_factors.split(',') if x.strip())

@@ -3,11 +3,11 @@
 trips of the shipped routes.
 
 For every (horizon, settle, persist) of the grid and every route, the detailed plan is calibrated for
-that ECMS on the route's training trips (phev_bringup.calibration.calibrate_plan, the
+that ECMS on the route's training trips (phev_comparison.calibration.calibrate_plan, the
 calibration's own objective: mean fuel at x_f plus the landing penalty) and the best
 candidate's objective, fuel at x_f, price scale, gain and final SoCs are printed, then the
 grid ranked by the objective summed over routes with each route's change against the
-current setting (phev_bringup.strategies.CONTROLLERS['preview']). Validation trips are never
+current setting (phev_comparison.strategies.CONTROLLERS['preview']). Validation trips are never
 driven. In sample: the route model is fitted to the same trips, so its predicted speed is
 better than on a new trip (a held-out check is still to be made before a default moves).
 
@@ -45,8 +45,9 @@ def build_parser():
 
 
 def main(argv=None):
-    from phev_bringup.calibration import CalibrationSettings, calibrate_plan, oracle_trajectory, uses_oracle_trajectory
-    from phev_bringup.run_spec import ecms_variant_settings
+    from phev_comparison.calibration import (CalibrationSettings, calibrate_plan, oracle_trajectory,
+                                             uses_oracle_trajectory)
+    from phev_comparison.run_spec import ecms_variant_settings
     from phev_core.quasi_static import fit_quasi_static_model
     from phev_core.trip_bag import read_trip_bag
     from phev_core.vehicle import default_vehicle_path, load_vehicle

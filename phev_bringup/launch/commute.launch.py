@@ -4,7 +4,7 @@
     ros2 launch phev_bringup commute.launch.py scenario:=bags/hilly_cd/scenario.yaml \\
         trip_bag:=bags/hilly_cd/trip_024 strategy:=soc_reference method:=detailed record:=runs/trip_024
 
-Parameters come from config/commute.yaml (shared with the `commute` runner); the launch
+Parameters come from phev_comparison's config/commute.yaml (shared with the `commute` runner); the launch
 arguments override them. The initial SoC is the scenario's (``initial_soc`` overrides
 it). Start order does not matter: the ECMS creates its command publisher only once it
 has its plan, and the plant starts the trip only when it sees that publisher, so the
@@ -26,7 +26,7 @@ from phev_ecms.equivalence import LAWS
 
 
 def nodes(context):
-    config = os.path.join(get_package_share_directory('phev_bringup'), 'config', 'commute.yaml')
+    config = os.path.join(get_package_share_directory('phev_comparison'), 'config', 'commute.yaml')
     value = lambda name: LaunchConfiguration(name).perform(context)
     scenario = load_scenario(value('scenario'))
     initial_soc = float(value('initial_soc')) if value('initial_soc') else scenario.initial_soc
@@ -42,7 +42,7 @@ def nodes(context):
                                   'state_subscribers': 2 if value('record') else 1}]),
     ]
     if value('record'):
-        launched.append(Node(package='phev_bringup', executable='recorder', name='recorder',
+        launched.append(Node(package='phev_comparison', executable='recorder', name='recorder',
                              parameters=[sim_time, {'out': value('record')}]))
     return launched
 

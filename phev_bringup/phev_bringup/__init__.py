@@ -1,2 +1,2 @@
-"""phev_bringup: parameter files, launch file, the comparison (strategies, the ROS and
-library engines, yardsticks, planning), the recorder and the report."""
+"""phev_bringup: the launch file, the Foxglove layout of a run bag, and the commands of
+phev_comparison under this package's name (``ros2 run phev_bringup commute``)."""

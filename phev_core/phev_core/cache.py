@@ -29,7 +29,7 @@ ENTRY_FILE = 'entry.json'
 # The environment variable that moves the default cache folder.
 CACHE_ENV = 'PHEV_CACHE_DIR'
 # The packages whose code computes what is cached.
-COMPUTING_PACKAGES = ('phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_bringup')
+COMPUTING_PACKAGES = ('phev_core', 'phev_planner', 'phev_ecms', 'phev_plant_sim', 'phev_comparison')
 
 
 def default_cache_dir():

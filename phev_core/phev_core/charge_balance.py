@@ -1,5 +1,5 @@
 """The charge balance of a strategy comparison, one definition for the commute report
-(phev_bringup.report) and the fleet evaluation (phev_fleet.evaluation): fuel corrected to
+(phev_comparison.report) and the fleet evaluation (phev_fleet.evaluation): fuel corrected to
 the final SoC target with the detailed plan's marginal cost of charge, turned into fuel
 at the fuel price (a deficit costs the fuel that recharges it, a surplus is credited),
 and a run that ends more than SOC_TARGET_TOLERANCE below the target counts as a miss.

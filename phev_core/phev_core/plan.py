@@ -43,7 +43,7 @@ SOC_WINDOW_TOLERANCE = 0.03
 
 @dataclass(frozen=True)
 class PlanCalibration:
-    """A plan's closed-loop calibration on the training trips (phev_bringup.calibration):
+    """A plan's closed-loop calibration on the training trips (phev_comparison.calibration):
     the price scale and landing gains the *_calibrated laws use, and what they did on the
     training trips (means, fuel at x_f) against the paper's law on the same plan."""
 

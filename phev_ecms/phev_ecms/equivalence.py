@@ -227,7 +227,7 @@ class CostToGoPILaw(CostToGoLaw):
 
 
 class SoCReferenceCalibratedLaw(CompiledLaw):
-    """Eqs. 20-21 with the plan's closed-loop calibration (phev_bringup.calibration): lambda0
+    """Eqs. 20-21 with the plan's closed-loop calibration (phev_comparison.calibration): lambda0
     times the calibrated price scale, and a proportional pull to the reference whose gain
     grows as the route's remaining distance shrinks (ecms_core.landing_gain): the plan's
     price decides early, the feedback lands the trip on x_f. No integral term. The pull
@@ -258,7 +258,7 @@ class SoCReferenceCalibratedLaw(CompiledLaw):
 class CostToGoCalibratedLaw(CostToGoLaw):
     """Eq. 22 with the plan's calibration: dJ/dx times the price scale, and the landing pull
     to the DP's own optimal trajectory (as SoCReferenceCalibratedLaw's; the calibration
-    blends no hindsight trajectory into a DP plan's, phev_bringup.calibration says why). dJ/dx is clipped
+    blends no hindsight trajectory into a DP plan's, phev_comparison.calibration says why). dJ/dx is clipped
     at PRICE_FLOOR_FACTOR x the plan's lambda0 (not -50): near the route's end, below the
     DP's reachable band, J rises as a steep ramp whose slope would make the ECMS charge the
     battery above x_f; the landing pull does that job instead. Chosen on training trips:
@@ -320,5 +320,5 @@ def plan_refusal(law, plan):
     if law.plan_methods and plan.method not in law.plan_methods:
         return f"plan method {plan.method!r} does not serve {law.name}"
     if law.needs_calibration and plan.calibration is None:
-        return f"{law.name} needs a calibrated plan (phev_bringup.calibration); this {plan.method} plan has none"
+        return f"{law.name} needs a calibrated plan (phev_comparison.calibration); this {plan.method} plan has none"
     return None

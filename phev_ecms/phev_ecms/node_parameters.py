@@ -1,6 +1,6 @@
 """ecms_node's parameter table (name, default, description, range, read-only), in a module
 without rclpy: the library engine and the fleet build the node's ECMS from the same table
-without a ROS graph (phev_bringup.run_spec)."""
+without a ROS graph (phev_comparison.run_spec)."""
 
 from phev_ecms.equivalence import CHARGE_SUSTAINING_LAMBDA, LAWS
 

@@ -1,5 +1,5 @@
 """One commuter's evaluation (fleet_eval's Ray task): every validation trip driven by every
-strategy with the commute's library engine (phev_bringup.library_engine.drive, the
+strategy with the commute's library engine (phev_comparison.library_engine.drive, the
 compiled loop of the nodes' code, no ROS), plus the two yardsticks (the
 constant-lambda oracle, phev_ecms.oracle, and the hindsight bound), and the
 charge-balanced comparison against CDCS as the commute report does it: fuel corrected to
@@ -13,9 +13,9 @@ import math
 import time
 from pathlib import Path
 
-from phev_bringup.strategies import RUN_STRATEGIES
+from phev_comparison.strategies import RUN_STRATEGIES
 
-# The strategies fleet_eval drives: rows of the commute's table (phev_bringup.strategies),
+# The strategies fleet_eval drives: rows of the commute's table (phev_comparison.strategies),
 # where the commuter has the plan (fleet_plan --methods: the method's, or for an ECMS
 # variant its plan key, detailed_preview) and, for a calibrated law, its calibration;
 # CDCS takes x_f from the detailed plan.
@@ -31,13 +31,13 @@ def evaluate_commuter(fleet, commuter, plan_paths, trips=None, bound=True):
     from phev_core.charge_balance import kg_per_unit_soc
     from phev_core.scenario import load_scenario
     from phev_core.trip_bag import read_trip_bag
-    from phev_bringup.library_engine import drive as drive_trip
-    from phev_bringup.run_spec import ecms_variant_settings
+    from phev_comparison.library_engine import drive as drive_trip
+    from phev_comparison.run_spec import ecms_variant_settings
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig
     from phev_fleet.ray_support import vehicle_model
-    from phev_bringup.yardsticks import plant_bound
+    from phev_comparison.yardsticks import plant_bound
 
     start = time.perf_counter()
     model = vehicle_model()

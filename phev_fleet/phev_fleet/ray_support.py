@@ -36,7 +36,7 @@ def start_ray(args):
 def vehicle_model():
     """The Table 1 vehicle's quasi-static model, fitted once per worker process and shared
     by every task the worker runs (plans and evaluations): the library engine's."""
-    from phev_bringup.library_engine import vehicle_model as fitted
+    from phev_comparison.library_engine import vehicle_model as fitted
 
     return fitted()
 

@@ -58,6 +58,6 @@ uint32 geometry_points               # N+1, or 0: no geometry
 float64[] boundary_lat_lon_deg       # latitude, longitude of boundary 0, then of boundary 1, ...
 
 # The SoC reference the calibrated laws pull to, N+1 values (empty: soc_reference): the
-# plan's own blended with the training trips' hindsight trajectory (phev_bringup.calibration).
+# plan's own blended with the training trips' hindsight trajectory (phev_comparison.calibration).
 # float32 and last: an empty float64 array here would meet rclpy's size estimate (above).
 float32[] calibration_soc_reference

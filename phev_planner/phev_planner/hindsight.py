@@ -10,7 +10,7 @@ altitude profile the plant replays (phev_core.road). Demands beyond the powertra
 clipped to it, as the plant's car falls behind there. Every strategy's saving against
 CDCS is read as a share of the bound's saving. The comparison computes it on the plant's
 gear schedule and replays its per-stage decisions (kept in HindsightBound) in the plant
-(phev_bringup.yardsticks), which shows the bound reachable.
+(phev_comparison.yardsticks), which shows the bound reachable.
 """
 
 import json

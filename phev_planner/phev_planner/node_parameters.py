@@ -1,6 +1,6 @@
 """planner_node's parameter table (name, default, description, range, read-only), in a
 module without rclpy: the library engine reads the node's defaults from it without a ROS
-graph (phev_bringup.library_engine)."""
+graph (phev_comparison.library_engine)."""
 
 from phev_planner.methods import PLANNER_METHODS
 

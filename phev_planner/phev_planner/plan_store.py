@@ -40,7 +40,7 @@ def stored_or_computed_plan(fleet, commuter_id, method, model, soc_points=400, l
     closed-loop calibration, which needs the plant and the ECMS this layer does not import). The bag is written in a
     sibling folder and renamed, so a process killed while
     writing leaves no half bag where a reader looks. ``key``: the plan's folder name, if not
-    the method's (a plan calibrated for an ECMS variant, phev_bringup.strategies.plan_key)."""
+    the method's (a plan calibrated for an ECMS variant, phev_comparison.strategies.plan_key)."""
     from phev_core.plan import load_plan
     from phev_planner.methods import compute_plan
     from phev_planner.scenario_route import fit_scenario_route

@@ -33,10 +33,10 @@ def bag_size(path):
 
 
 def calibrated(plan, scenario, controller=''):
-    """The plan calibrated in closed loop on the commuter's training trips (phev_bringup.calibration)
-    for the ECMS variant ``controller`` (phev_bringup.strategies.CONTROLLERS)."""
-    from phev_bringup.calibration import CalibrationSettings, calibrate_plan
-    from phev_bringup.run_spec import ecms_variant_settings
+    """The plan calibrated in closed loop on the commuter's training trips (phev_comparison.calibration)
+    for the ECMS variant ``controller`` (phev_comparison.strategies.CONTROLLERS)."""
+    from phev_comparison.calibration import CalibrationSettings, calibrate_plan
+    from phev_comparison.run_spec import ecms_variant_settings
     from phev_core.trip_bag import read_trip_bag
     from phev_fleet.ray_support import vehicle_model
 
@@ -77,7 +77,7 @@ def plan_items(fleet, keys, manifest=None):
 
 @one_line_errors('fleet_plan')
 def main(argv=None):
-    from phev_bringup.strategies import parse_plan_keys
+    from phev_comparison.strategies import parse_plan_keys
     from phev_planner.methods import PLANNER_METHODS
 
     args = build_parser().parse_args(argv)

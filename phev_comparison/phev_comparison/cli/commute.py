@@ -17,12 +17,12 @@ import sys
 import time
 from pathlib import Path
 
-from phev_bringup.report import report, write_manifest
-from phev_bringup.planning import plan_scenario
-from phev_bringup.ros_engine import run_all
-from phev_bringup.run_spec import RunSpec
-from phev_bringup.strategies import DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES
-from phev_bringup.yardsticks import Yardsticks
+from phev_comparison.report import report, write_manifest
+from phev_comparison.planning import plan_scenario
+from phev_comparison.ros_engine import run_all
+from phev_comparison.run_spec import RunSpec
+from phev_comparison.strategies import DISTURBANCE_STRATEGIES, RUN_STRATEGIES, TABLE3_STRATEGIES
+from phev_comparison.yardsticks import Yardsticks
 from phev_core.cache import Cache, default_cache_dir
 from phev_core.errors import InputError, WriteError, load_yaml_mapping
 from phev_core.output import ReplacedOutput, check_free_space
@@ -98,7 +98,7 @@ def main(argv=None):
 def run_bags_bytes(trips, strategies, max_duration_s):
     """About what the run bags of ``trips`` x ``strategies`` take, with the plans' and
     yardsticks' files (a few MB)."""
-    from phev_bringup.library_engine import run_bag_bytes
+    from phev_comparison.library_engine import run_bag_bytes
     from phev_core.trip_bag import read_trip_bag
 
     durations = [read_trip_bag(trip).duration_s for trip in trips]
@@ -150,7 +150,7 @@ def _compare(args, out, strategies, disturbance, log, replaced, stop):
         log(f"{len(specs)} runs ({len(trips)} validation trips x {len(strategies)} strategies), {args.jobs} at a "
             f"time, {args.engine} engine")
         if args.engine == 'library':
-            from phev_bringup import library_engine
+            from phev_comparison import library_engine
 
             outcome = library_engine.run_all(specs, jobs=args.jobs, log=log)
         else:

@@ -4,8 +4,8 @@ per strategy and trip (fig_soc.png), and the loss ledger as stacked bars (fig_le
 
 import numpy as np
 
-from phev_bringup.report.reading import BOUND, BOUND_REPLAY, ORACLE, STRATEGY_LABELS, TABLE_ORDER
-from phev_bringup.report.summary import FUEL_MODES, LOSSES, ledger_totals
+from phev_comparison.report.reading import BOUND, BOUND_REPLAY, ORACLE, STRATEGY_LABELS, TABLE_ORDER
+from phev_comparison.report.summary import FUEL_MODES, LOSSES, ledger_totals
 from phev_core.output import write_atomically
 from phev_plant_sim.plant import FUEL_LHV_J_PER_KG
 

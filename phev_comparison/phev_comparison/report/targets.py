@@ -3,8 +3,8 @@ margin, and the price of charge per trip (the oracle's lambda* beside each plan'
 
 import math
 
-from phev_bringup.report.reading import BOUND, ORACLE, STRATEGY_LABELS, STRATEGY_ORDER
-from phev_bringup.report.summary import change
+from phev_comparison.report.reading import BOUND, ORACLE, STRATEGY_LABELS, STRATEGY_ORDER
+from phev_comparison.report.summary import change
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 
 PRECOMPUTED = ('soc_ref_detailed', 'soc_ref_simplified', 'cost_to_go', 'cost_to_go_pi', 'soc_ref_detailed_cal',

@@ -80,7 +80,7 @@ class RecorderNode(Node):
         custom_data = {**(custom_data or {}), TIME_BASE_KEY: TIME_BASE_SIM if sim_time else TIME_BASE_WALL}
         try:
             self.bag = BagWriter(out, {names[topic]: (topic.type, topic.bag_qos()) for topic in recorded},
-                                 custom_data, library='phev_bringup recorder')
+                                 custom_data, library='phev_comparison recorder')
         except FileExistsError:
             raise InputError(out, 'out', out, 'exists already: the recorder never overwrites a bag') from None
         except OSError as error:

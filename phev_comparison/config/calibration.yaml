@@ -1,4 +1,4 @@
-# Closed-loop calibration of the plans on the training trips (phev_bringup.calibration):
+# Closed-loop calibration of the plans on the training trips (phev_comparison.calibration):
 # the calibrated laws' proportional gain at the route's start (EUR per unit SoC per unit SoC
 # error; it grows as L / max(L - z, landing_min_m) towards the end), and the price scales
 # each plan is tried with on its scenario's training trips: the coarse grid, then the best
@@ -21,7 +21,7 @@ calibration:
   # training trips' hindsight trajectory (each driven at the constant lambda that lands it; 0: the
   # plan's own). The DP laws keep the DP's trajectory. `tools/tune_landing.py --held-out --blend`
   reference_blend: 0.75
-  # An ECMS variant's own kp and reference_blend (phev_bringup.strategies.CONTROLLERS), where the
+  # An ECMS variant's own kp and reference_blend (phev_comparison.strategies.CONTROLLERS), where the
   # above do not suit it: the preview ECMS decides the engine on the price, and a stiff pull
   # moves that price in the middle of a trip. `tools/tune_landing.py --held-out --controller
   # preview` on the shipped routes' training trips (13 folds): at blend 0.75, kp 2.5 / 4 / 5 /

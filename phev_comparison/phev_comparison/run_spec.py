@@ -7,7 +7,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from phev_bringup.strategies import RUN_STRATEGIES
+from phev_comparison.strategies import RUN_STRATEGIES
 
 
 def shared_parameters():
@@ -15,7 +15,7 @@ def shared_parameters():
     import yaml
     from ament_index_python.packages import get_package_share_directory
 
-    path = Path(get_package_share_directory('phev_bringup')) / 'config' / 'commute.yaml'
+    path = Path(get_package_share_directory('phev_comparison')) / 'config' / 'commute.yaml'
     data = yaml.safe_load(path.read_text())
     return {node: values.get('ros__parameters', {}) for node, values in data.items()}
 
@@ -30,7 +30,7 @@ def ecms_variant_settings(controller=''):
     (strategies.CONTROLLERS): the ECMS node's defaults, then config/commute.yaml's ECMS
     parameters, then the variant's; what the engines drive a strategy of that variant with
     and its plan is calibrated for."""
-    from phev_bringup.strategies import CONTROLLERS
+    from phev_comparison.strategies import CONTROLLERS
     from phev_ecms.ecms import controller_settings
     from phev_ecms.node_parameters import PARAMETERS
 

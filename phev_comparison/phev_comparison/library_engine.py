@@ -103,7 +103,7 @@ def drive(model, trip, law, config, decision_period_s=2.0, replan=None, record=T
 
 
 def run_library(spec, shared, progress=None):
-    """One RunSpec (phev_bringup.run_spec) in the library engine: its run bag in
+    """One RunSpec (phev_comparison.run_spec) in the library engine: its run bag in
     spec.out_dir; returns (TripResult, wall s)."""
     from phev_core.plan import load_plan
     from phev_core.scenario import route_of_trip_bag
@@ -113,9 +113,9 @@ def run_library(spec, shared, progress=None):
     from phev_ecms.equivalence import LAWS, plan_refusal, route_refusal
     from phev_plant_sim.plant import LEDGER_KEY, PlantConfig, ledger_text
     from phev_planner.node_parameters import PARAMETERS as PLANNER_PARAMETERS
-    from phev_bringup.run_spec import ecms_values as run_ecms_values, jam_custom_data, law_settings, node_defaults, \
+    from phev_comparison.run_spec import ecms_values as run_ecms_values, jam_custom_data, law_settings, node_defaults, \
         run_custom_data, run_law
-    from phev_bringup.strategies import RUN_STRATEGIES
+    from phev_comparison.strategies import RUN_STRATEGIES
 
     began = time.perf_counter()
     ecms_values = run_ecms_values(spec, shared)
@@ -220,7 +220,7 @@ def write_run_bag(out_dir, run, plan, custom_data, dt=0.01):
         # a finished run goes in whole: 1 MiB chunks (mcap's own default), where a recorder's
         # small ones are about what a kill can lose; a reader then has 16x fewer chunks to walk
         writer = RowsBagWriter(writing, recorded, custom, chunk_bytes=ROWS_CHUNK_BYTES,
-                               library='phev_bringup library engine', bag_name=out_dir.name)
+                               library='phev_comparison library engine', bag_name=out_dir.name)
     except OSError as error:
         raise InputError(out_dir, 'out', str(out_dir), f"cannot create the bag: {error.strerror or error}") from None
     try:
@@ -267,7 +267,7 @@ def run_all(specs, jobs=2, log=print):
     progress finish their bags (a second or two) and starts no more."""
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
-    from phev_bringup.run_spec import shared_parameters
+    from phev_comparison.run_spec import shared_parameters
 
     if jobs < 1:
         raise ValueError(f'jobs = {jobs}: at least one run at a time')

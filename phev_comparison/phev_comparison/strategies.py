@@ -80,7 +80,7 @@ RUN_STRATEGIES = {s.name: s for s in (
     RunStrategy('soc_ref_replan', 'soc_reference', 'detailed', 'SoC-ref re-planned after the jam'),
     RunStrategy('cost_to_go', 'cost_to_go', 'dp', 'DP cost-to-go'),
     RunStrategy('cost_to_go_pi', 'cost_to_go_pi', 'dp', 'DP cost-to-go + PI on its trajectory'),
-    # the plans calibrated in closed loop on the training trips (phev_bringup.calibration)
+    # the plans calibrated in closed loop on the training trips (phev_comparison.calibration)
     RunStrategy('soc_ref_detailed_cal', 'soc_reference_calibrated', 'detailed', 'SoC-ref detailed, calibrated'),
     RunStrategy('soc_ref_simplified_cal', 'soc_reference_calibrated', 'simplified', 'SoC-ref simplified, calibrated'),
     RunStrategy('cost_to_go_cal', 'cost_to_go_calibrated', 'dp', 'DP cost-to-go, calibrated'),

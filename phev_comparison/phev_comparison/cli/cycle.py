@@ -15,7 +15,7 @@
 
 Both print the speed-trace error (RMS of the plant's speed against the cycle). Cycles are
 CSV files of ``time_s,speed_kmh`` (shipped: ``cycles/`` of this package, with provenance),
-or any such file with ``--file``. The command lives in phev_bringup, not phev_plant_sim:
+or any such file with ``--file``. The command lives in phev_comparison, not phev_plant_sim:
 its charge-sustaining runs need the ECMS, and the plant does not depend on the ECMS.
 """
 
@@ -41,7 +41,7 @@ CS_SOC_OFFSETS = (-0.02, 0.0, 0.02)
 
 def cycles_dir():
     from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory('phev_bringup')) / 'cycles'
+    return Path(get_package_share_directory('phev_comparison')) / 'cycles'
 
 
 def read_cycle(path):

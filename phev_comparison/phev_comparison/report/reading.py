@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from phev_bringup.run_spec import LAW_LAMBDA0_KEY, LAW_REFERENCE_KEY
-from phev_bringup.strategies import RUN_STRATEGIES
-from phev_bringup.yardsticks import BOUND_REPLAY_DIR, BOUNDS_DIR, ORACLE_DIR
+from phev_comparison.run_spec import LAW_LAMBDA0_KEY, LAW_REFERENCE_KEY
+from phev_comparison.strategies import RUN_STRATEGIES
+from phev_comparison.yardsticks import BOUND_REPLAY_DIR, BOUNDS_DIR, ORACLE_DIR
 from phev_core import topics
 from phev_core.errors import InputError
 from phev_core.plan import METHOD_BY_ID
@@ -316,7 +316,7 @@ def read_oracles(out_dir, capacity_ah):
 
 
 def read_bound_replays(out_dir, capacity_ah):
-    """The hindsight bound's decisions replayed in the plant (phev_bringup.yardsticks) as
+    """The hindsight bound's decisions replayed in the plant (phev_comparison.yardsticks) as
     rows like a run's."""
     return _read_plant_runs(out_dir, BOUND_REPLAY_DIR, BOUND_REPLAY, 'a bound replay', lambda o: dict(
         plan_method=f"the bound's decisions ({o['gears']} gears)", capacity_ah=capacity_ah))

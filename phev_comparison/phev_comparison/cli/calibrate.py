@@ -1,5 +1,5 @@
 """calibrate: calibrate plan bags in closed loop on their scenario's training trips (the
-price of charge the calibrated laws use, phev_bringup.calibration), and print the
+price of charge the calibrated laws use, phev_comparison.calibration), and print the
 calibration with the training trips' fuel at x_f and final SoC before and after.
 
 `plan` (phev_planner) computes the paper's plans; the calibration needs the plant and the
@@ -22,7 +22,7 @@ def build_parser():
     parser.add_argument('plans', nargs='+', help='plan bags (as written by plan or commute)')
     parser.add_argument('--out', help='folder for the calibrated plans (default: replace each plan in place)')
     parser.add_argument('--vehicle', default='', help="vehicle YAML (default: phev_core's Table 1 vehicle)")
-    parser.add_argument('--config', help='calibration settings YAML (default: phev_bringup config/calibration.yaml)')
+    parser.add_argument('--config', help='calibration settings YAML (default: phev_comparison config/calibration.yaml)')
     parser.add_argument('--jobs', type=positive_int, default=2, help='trips driven at a time (default %(default)s)')
     return parser
 
@@ -40,9 +40,10 @@ def main(argv=None):
 
 
 def _calibrate(args):
-    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line, oracle_trajectory_line,
-                                          oracle_trajectory, uses_oracle_trajectory, write_calibration_scores)
-    from phev_bringup.library_engine import vehicle_model
+    from phev_comparison.calibration import (CalibrationSettings, calibrate_plan, calibration_line,
+                                             oracle_trajectory_line, oracle_trajectory, uses_oracle_trajectory,
+                                             write_calibration_scores)
+    from phev_comparison.library_engine import vehicle_model
     from phev_core.plan import load_plan
     from phev_core.scenario import load_scenario
     from phev_core.trip_bag import read_trip_bag

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from phev_bringup.report.reading import BOUND, ORACLE, TABLE_ORDER, YARDSTICKS
+from phev_comparison.report.reading import BOUND, ORACLE, TABLE_ORDER, YARDSTICKS
 from phev_core.charge_balance import fuel_at_target, kg_per_unit_soc, misses_target
 from phev_plant_sim.plant import EnergyLedger
 

@@ -26,8 +26,8 @@ is what commute set out to run. ``report()`` is the whole of it for one commute 
 import os
 from pathlib import Path
 
-from phev_bringup.report.manifest import MANIFEST, read_manifest, write_manifest
-from phev_bringup.report.reading import (
+from phev_comparison.report.manifest import MANIFEST, read_manifest, write_manifest
+from phev_comparison.report.reading import (
     BOUND,
     BOUND_REPLAY,
     ORACLE,
@@ -41,9 +41,9 @@ from phev_bringup.report.reading import (
     read_oracles,
     read_run,
 )
-from phev_bringup.report.summary import change, charge_balance, headline_trips, share, summarise
-from phev_bringup.report.targets import PRECOMPUTED, share_verdict
-from phev_bringup.report.writing import format_table, write_report
+from phev_comparison.report.summary import change, charge_balance, headline_trips, share, summarise
+from phev_comparison.report.targets import PRECOMPUTED, share_verdict
+from phev_comparison.report.writing import format_table, write_report
 from phev_core.errors import InputError
 
 __all__ = ['BOUND', 'BOUND_REPLAY', 'MANIFEST', 'ORACLE', 'PRECOMPUTED', 'STRATEGY_LABELS', 'STRATEGY_ORDER',

@@ -13,7 +13,7 @@ the trip on x_f.
 
 The calibration chooses the scale from a coarse grid (extended while its best is at an edge) refined around
 its best (search_scales), each candidate driven on every training
-trip through the closed loop the runs use (phev_bringup.library_engine.drive); the gain
+trip through the closed loop the runs use (phev_comparison.library_engine.drive); the gain
 and its least distance are the project's (config/calibration.yaml, tuned on the shipped
 routes' training trips with tools/tune_landing.py). A plan whose best scale still leaves
 a training trip outside x_f +- 0.005 is searched again with the gain times each of
@@ -74,12 +74,12 @@ class CalibrationSettings:
 
     def for_controller(self, controller=''):
         """The settings a plan is calibrated with for the ECMS variant ``controller``
-        (phev_bringup.strategies.CONTROLLERS): its own kp and reference_blend where it has them."""
+        (phev_comparison.strategies.CONTROLLERS): its own kp and reference_blend where it has them."""
         return replace(self, **dict(dict(self.controllers).get(controller, ())))
 
     @classmethod
     def from_config(cls, path=None):
-        """config/calibration.yaml of phev_bringup (or ``path``)."""
+        """config/calibration.yaml of phev_comparison (or ``path``)."""
         import yaml
 
         from phev_core.errors import InputError
@@ -87,7 +87,7 @@ class CalibrationSettings:
         if path is None:
             from ament_index_python.packages import get_package_share_directory
 
-            path = Path(get_package_share_directory('phev_bringup')) / 'config' / 'calibration.yaml'
+            path = Path(get_package_share_directory('phev_comparison')) / 'config' / 'calibration.yaml'
         data = yaml.safe_load(Path(path).read_text()) or {}
         values = data.get('calibration', {})
         try:
@@ -217,7 +217,7 @@ def oracle_trajectory(model, route, trips, initial_soc, final_soc, jobs=2, decis
     from phev_ecms.oracle import ConstantLambdaLaw, constant_lambda_oracle
     from phev_plant_sim import plant_core
     from phev_plant_sim.plant import PlantConfig
-    from phev_bringup.library_engine import drive
+    from phev_comparison.library_engine import drive
 
     config = PlantConfig(initial_soc=initial_soc)
     position, soc = (list(plant_core.SNAPSHOT_SLOTS).index(name) for name in ('position_m', 'soc'))
@@ -274,7 +274,7 @@ def calibrate_plan(model, plan, trips, initial_soc, settings=CalibrationSettings
     (library_engine.drive's)."""
     from phev_ecms.equivalence import LAWS, LawSettings
     from phev_plant_sim.plant import PlantConfig
-    from phev_bringup.library_engine import drive
+    from phev_comparison.library_engine import drive
 
     if not trips:
         raise ValueError('calibration needs training trips')

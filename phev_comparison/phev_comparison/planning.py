@@ -1,6 +1,6 @@
 """The plans of a scenario (paper Secs. 3-4): the route model fitted to the training trips,
 a plan of every planner method, each calibrated in closed loop on the training trips
-(phev_bringup.calibration). A plan is reused from the cache (phev_core.cache) where its
+(phev_comparison.calibration). A plan is reused from the cache (phev_core.cache) where its
 training trips, scenario numbers, vehicle, settings and code are all the same.
 """
 
@@ -15,7 +15,7 @@ PLAN_KIND = 'plan'
 def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True, jobs=2, methods=None, cache=None):
     """A plan of every planner method (or of ``methods``) for a scenario into
     out_dir/plans/<method>, calibrated in closed loop on the scenario's training trips
-    (phev_bringup.calibration; its grid and scores in plans/<method>_calibration.csv):
+    (phev_comparison.calibration; its grid and scores in plans/<method>_calibration.csv):
     every plan, or the plan keys in ``calibrate`` when it is a set (RunStrategy.plan_key: a
     method's plan calibrated for an ECMS variant goes to plans/<method>_<variant>), none
     when False; each taken from ``cache`` (a phev_core.cache.Cache) where it holds it;
@@ -25,10 +25,11 @@ def plan_scenario(scenario_path, out_dir, log=print, vehicle='', calibrate=True,
     from phev_core.vehicle import default_vehicle_path, load_vehicle
     from phev_planner.methods import PLANNER_METHODS, compute_plan
     from phev_planner.scenario_route import fit_scenario_route
-    from phev_bringup.calibration import (CalibrationSettings, calibrate_plan, calibration_line, oracle_trajectory_line,
-                                          oracle_trajectory, uses_oracle_trajectory, write_calibration_scores)
-    from phev_bringup.run_spec import ecms_variant_settings
-    from phev_bringup.strategies import CONTROLLERS, plan_key
+    from phev_comparison.calibration import (CalibrationSettings, calibrate_plan, calibration_line,
+                                             oracle_trajectory_line, oracle_trajectory, uses_oracle_trajectory,
+                                             write_calibration_scores)
+    from phev_comparison.run_spec import ecms_variant_settings
+    from phev_comparison.strategies import CONTROLLERS, plan_key
 
     cache = cache or Cache(None)
     plans_dir = Path(out_dir) / 'plans'

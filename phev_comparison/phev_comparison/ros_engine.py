@@ -4,7 +4,7 @@ strategy by the real nodes over real topics.
 One run = planner node (serving a precomputed plan bag), ECMS node, plant node in
 lockstep and the recorder, composed in one process on one executor (like a component
 container). Runs are independent processes, ``jobs`` at a time (both cores by default).
-A run that fails is reported and the others go on. phev_bringup.library_engine runs the
+A run that fails is reported and the others go on. phev_comparison.library_engine runs the
 same closed loop compiled and writes the same run bags.
 """
 
@@ -16,9 +16,9 @@ import traceback
 from dataclasses import replace
 from pathlib import Path
 
-from phev_bringup.run_spec import ecms_values, jam_custom_data, law_settings, run_custom_data, run_law, \
+from phev_comparison.run_spec import ecms_values, jam_custom_data, law_settings, run_custom_data, run_law, \
     shared_parameters
-from phev_bringup.strategies import RUN_STRATEGIES
+from phev_comparison.strategies import RUN_STRATEGIES
 from phev_core.processes import TerminatedAsInterrupt, die_with_parent
 
 
@@ -63,7 +63,7 @@ def _run_one(spec, progress, stop):
     from rclpy.clock import Clock, ClockType
     from rclpy.signals import SignalHandlerOptions
 
-    from phev_bringup.recorder import RecorderNode
+    from phev_comparison.recorder import RecorderNode
     from phev_ecms.ecms_node import EcmsNode
     from phev_ecms.equivalence import LAWS, plan_refusal
     from phev_planner.planner_node import PlannerNode

@@ -5,10 +5,10 @@ import csv
 import math
 from pathlib import Path
 
-from phev_bringup.report.figures import plot_figures
-from phev_bringup.report.reading import STRATEGY_LABELS, STRATEGY_ORDER, TABLE_ORDER, YARDSTICKS
-from phev_bringup.report.summary import FUEL_MODES, LOSSES, change, ledger_totals, share, systematic_misses
-from phev_bringup.report.targets import price_of_charge_text, targets_text
+from phev_comparison.report.figures import plot_figures
+from phev_comparison.report.reading import STRATEGY_LABELS, STRATEGY_ORDER, TABLE_ORDER, YARDSTICKS
+from phev_comparison.report.summary import FUEL_MODES, LOSSES, change, ledger_totals, share, systematic_misses
+from phev_comparison.report.targets import price_of_charge_text, targets_text
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 from phev_core.output import write_atomically
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG

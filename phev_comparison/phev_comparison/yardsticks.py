@@ -76,7 +76,7 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
     from phev_core.trip import trip_segment
     from phev_core.trip_bag import read_trip_bag
     from phev_core.vehicle import default_vehicle_path, load_vehicle
-    from phev_bringup.library_engine import drive
+    from phev_comparison.library_engine import drive
     from phev_ecms.oracle import constant_lambda_oracle
     from phev_plant_sim.plant import PlantConfig
 
@@ -111,7 +111,7 @@ def _bound_job(trip_path, initial_soc, final_soc, vehicle, max_duration_s, out_p
 def write_bound_bag(bag_dir, bound):
     """The bound's SoC trajectory as a bag (phev_core.topics.HINDSIGHT_SOC, std_msgs/Float64,
     log time = sim time of the sample) to open beside a run bag of the same trip (Foxglove:
-    both files at once; the SoC panel of phev_bringup's layout plots both)."""
+    both files at once; the SoC panel of phev_bringup's Foxglove layout plots both)."""
     from phev_core import topics
     from phev_core.bag_types import typestore
     from phev_core.bag_writer import BagWriter
@@ -123,7 +123,7 @@ def write_bound_bag(bag_dir, bound):
     custom = {'phev.trip_name': bound.trip, 'phev.bound_fuel_kg': f'{bound.fuel_kg:.6f}',
               topics.TIME_BASE_KEY: topics.TIME_BASE_SIM}
     with BagWriter(bag_dir, {topic.absolute: (topic.type, topic.bag_qos())}, custom,
-                   library='phev_bringup hindsight bound') as writer:
+                   library='phev_comparison hindsight bound') as writer:
         for index, soc in enumerate(bound.soc):
             writer.write(topic.absolute, store.serialize_cdr(Float64(data=float(soc)), topic.type),
                          int(round(index * TRAJECTORY_EVERY_S * 1e9)))

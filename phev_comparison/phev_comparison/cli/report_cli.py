@@ -4,7 +4,7 @@ figures from the run bags of a commute output directory."""
 import argparse
 import sys
 
-from phev_bringup.report import report
+from phev_comparison.report import report
 from phev_core.errors import InputError
 
 
