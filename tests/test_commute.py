@@ -262,6 +262,8 @@ def test_launch_file_describes_the_nodes_with_the_scenario_soc():
     pytest.importorskip('launch_ros')
     import importlib.util
 
+    import launch_ros.actions
+
     path = Path(get_package_prefix('phev_bringup')) / 'share' / 'phev_bringup' / 'launch' / 'commute.launch.py'
     spec = importlib.util.spec_from_file_location('commute_launch', path)
     module = importlib.util.module_from_spec(spec)
@@ -271,9 +273,20 @@ def test_launch_file_describes_the_nodes_with_the_scenario_soc():
                         ('strategy', 'soc_reference'), ('method', 'detailed'), ('initial_soc', ''),
                         ('record', '/tmp/x')):
         context.launch_configurations[name] = value
-    nodes = module.nodes(context)
+    actions = module.nodes(context)
+    nodes = [a for a in actions if isinstance(a, launch_ros.actions.Node)]
     assert sorted(n.node_executable for n in nodes) == ['ecms_node', 'planner_node', 'plant_node', 'recorder']
     plant = next(n for n in nodes if n.node_executable == 'plant_node')
+    ecms = next(n for n in nodes if n.node_executable == 'ecms_node')
+    # the launch ends with the trip: the plant's exit, and no other node's, emits Shutdown
+    from launch.events.process import ProcessExited
+
+    (ends,) = [a.event_handler for a in actions if isinstance(a, launch.actions.RegisterEventHandler)]
+    exited = lambda node: ProcessExited(action=node, name=node.node_executable, cmd=[node.node_executable], cwd=None,
+                                        env=None, pid=1, returncode=0)
+    assert ends.matches(exited(plant)) and not ends.matches(exited(ecms))
+    emitted = ends.handle(exited(plant), context)
+    assert [type(a.event).__name__ for a in emitted if isinstance(a, launch.actions.EmitEvent)] == ['Shutdown']
     # launch_ros keeps a node's parameters normalised (keys and values as substitutions);
     # evaluated in the context they are the plain values the node gets
     utilities = pytest.importorskip('launch_ros.utilities')

@@ -9,14 +9,17 @@ arguments override them. The initial SoC is the scenario's (``initial_soc`` over
 it). Start order does not matter: the ECMS creates its command publisher only once it
 has its plan, and the plant starts the trip only when it sees that publisher, so the
 plan is used from the first step. ``record`` (a bag directory that does not exist yet)
-adds the recorder, which closes the bag after the last state or on Ctrl-C.
+adds the recorder, which closes the bag after the last state or on Ctrl-C. The launch
+ends when the plant's trip does (the plant exits; the planner and ECMS are then stopped).
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -44,7 +47,11 @@ def nodes(context):
     if value('record'):
         launched.append(Node(package='phev_comparison', executable='recorder', name='recorder',
                              parameters=[sim_time, {'out': value('record')}]))
-    return launched
+    plant = launched[2]
+    # the trip is over when the plant exits: stop the nodes that would otherwise wait for the next one
+    ends = RegisterEventHandler(OnProcessExit(target_action=plant,
+                                              on_exit=[EmitEvent(event=Shutdown(reason='the trip is finished'))]))
+    return launched + [ends]
 
 
 def generate_launch_description():
