@@ -18,6 +18,9 @@
   <test_depend>phev_fleet</test_depend>
   <test_depend>ament_index_python</test_depend>
   <test_depend>rclpy</test_depend>
+  <!-- the launch file test, skipped where launch and launch_ros are not installed -->
+  <test_depend>launch</test_depend>
+  <test_depend>launch_ros</test_depend>
   <test_depend>python3-numpy</test_depend>
   <test_depend>python3-yaml</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
