@@ -63,3 +63,15 @@ def test_no_module_of_the_project_imports_itself_back_through_others():
     # an import inside a function is seen: the ROS engine imports the recorder only in _run_one
     assert 'phev_comparison.ros_engine' in graph and 'phev_comparison.recorder' in graph['phev_comparison.ros_engine']
     assert find_cycle(graph) is None, ' -> '.join(find_cycle(graph))
+
+
+def test_the_comparison_imports_neither_bringup_nor_the_fleet():
+    """phev_bringup forwards the comparison's commands and phev_fleet drives its engine, so an
+    import back from phev_comparison would make a circle of packages (colcon refuses one)."""
+    graph = module_imports()
+    back = {name: sorted(t for t in targets if t.split('.')[0] in ('phev_bringup', 'phev_fleet'))
+            for name, targets in graph.items() if name.split('.')[0] == 'phev_comparison'}
+    assert len(back) > 20 and not any(back.values()), {name: targets for name, targets in back.items() if targets}
+    assert 'phev_comparison.commands' in graph['phev_bringup.commands']
+    declared = (ROOT / 'phev_comparison' / 'package.xml').read_text()
+    assert 'phev_bringup' not in declared and 'phev_fleet' not in declared
