@@ -93,3 +93,31 @@ def test_the_results_page_sets_the_paper_s_table_3_beside_ours():
     assert any(line.startswith('| CDCS | 150 / 241 | 3.01 / 5.85 |') for line in lines)
     assert not any(line.startswith('| SoC-ref simplified') for line in lines)       # rows only where ours ran
     assert tool.table3_lines({'soc_ref_detailed': row}, 4) == []                     # no CDCS, no table
+
+
+def test_engine_use_is_measured_in_the_bound_s_stages_on_the_cdcs_run_s_demand():
+    import numpy as np
+
+    from phev_comparison.report.reading import RunFigures, stage_means
+    from phev_comparison.report.summary import engine_use
+
+    # 100 Hz for 3 s, the engine on from 1.0 s to 1.6 s: 60 of stage 1's 100 steps, so stage 1 counts as on
+    time_s = np.arange(300) * 0.01
+    assert list(stage_means(time_s, (time_s >= 1.0) & (time_s < 1.6)) > 0.5) == [False, True, False]
+    assert stage_means(time_s, time_s)[2] == pytest.approx(2.495)
+
+    stages = lambda *on: np.isin(np.arange(10), on)
+    demand = np.arange(10) * 100.0                                  # N m in stages 0..9
+    runs = [RunFigures('a_cdcs', 'cdcs', 'a', True, engine_stages=stages(2, 3), demand_stages=demand),
+            RunFigures('a_soc_ref_detailed', 'soc_ref_detailed', 'a', True, engine_stages=stages(3, 4, 5),
+                       demand_stages=np.full(10, 9999.0)),          # its own demand is not the one used
+            RunFigures('a_hindsight_bound', 'hindsight_bound', 'a', True, engine_stages=stages(4, 5, 6, 7))]
+    use = engine_use(runs, 'soc_ref_detailed', ['a'])
+    # by hand: on in 3 of 10 s; CDCS's demand there (300 + 400 + 500) / 3; on in stages 4 and 5 of the
+    # bound's 4, 5, 6, 7 (2 of 4); of its own 3, stage 3 with the bound off (1 of 3)
+    assert use['on_share'] == pytest.approx(30.0) and use['demand_while_on_nm'] == pytest.approx(400.0)
+    assert use['bound_on_share'] == pytest.approx(50.0) and use['own_on_bound_off'] == pytest.approx(100 / 3)
+    bound = engine_use(runs, 'hindsight_bound', ['a'])
+    assert bound['on_share'] == pytest.approx(40.0) and bound['demand_while_on_nm'] == pytest.approx(550.0)
+    assert engine_use(runs, 'cost_to_go', ['a']) is None            # no run of it
+    assert engine_use(runs, 'soc_ref_detailed', ['a', 'b']) is None  # not on every trip

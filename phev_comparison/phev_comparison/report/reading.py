@@ -82,6 +82,17 @@ class RunFigures:
     trace: dict = field(default_factory=dict)
     reference: dict = field(default_factory=dict)
     ledger: object = None        # the plant's EnergyLedger of the run (None: the bound's DP, an older bag)
+    engine_stages: object = None   # engine on in each 1 s stage of the trip (most of its steps), bool array
+    demand_stages: object = None   # the driver's mean wheel torque demand in each stage, N m (None: the bound)
+
+
+ENGINE_STAGE_S = 1.0               # the bound's stage: the engine use of every run is compared in it
+
+
+def stage_means(time_s, values, stage_s=ENGINE_STAGE_S):
+    """The mean of ``values`` in each ``stage_s`` stage counted from the first sample."""
+    index = np.floor((np.asarray(time_s) - time_s[0]) / stage_s + 1e-9).astype(int)
+    return np.bincount(index, np.asarray(values, float)) / np.maximum(np.bincount(index), 1)
 
 
 @lru_cache(maxsize=8)
@@ -152,7 +163,8 @@ def read_run(bag_dir, capacity_ah=None):
         figures.jam = (float(custom['phev.jam_start_s']), float(custom['phev.jam_end_s']),
                        float(custom['phev.jam_position_m']))
     fields = ('soc', 'battery_current_a', 'battery_power_w', 'speed_mps', 'speed_reference_mps', 'position_m',
-              'fuel_used_kg', 'engine_on', 'motor_speed_radps', 'gear', 'engine_torque_nm', 'motor_torque_nm')
+              'fuel_used_kg', 'engine_on', 'motor_speed_radps', 'gear', 'engine_torque_nm', 'motor_torque_nm',
+              'wheel_torque_demand_nm')
     columns, last, plan = _read_states_fast(bag_dir, fields, store)
     if columns is None:
         columns, last, plan = {k: [] for k in fields + ('time',)}, None, None
@@ -225,6 +237,8 @@ def read_run(bag_dir, capacity_ah=None):
                 'fuel_after_kg': float(arrays['fuel_used_kg'][-1] - arrays['fuel_used_kg'][after][0]),
                 'engine_charge_soc': float(np.sum(np.diff(soc_after)[charging & engine])),
             }
+    figures.engine_stages = stage_means(arrays['time'], arrays['engine_on']) > 0.5
+    figures.demand_stages = stage_means(arrays['time'], arrays['wheel_torque_demand_nm'])
     keep = slice(None, None, 100)
     figures.trace = {'time': arrays['time'][keep], 'position_km': arrays['position_m'][keep] / 1000.0,
                      'soc': arrays['soc'][keep], 'speed_kmh': arrays['speed_mps'][keep] * 3.6,
@@ -282,7 +296,8 @@ def read_bounds(out_dir, capacity_ah):
             engine_starts=b.engine_starts, speed_rms_kmh=0.0, plan_solve_s=b.solve_time_s, plan_bytes=0,
             duration_s=float(b.stages), distance_km=float(b.position_km[-1]), final_soc_target=b.final_soc_target,
             plan_method='dp on the trip', capacity_ah=capacity_ah,
-            trace={'position_km': np.asarray(b.position_km), 'soc': np.asarray(b.soc)}))
+            trace={'position_km': np.asarray(b.position_km), 'soc': np.asarray(b.soc)},
+            engine_stages=np.asarray(b.engine_on, bool) if b.engine_on and b.stage_s == ENGINE_STAGE_S else None))
     return rows, missing
 
 

@@ -131,3 +131,40 @@ def ledger_totals(runs, strategy, trips):
         return None
     names = EnergyLedger.__dataclass_fields__
     return EnergyLedger(**{name: sum(getattr(r.ledger, name) for r in mine) for name in names})
+
+
+def engine_use(runs, strategy, trips):
+    """How ``strategy`` used the engine over ``trips``, in 1 s stages, beside the hindsight
+    bound: the share of the time it ran, the driver's mean wheel torque demand
+    while it ran (each trip's demand as CDCS's run saw it, so that every strategy is
+    measured on the same demand), the share of the bound's engine-on seconds it ran in too,
+    and the share of its own engine-on seconds in which the bound's engine was off. None
+    unless every trip has the strategy's stages and a demand; the shares with the bound are
+    nan without the bound's stages."""
+    mine = {r.trip: r for r in runs if r.strategy == strategy and r.trip in trips and r.complete}
+    bounds = {r.trip: r for r in runs if r.strategy == BOUND and r.trip in trips and r.engine_stages is not None}
+    demands = {}
+    for r in sorted(runs, key=lambda r: r.strategy != 'cdcs'):
+        if r.trip in trips and r.demand_stages is not None:
+            demands.setdefault(r.trip, r.demand_stages)
+    if not trips or set(mine) != set(trips) or any(mine[t].engine_stages is None or t not in demands for t in trips):
+        return None
+    seconds = on = both = bound_on = 0
+    demand_on = 0.0
+    for trip in trips:
+        engine = mine[trip].engine_stages
+        n = min(engine.size, demands[trip].size)
+        engine, demand = engine[:n], demands[trip][:n]
+        seconds += n
+        on += int(engine.sum())
+        demand_on += float(demand[engine].sum())
+        if trip in bounds:
+            bound = bounds[trip].engine_stages[:n]
+            engine = engine[:bound.size]
+            both += int(np.sum(engine & bound))
+            bound_on += int(bound.sum())
+    with_bound = set(bounds) == set(trips)
+    return {'on_share': on / seconds * 100 if seconds else math.nan,
+            'demand_while_on_nm': demand_on / on if on else math.nan,
+            'bound_on_share': both / bound_on * 100 if with_bound and bound_on else math.nan,
+            'own_on_bound_off': (on - both) / on * 100 if with_bound and on else math.nan}

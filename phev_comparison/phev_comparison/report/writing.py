@@ -1,13 +1,15 @@
 """Writing the report: report.md (the table, what was left out and why, the targets, the
-price of charge, the loss ledger, every run, the notes), report.csv and the figures."""
+price of charge, the loss ledger, the engine use against the bound, every run, the notes),
+report.csv and the figures."""
 
 import csv
 import math
 from pathlib import Path
 
 from phev_comparison.report.figures import plot_figures
-from phev_comparison.report.reading import STRATEGY_LABELS, STRATEGY_ORDER, TABLE_ORDER, YARDSTICKS
-from phev_comparison.report.summary import FUEL_MODES, LOSSES, change, ledger_totals, share, systematic_misses
+from phev_comparison.report.reading import BOUND, STRATEGY_LABELS, STRATEGY_ORDER, TABLE_ORDER, YARDSTICKS
+from phev_comparison.report.summary import (FUEL_MODES, LOSSES, change, engine_use, ledger_totals, share,
+                                            systematic_misses)
 from phev_comparison.report.targets import price_of_charge_text, targets_text
 from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 from phev_core.output import write_atomically
@@ -77,6 +79,25 @@ def ledger_text_table(runs, trips):
     return '\n'.join(lines) if len(lines) > 5 else ''
 
 
+def engine_use_text_table(runs, trips):
+    """Each strategy's engine use beside the bound's, in 1 s stages over the table's trips
+    (summary.engine_use): when it ran the engine, not only how much fuel that took."""
+    lines = ['', '', f"## Engine use against the bound (1 s stages, over the {len(trips)} trips of the table)", '',
+             "| strategy | engine on, % of the time | wheel torque demand while on, N m (mean) | "
+             "of the bound's engine-on seconds, on too | of its own engine-on seconds, the bound's off |",
+             '|---|---|---|---|---|']
+    for strategy in TABLE_ORDER:
+        use = engine_use(runs, strategy, trips)
+        if use is None:
+            continue
+        percent = lambda value: f"{value:.0f} %" if math.isfinite(value) else '-'
+        lines.append(f"| {STRATEGY_LABELS.get(strategy, strategy)} | {use['on_share']:.1f} % "
+                     f"| {use['demand_while_on_nm']:.0f} | "
+                     + ('-' if strategy == BOUND else percent(use['bound_on_share'])) + ' | '
+                     + ('-' if strategy == BOUND else percent(use['own_on_bound_off'])) + ' |')
+    return '\n'.join(lines) if len(lines) > 6 else ''
+
+
 def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_ran=(), synthetic=False,
                  bounds_missing=None):
     """report.md, report.csv and the figures; ``excluded`` and ``kg_per_soc`` as returned
@@ -105,6 +126,7 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
     text += targets_text(runs, table, [t for t in {r.trip for r in runs} if t not in excluded])
     text += price_of_charge_text(runs, [t for t in {r.trip for r in runs} if t not in excluded])
     text += ledger_text_table(runs, sorted(t for t in {r.trip for r in runs} if t not in excluded))
+    text += engine_use_text_table(runs, sorted(t for t in {r.trip for r in runs} if t not in excluded))
     failed = [r for r in runs if not r.complete]
     details = ['', '## Runs', '', '| run | trip | km | min | fuel kg | final SoC | Ah | C-rate | cost EUR | starts '
                '| speed RMS km/h | faults | model vs plant: fuel, Ah, net SoC drop | status |',
@@ -160,6 +182,11 @@ def write_report(out_dir, runs, table, excluded, kg_per_soc, scenario='', never_
              "Engine efficiency while on: its shaft work over the fuel it burnt running (restarts excluded). The "
              "balance column is (fuel + battery chemical energy - every loss, aux, road load and kinetic change) / "
              "supplied.",
+             "Engine use against the bound: each run's engine state in 1 s stages (on where it ran most of the "
+             "stage's steps) beside the bound's decision of the same stage; the demand is the driver's wheel torque "
+             "in the trip's CDCS run, the same for every row. A strategy that runs the engine at a lower demand than "
+             "the bound spends its engine time where the engine is less efficient and charges the battery there "
+             "(the ledger's charging fuel).",
              "Constant-lambda oracle: the ECMS in the plant with one constant lambda per trip and no feedback, "
              "lambda* found by bisection so that the trip ends within 0.002 of x_f (phev_ecms.oracle; where a jump of "
              "the final SoC leaves no such lambda, the closest run above x_f, flagged in the price-of-charge table). "
