@@ -105,16 +105,17 @@ def test_plans_are_idempotent_record_failures_and_match_the_index(fleet):
         sorted((r['commuter_id'], r['method'], r['status'], r['path']) for r in index)
 
 
-def task_workers():
-    """PIDs of Ray workers running a task now (their process title is 'ray::task')."""
+def task_workers(ancestor):
+    """PIDs of Ray workers running a task now (their process title is 'ray::task') below
+    process ``ancestor``: the local Ray instance a fleet command started, not any other Ray
+    job on the machine (a second suite, a user's fleet run)."""
     pids = []
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                if (entry / 'cmdline').read_bytes().split(b'\0')[0].startswith(b'ray::task'):
-                    pids.append(int(entry.name))
-            except OSError:
-                pass
+    for pid in descendants(ancestor):
+        try:
+            if Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')[0].startswith(b'ray::task'):
+                pids.append(pid)
+        except OSError:
+            pass
     return pids
 
 
@@ -135,7 +136,7 @@ def test_a_killed_worker_s_task_is_retried(fleet):
     deadline = time.monotonic() + 120
     while killed is None and process.poll() is None and time.monotonic() < deadline:
         now = time.monotonic()
-        workers = task_workers()
+        workers = task_workers(process.pid)
         first_seen = {pid: first_seen.get(pid, now) for pid in workers}
         for pid, since in first_seen.items():
             if now - since >= 0.3:
@@ -431,7 +432,7 @@ def test_sigterm_stops_a_fleet_command_as_ctrl_c_does_and_leaves_no_ray_process(
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
     deadline, below = time.monotonic() + 120, []
-    while process.poll() is None and time.monotonic() < deadline and not task_workers():
+    while process.poll() is None and time.monotonic() < deadline and not task_workers(process.pid):
         time.sleep(0.05)
     below = descendants(process.pid)
     process.send_signal(signal.SIGTERM)
