@@ -114,10 +114,19 @@ def test_the_ecms_keeps_its_plan_and_keeps_answering_after_each_bad_plan(plans, 
                                wheel_torque_demand_nm=250.0, position_m=1000.0 + 10 * step)
             state.header.stamp.sec = step + 1
             state_pub.publish(state)
-            # (the first answer may wait for the compiled core's compilation after a change)
-            assert spin(executor, lambda: len(commands) == step + 1, timeout=60.0 if step == 0 else 10.0), \
-                f'no answer after: {label}'
-            command = commands[-1]
+            answered = lambda: any(c.step == step for c in commands)
+            # The first state goes out again, a little newer, each second until it is answered, as a
+            # plant's stream would: the ECMS subscribes to states from a timer once its command
+            # publisher has matched, and a state sent at that moment could be missed (on a loaded CI
+            # machine no answer came in 60 s). The first answer may also wait for the compiled
+            # core's compilation after a change.
+            deadline = time.monotonic() + (60.0 if step == 0 else 10.0)
+            while not spin(executor, answered, timeout=1.0) and time.monotonic() < deadline:
+                if step == 0:
+                    state.header.stamp.nanosec += 1000
+                    state_pub.publish(state)
+            assert answered(), f'no answer after: {label}'
+            command = [c for c in commands if c.step == step][-1]
             assert not command.fallback, f'{label}: {command.fallback_reason}'
             assert math.isfinite(command.equivalence_factor) and command.equivalence_factor <= 0.0
         assert ecms.plan.method == good.method                    # the last valid plan was kept
