@@ -1,6 +1,7 @@
 """The comparison summarised like for like: fuel charge-balanced to x_f, the trips every
 strategy completed, per strategy totals and means with the change against CDCS and the
-shares of the oracle's and the bound's savings, and the loss ledger summed per strategy."""
+shares of the oracle's and the bound's savings, the loss ledger summed per strategy, and
+each strategy's engine use beside the bound's."""
 
 import math
 
