@@ -120,13 +120,16 @@ def test_the_ecms_keeps_its_plan_and_keeps_answering_after_each_bad_plan(plans, 
             # publisher has matched, and a state sent at that moment could be missed (on a loaded CI
             # machine no answer came in 60 s). The first answer may also wait for the compiled
             # core's compilation after a change.
-            deadline = time.monotonic() + (60.0 if step == 0 else 10.0)
+            deadline, sent = time.monotonic() + (60.0 if step == 0 else 10.0), 1
             while not spin(executor, answered, timeout=1.0) and time.monotonic() < deadline:
                 if step == 0:
                     state.header.stamp.nanosec += 1000
                     state_pub.publish(state)
-            assert answered(), f'no answer after: {label}'
-            command = [c for c in commands if c.step == step][-1]
+                    sent += 1
+            spin(executor, lambda: False, timeout=0.1)         # an answer to a copy still on its way
+            answers = [c for c in commands if c.step == step]
+            assert 1 <= len(answers) <= sent, f'{len(answers)} answers to {sent} states after: {label}'
+            command = answers[-1]
             assert not command.fallback, f'{label}: {command.fallback_reason}'
             assert math.isfinite(command.equivalence_factor) and command.equivalence_factor <= 0.0
         assert ecms.plan.method == good.method                    # the last valid plan was kept

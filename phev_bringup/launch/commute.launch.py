@@ -34,20 +34,20 @@ def nodes(context):
     scenario = load_scenario(value('scenario'))
     initial_soc = float(value('initial_soc')) if value('initial_soc') else scenario.initial_soc
     sim_time = {'use_sim_time': True}
+    plant = Node(package='phev_plant_sim', executable='plant_node', name='plant',
+                 parameters=[config, {'trip_bag': value('trip_bag'), 'initial_soc': initial_soc,
+                                      'state_subscribers': 2 if value('record') else 1}])
     launched = [
         Node(package='phev_planner', executable='planner_node', name='planner',
              parameters=[config, sim_time, {'scenario': value('scenario'), 'method': value('method')}]),
         Node(package='phev_ecms', executable='ecms_node', name='ecms',
              parameters=[config, {'strategy': value('strategy'), 'final_soc': scenario.final_soc,
                                   'command_subscribers': 2 if value('record') else 1}]),
-        Node(package='phev_plant_sim', executable='plant_node', name='plant',
-             parameters=[config, {'trip_bag': value('trip_bag'), 'initial_soc': initial_soc,
-                                  'state_subscribers': 2 if value('record') else 1}]),
+        plant,
     ]
     if value('record'):
         launched.append(Node(package='phev_comparison', executable='recorder', name='recorder',
                              parameters=[sim_time, {'out': value('record')}]))
-    plant = launched[2]
     # the trip is over when the plant exits: stop the nodes that would otherwise wait for the next one
     ends = RegisterEventHandler(OnProcessExit(target_action=plant,
                                               on_exit=[EmitEvent(event=Shutdown(reason='the trip is finished'))]))

@@ -90,11 +90,10 @@ def engine_use_text_table(runs, trips):
         use = engine_use(runs, strategy, trips)
         if use is None:
             continue
-        percent = lambda value: f"{value:.0f} %" if math.isfinite(value) else '-'
         lines.append(f"| {STRATEGY_LABELS.get(strategy, strategy)} | {use['on_share']:.1f} % "
                      f"| {use['demand_while_on_nm']:.0f} | "
-                     + ('-' if strategy == BOUND else percent(use['bound_on_share'])) + ' | '
-                     + ('-' if strategy == BOUND else percent(use['own_on_bound_off'])) + ' |')
+                     + ('-' if strategy == BOUND else share(use['bound_on_share'])) + ' | '
+                     + ('-' if strategy == BOUND else share(use['own_on_bound_off'])) + ' |')
     return '\n'.join(lines) if len(lines) > 6 else ''
 
 
