@@ -44,17 +44,20 @@ def fleet_command(name, *args, timeout=600):
     return result.stdout
 
 
-# Its four commuters: 6.2 km urban, 31.3 km motorway (a commute that burns fuel), 3.7 km
-# urban and 9.3 km rural (made infeasible below): each route type in 51 km of commutes
-# (plans are calibrated in closed loop on every training trip, so driving is what the fleet
-# tests cost), the killed-worker test's commuter c000000 among the short ones.
-FLEET_SEED = 2440
+# Its four commuters: 1.8 km urban, 11.5 km motorway, 8.6 km rural and 6.4 km urban (made
+# infeasible below): each route type in 28 km of commutes. Plans are calibrated in closed loop
+# on every training trip, so the trips' driving time is what the fleet tests cost; from x0 0.4
+# the motorway commute burns fuel (the report has a saving to give) where from the default
+# 0.85 only a commute of 30 km and more would.
+FLEET_SEED = 392
+FLEET_INITIAL_SOC = 0.4
 
 
 @pytest.fixture(scope='module')
 def fleet(tmp_path_factory):
     folder = tmp_path_factory.mktemp('fleet') / 'fleet4'
-    out = fleet_command('fleet_synth', '--commuters', '4', '--seed', str(FLEET_SEED), '--out', str(folder))
+    out = fleet_command('fleet_synth', '--commuters', '4', '--seed', str(FLEET_SEED), '--initial-soc',
+                        str(FLEET_INITIAL_SOC), '--out', str(folder))
     assert '4 of 4 commuters' in out and 'SYNTHETIC' in out
     return folder
 
@@ -78,8 +81,8 @@ def test_synthetic_commuters_are_labelled_and_complete(fleet):
 def test_plans_are_idempotent_record_failures_and_match_the_index(fleet):
     infeasible = load_scenario(fleet / 'commuters' / 's0000' / 'c000003' / 'scenario.yaml').path
     text = infeasible.read_text()
-    infeasible.write_text(text.replace('initial_soc: 0.85', 'initial_soc: 0.97').replace('final_soc: 0.3',
-                                                                                            'final_soc: 0.96'))
+    infeasible.write_text(text.replace(f'initial_soc: {FLEET_INITIAL_SOC}', 'initial_soc: 0.97')
+                          .replace('final_soc: 0.3', 'final_soc: 0.96'))
     out = fleet_command('fleet_plan', '--fleet', str(fleet))
     index = store.read_table(fleet / store.PLAN_INDEX)
     assert len(index) == 8
@@ -225,7 +228,7 @@ def test_planner_node_serves_the_fleet_s_plan_store(fleet, tmp_path):
         assert plan.route_id == 'c000000' and plan.method == 'detailed'
         assert plan.predicted_cost_eur == pytest.approx(index['c000000', 'detailed']['predicted_cost_eur'], rel=1e-12)
 
-        computed = call('c000002', DischargePlan.METHOD_DYNAMIC_PROGRAMMING, soc=0.85,
+        computed = call('c000002', DischargePlan.METHOD_DYNAMIC_PROGRAMMING, soc=FLEET_INITIAL_SOC,
                         final_soc=0.30)   # the scenario window
         assert computed.success and computed.message.startswith('computed and stored dp plan'), computed.message
         plan = plan_from_msg(computed.plan)
@@ -342,9 +345,9 @@ def test_a_rerun_into_another_fleet_or_a_cut_table_is_refused_in_one_line(fleet,
     error = failing('fleet_synth', '--commuters', '4', '--seed', '99', '--out', str(fleet))
     assert (f"{fleet / store.MANIFEST}: seed = {FLEET_SEED}: the fleet in {fleet} was made with another seed than "
             f"--seed 99" in error)
-    error = failing('fleet_synth', '--commuters', '4', '--seed', str(FLEET_SEED), '--final-soc', '0.25', '--out',
-                    str(fleet))
-    assert "initial_soc, final_soc = (0.85, 0.3): the fleet" in error and '--final-soc 0.25' in error
+    error = failing('fleet_synth', '--commuters', '4', '--seed', str(FLEET_SEED), '--initial-soc',
+                    str(FLEET_INITIAL_SOC), '--final-soc', '0.25', '--out', str(fleet))
+    assert f"initial_soc, final_soc = ({FLEET_INITIAL_SOC}, 0.3): the fleet" in error and '--final-soc 0.25' in error
     assert (fleet / store.MANIFEST).read_bytes() == manifest
     cut = tmp_path / 'cut'
     (cut / 'plans').mkdir(parents=True)
