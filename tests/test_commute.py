@@ -196,22 +196,35 @@ def test_existing_output_and_missing_bags_are_refused(commute_run, tmp_path):
         assert result.returncode == 2 and 'initial_soc = 0.97: above battery.soc_max = 0.9' in result.stderr, \
             result.stderr
         assert 'Traceback' not in result.stderr and not (tmp_path / 'w').exists()
-    # argument values out of range: one line each from the parser, before anything runs
-    for flag, value, text in (('--max-duration', '-5', 'expected at least 0 (0 = whole trips)'),
-                              ('--max-duration', 'nan', 'expected a finite number'),
-                              ('--kp', 'nan', 'expected a finite number'), ('--kp', 'inf', 'expected a finite'),
-                              ('--kp', '-5', 'expected at least 0'), ('--ki', 'nan', 'expected a finite number'),
-                              ('--trips', '-1', 'at least 0'), ('--jobs', '0', 'at least 1')):
-        result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'), flag, value],
-                                capture_output=True, text=True, timeout=120)
-        assert result.returncode == 2 and f"argument {flag}" in result.stderr and text in result.stderr, result.stderr
-        assert 'Traceback' not in result.stderr and not (tmp_path / 'r').exists()
+    # an argument value out of range: one line from the parser, before anything runs (the
+    # parser's other cases in-process: test_argument_values_out_of_range_are_refused_by_the_parser)
+    result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'), '--kp', 'nan'],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and result.stderr.strip().splitlines()[-1].startswith(
+        'commute: error: argument --kp') and 'expected a finite number' in result.stderr, result.stderr
+    assert 'Traceback' not in result.stderr and not (tmp_path / 'r').exists()
     # a bad disturbance: through the executable once, the parser's other cases in-process
     result = subprocess.run([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'),
                              '--disturbance', 'nan:10'], capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and result.stderr.strip().splitlines() == [
         "commute: error: --disturbance: disturbance = 'nan:10': expected POSITION_M:DURATION_S[:AUX_W], "
         "finite non-negative numbers, a duration above 0"], result.stderr
+    assert not (tmp_path / 'r').exists()
+
+
+@pytest.mark.parametrize('flag, value, text', [('--max-duration', '-5', 'expected at least 0 (0 = whole trips)'),
+                                               ('--max-duration', 'nan', 'expected a finite number'),
+                                               ('--kp', 'inf', 'expected a finite'),
+                                               ('--kp', '-5', 'expected at least 0'),
+                                               ('--ki', 'nan', 'expected a finite number'),
+                                               ('--trips', '-1', 'at least 0'), ('--jobs', '0', 'at least 1')])
+def test_argument_values_out_of_range_are_refused_by_the_parser(flag, value, text, capsys, tmp_path):
+    from phev_comparison.cli.commute import build_parser
+
+    with pytest.raises(SystemExit) as stop:
+        build_parser().parse_args(['--scenario', str(SCENARIO), '--out', str(tmp_path / 'r'), flag, value])
+    error = capsys.readouterr().err
+    assert stop.value.code == 2 and f"argument {flag}" in error and text in error, error
     assert not (tmp_path / 'r').exists()
 
 

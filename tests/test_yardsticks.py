@@ -47,6 +47,20 @@ def model():
     return fit_quasi_static_model(load_vehicle(default_vehicle_path()))
 
 
+@pytest.fixture(scope='module')
+def bound_of(model):
+    """The hindsight bound of a validation trip (route, trip name), computed once for the module:
+    both bound tests read the same trips' bounds."""
+    bounds = {}
+
+    def bound(route, name):
+        if (route, name) not in bounds:
+            trip, scenario = trip_and_scenario(route, name)
+            bounds[route, name] = plant_bound(model, trip, scenario.initial_soc, scenario.final_soc)
+        return bounds[route, name]
+    return bound
+
+
 def trip_and_scenario(route, name):
     scenario = load_scenario(BAGS / route / 'scenario.yaml')
     trip = read_trip_bag(BAGS / route / name)
@@ -71,14 +85,14 @@ def cdcs(scenario):
 
 
 @pytest.mark.parametrize('route, name', validation_trips())
-def test_the_bound_is_below_cdcs_and_the_oracle_and_the_model_books_charge_as_the_plant(model, route, name):
+def test_the_bound_is_below_cdcs_and_the_oracle_and_the_model_books_charge_as_the_plant(model, bound_of, route, name):
     trip, scenario = trip_and_scenario(route, name)
     x_f = scenario.final_soc
     at_target = lambda fuel, soc: fuel_at_target(fuel, soc, x_f, KG_PER_SOC)
 
     base = drive(model, trip, scenario, cdcs(scenario), trace_every=1)
     oracle = constant_lambda_oracle(lambda law: drive(model, trip, scenario, law), x_f, name)
-    bound = plant_bound(model, trip, scenario.initial_soc, x_f)
+    bound = bound_of(route, name)
 
     # the bound ends on x_f and burns no more than any causal run, charge-corrected (0.5 % slack)
     assert x_f <= bound.final_soc <= x_f + 0.002
@@ -126,7 +140,7 @@ def test_the_oracle_takes_free_charge_when_the_trip_stays_electric(model):
 
 
 @pytest.mark.parametrize('route', ['hilly_cd', 'expressway_ab'])
-def test_the_bound_is_below_every_precomputed_strategy(model, route):
+def test_the_bound_is_below_every_precomputed_strategy(model, bound_of, route):
     """Plans from the training trips (all three methods, calibrated), every strategy of the comparison
     driven in the plant on both validation trips (the library loop, the nodes' code): the
     bound burns no more fuel at x_f than any run that ends within the tolerance of x_f."""
@@ -151,7 +165,7 @@ def test_the_bound_is_below_every_precomputed_strategy(model, route):
     compared = 0
     for bag in scenario.validation:
         trip = read_trip_bag(bag)
-        bound = plant_bound(model, trip, scenario.initial_soc, scenario.final_soc)
+        bound = bound_of(route, bag.name)
         limit = at_target(bound.fuel_kg, bound.final_soc)
         for name in TABLE3_STRATEGIES:
             strategy = RUN_STRATEGIES[name]
