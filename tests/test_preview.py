@@ -125,6 +125,58 @@ def test_the_prediction_of_a_steady_drive_is_the_drive_itself():
                           preview_decisions(options, lam, horizon=10)[0][:len(options.stage_s)])
 
 
+def test_a_prediction_told_the_trip_s_speed_and_grade_is_the_trip_itself():
+    """The decomposition's rows with parts of the prediction known: told the trip's own speed
+    and grade, every predicted stage of a real hilly segment is the stage the car then
+    drives (on a route model that is wrong in both, 25 m/s on the flat), so its engine-off
+    layer costs what the trip's own stage costs (the gear aside, which the off layer never
+    reads); told the speed only, the flat route model's grade makes the climb cheaper.
+    A part the prediction has not is named."""
+    from phev_core.quasi_static import fit_quasi_static_model
+    from phev_core.route_model import RouteModel
+    from phev_core.trip import trip_segment
+    from phev_core.trip_bag import read_trip_bag
+    from phev_core.vehicle import default_vehicle_path, load_vehicle
+    from phev_plant_sim.plant import PlantConfig
+    from phev_plant_sim.replay import gear_schedule
+    from phev_planner.preview import predicted_stages, stage_options
+
+    model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
+    trip = trip_segment(read_trip_bag(BAGS / 'hilly_cd' / 'trip_024'), 120.0)
+    boundaries = np.arange(0.0, 5000.0, 100.0)
+    route = RouteModel('wrong', boundaries, np.full(boundaries.size, 25.0), np.full(boundaries.size, 100.0))
+    gears = gear_schedule(model.vehicle, trip)
+    options = stage_options(model, trip, 0.6, 0.3, gears)
+    config = PlantConfig()
+    shifts = (config.upshift_speed, config.downshift_speed)
+    horizon = 10
+    lam = -5.0
+    weight = -lam / options.capacity_c
+    off = ~options.engine_on
+    cheapest_off = lambda fuel, current: np.where(np.isnan(current), np.inf,
+                                                  fuel + weight * np.nan_to_num(current))[:, off].min(axis=1)
+    actual = cheapest_off(options.fuel_cost, options.current)
+    n = actual.size
+    rows = lambda stages: cheapest_off(stages.fuel_cost, stages.current).reshape(n, horizon - 1)
+    known = rows(predicted_stages(model, route, trip, 0.6, 0.3, horizon, gears, shifts, torque_levels=32,
+                                  known=('speed', 'grade')))
+    speed_only = rows(predicted_stages(model, route, trip, 0.6, 0.3, horizon, gears, shifts, torque_levels=32,
+                                       known=('speed',)))
+    compared = 0
+    for k in range(n):
+        for j in range(1, horizon):
+            if k + j < n and np.isfinite(actual[k + j]):
+                assert known[k, j - 1] == pytest.approx(actual[k + j], rel=1e-9, abs=1e-12), (k, j)
+                compared += 1
+    assert compared > 500
+    climbing = np.mean(np.diff(trip.altitude_m)) > 0
+    both = np.isfinite(known) & np.isfinite(speed_only)
+    gap = np.mean(known[both] - speed_only[both])
+    assert (gap > 0) == climbing and abs(gap) > 0
+    with pytest.raises(ValueError, match=r"known = \['traffic'\]: expected 'speed' and/or 'grade'"):
+        predicted_stages(model, route, trip, 0.6, 0.3, horizon, gears, shifts, known=('speed', 'traffic'))
+
+
 def test_the_predicted_speed_keeps_the_car_s_acceleration_for_the_persistence_then_settles():
     """By hand, at 10 m/s accelerating at 1 m/s^2 on a route model at 15 m/s, settle 10 s:
     persisting 2 s, 11 and 12 m/s after 1 and 2 s, then 15 - 3 exp(-0.1) = 12.2855 m/s;

@@ -13,10 +13,13 @@ CDCS baseline's price) of:
   driven, split on the plant's maps (phev_planner.preview), lambda bisected in hindsight so
   that the replay lands on x_f: what foresight is worth as a function of H;
 - the same with the preview after the current second predicted from the route model and
-  the car's own speed (``--predicted``, H s): what a causal controller could take of it.
+  the car's own speed (``--predicted``, H s): what a causal controller could take of it;
+- the same at one horizon (``--known-horizon``, default 30 s) with one part of the
+  prediction taken from the trip as driven, the speed or the road's grade, and with both:
+  which part's error costs what.
 
 Usage: python tools/decompose.py [--routes hilly_cd ...] [--horizons 1,2,10,30,120,0] [--predicted 10,30,60]
-                                [--out FILE]
+                                [--known-horizon 30] [--out FILE]
 (horizon 0: the whole trip). Run on a built tree (source install/setup.bash).
 """
 
@@ -29,7 +32,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def measure_trip(model, route_model, trip, scenario, horizons, predicted_horizons, log):
+# the parts of the prediction the --known-horizon rows take from the trip as driven
+KNOWN_PARTS = (('speed',), ('grade',), ('speed', 'grade'))
+
+
+def known_name(horizon, known):
+    return f"predicted_{horizon}_known_{'+'.join(known)}"
+
+
+def measure_trip(model, route_model, trip, scenario, horizons, predicted_horizons, log, known_horizon=None):
     from phev_comparison.library_engine import drive
     from phev_comparison.run_spec import ecms_variant_settings
     from phev_comparison.yardsticks import plant_bound, replay_bound
@@ -89,16 +100,19 @@ def measure_trip(model, route_model, trip, scenario, horizons, predicted_horizon
             return simulate(v, trip, ReplayController(v, on, torque, idle), config)
         found = constant_lambda_oracle(run, xf, trip.name)
         record(f'preview_{horizon}', found.fuel_kg, found.final_soc, started)
-    for horizon in predicted_horizons:
+    cases = [(f'predicted_{horizon}', horizon, ()) for horizon in predicted_horizons]
+    if known_horizon is not None:
+        cases += [(known_name(known_horizon, known), known_horizon, known) for known in KNOWN_PARTS]
+    for name, horizon, known in cases:
         started = time.monotonic()
         predicted = predicted_stages(model, route_model, trip, x0, xf, horizon, gears,
-                                     (config.upshift_speed, config.downshift_speed))
+                                     (config.upshift_speed, config.downshift_speed), known=known)
 
         def run(law, predicted=predicted):
             on, torque, idle = preview_decisions(options, law.lambda0, predicted=predicted)
             return simulate(v, trip, ReplayController(v, on, torque, idle), config)
         found = constant_lambda_oracle(run, xf, trip.name)
-        record(f'predicted_{horizon}', found.fuel_kg, found.final_soc, started)
+        record(name, found.fuel_kg, found.final_soc, started)
         del predicted
     return rows
 
@@ -116,6 +130,10 @@ LABELS = {'cdcs': 'CDCS (the baseline)',
 
 
 def label(name):
+    if '_known_' in name:
+        horizon, parts = name.split('_')[1], name.split('_known_')[1].split('+')
+        return (f"the same with {horizon} s predicted, but the trip's own {' and '.join(parts)} in the prediction "
+                "(the rest as predicted)")
     if name.startswith('predicted_'):
         return (f"the same with the {name.split('_')[1]} s after the current second predicted from the route model "
                 "and the car's speed")
@@ -126,11 +144,13 @@ def label(name):
     return LABELS[name]
 
 
-def write(out, results, horizons, predicted_horizons, kg_per_soc, seconds):
+def write(out, results, horizons, predicted_horizons, kg_per_soc, seconds, known_horizon=None):
     from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 
     order = ['cdcs', 'oracle_2s', 'oracle_1s'] + [f'preview_{h}' for h in horizons] + \
-        [f'predicted_{h}' for h in predicted_horizons] + ['oracle_preview_ecms'] + \
+        [f'predicted_{h}' for h in predicted_horizons] + \
+        ([known_name(known_horizon, known) for known in KNOWN_PARTS] if known_horizon is not None else []) + \
+        ['oracle_preview_ecms'] + \
         ['model_dp_replay', 'bound_replay', 'bound', 'bound_free_gears']
     from phev_core.provenance import source_version
 
@@ -189,6 +209,8 @@ def main(argv=None):
     parser.add_argument('--horizons', default='1,2,10,30,120,0', help='preview horizons in s, 0 = the whole trip')
     parser.add_argument('--predicted', default='10,30,60',
                         help="horizons in s (>= 2) of the preview predicted from the route model, '' for none")
+    parser.add_argument('--known-horizon', default='30',
+                        help="horizon in s (>= 2) of the rows with a part of the prediction known, '' for none")
     parser.add_argument('--out', default=str(ROOT / 'docs' / 'decomposition.md'))
     args = parser.parse_args(argv)
     from phev_core.charge_balance import kg_per_unit_soc
@@ -201,8 +223,12 @@ def main(argv=None):
 
     horizons = whole_seconds(args.horizons, '--horizons', 0)
     predicted_horizons = whole_seconds(args.predicted, '--predicted', 2) if args.predicted.strip() else []
-    if horizons is None or predicted_horizons is None:
+    known_horizon = whole_seconds(args.known_horizon, '--known-horizon', 2) if args.known_horizon.strip() else [None]
+    if horizons is None or predicted_horizons is None or known_horizon is None or len(known_horizon) != 1:
+        if known_horizon is not None and len(known_horizon) != 1:
+            print(f"decompose: error: --known-horizon {args.known_horizon!r}: expected one horizon", file=sys.stderr)
         return 2
+    known_horizon = known_horizon[0]
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
     began = time.monotonic()
     results = {}
@@ -214,10 +240,10 @@ def main(argv=None):
             trip = read_trip_bag(bag)
             print(f"{scenario.route_id} {trip.name} ({trip.duration_s / 60:.0f} min):", flush=True)
             rows = measure_trip(model, fit.model, trip, scenario, horizons, predicted_horizons,
-                                lambda text: print(text, flush=True))
+                                lambda text: print(text, flush=True), known_horizon)
             results.setdefault(scenario.route_id, {})[trip.name] = (rows, scenario.final_soc)
     write(args.out, results, horizons, predicted_horizons, kg_per_unit_soc(LawSettings().lambda0),
-          time.monotonic() - began)
+          time.monotonic() - began, known_horizon)
     print(f"decompose: {args.out} written ({time.monotonic() - began:.0f} s)")
     return 0
 

@@ -33,6 +33,7 @@ import numpy as np
 
 from phev_core.components import cell_current_many
 from phev_core.quasi_static import FUEL_PRICE_EUR_PER_KG
+from phev_core.road import GradeProfile
 from phev_planner.hindsight import DrivenRoute, driven_route
 from phev_planner.plant_physics import PlantPhysics
 from phev_planner.segments import segment_inputs
@@ -81,11 +82,17 @@ class PredictedStages:
 
 
 def predicted_stages(model, route_model, trip, initial_soc, final_soc, horizon, gears, shift_speeds, settle_s=10.0,
-                     torque_levels=16, persist_s=0.0):
+                     torque_levels=16, persist_s=0.0, known=()):
     """The stages a car would predict after each 1 s stage of ``trip`` from its odometer,
     its speed, its gear (``gears``, per stage, as the plant's shift schedule has it) and
     ``route_model`` (module docstring); ``shift_speeds`` the plant's (upshift, downshift)
-    engine speeds, rad/s."""
+    engine speeds, rad/s. ``known``: the parts of the prediction taken from the trip as
+    driven instead, to measure what each part's error costs: 'speed' (the trip's own
+    speeds over the horizon) and 'grade' (the road slope the plant replays, at the
+    predicted positions)."""
+    unknown = set(known) - {'speed', 'grade'}
+    if unknown:
+        raise ValueError(f"known = {sorted(unknown)}: expected 'speed' and/or 'grade'")
     v = model.vehicle
     n, m = int(np.floor(trip.duration_s + 1e-9)), horizon - 1
     if m < 1:
@@ -97,13 +104,23 @@ def predicted_stages(model, route_model, trip, initial_soc, final_soc, horizon, 
     boundaries, length = route_model.boundaries_m, route_model.boundaries_m[-1]
     slope = np.diff(route_model.boundary_altitude) / np.diff(boundaries)
     route_speed = lambda z: np.interp(np.minimum(z, length), boundaries, route_model.boundary_speed)
-    predicted, position = predicted_speeds(speed, acceleration, odometer, route_speed, m + 1, settle_s, persist_s)
+    if 'speed' in known:
+        # the trip's own speeds at the stages' ends (held at the last past the trip's end)
+        predicted = ends[np.minimum(np.arange(n)[:, None] + np.arange(m + 2)[None, :], n)]
+        position = odometer[:, None] + np.concatenate(
+            (np.zeros((n, 1)), np.cumsum(0.5 * (predicted[:, 1:] + predicted[:, :-1]), axis=1)), axis=1)
+    else:
+        predicted, position = predicted_speeds(speed, acceleration, odometer, route_speed, m + 1, settle_s, persist_s)
     mean = 0.5 * (predicted[:, 1:m + 1] + predicted[:, 2:m + 2]).ravel()
     middle = (position[:, 1:m + 1] + 0.5 * 0.5 * (predicted[:, 1:m + 1] + predicted[:, 2:m + 2])).ravel()
-    segment = np.clip(np.searchsorted(boundaries, np.minimum(middle, length)) - 1, 0, len(slope) - 1)
+    if 'grade' in known:
+        road = GradeProfile(trip)
+        grade = np.array([road.at(z) for z in middle])
+    else:
+        segment = np.clip(np.searchsorted(boundaries, np.minimum(middle, length)) - 1, 0, len(slope) - 1)
+        grade = np.arctan(slope[segment])
     route = DrivenRoute(route_model.route_id, np.concatenate(([0.0], np.cumsum(mean))), mean,
-                        (predicted[:, 2:m + 2] - predicted[:, 1:m + 1]).ravel(), np.arctan(slope[segment]),
-                        np.ones(n * m))
+                        (predicted[:, 2:m + 2] - predicted[:, 1:m + 1]).ravel(), grade, np.ones(n * m))
     inputs = segment_inputs(route, model, tolerance=np.inf)
     physics = PlantPhysics(v, _shifted_gears(v, np.asarray(gears, np.int64)[:n], inputs.motor_speed.reshape(n, m),
                                              *shift_speeds).ravel())
