@@ -53,9 +53,22 @@ FLEET_SEED = 392
 FLEET_INITIAL_SOC = 0.4
 
 
+def coarse_calibration(fleet):
+    """The calibration settings file the fleet's plans are made with (fleet_plan --calibration):
+    the package's, on a coarse grid of three price scales without refinement. These tests
+    are of the fleet's commands; the calibration itself is tested in test_calibration."""
+    return fleet.parent / 'coarse_calibration.yaml'
+
+
 @pytest.fixture(scope='module')
 def fleet(tmp_path_factory):
+    from ament_index_python.packages import get_package_share_directory
+
     folder = tmp_path_factory.mktemp('fleet') / 'fleet4'
+    settings = yaml.safe_load((Path(get_package_share_directory('phev_comparison')) / 'config' /
+                               'calibration.yaml').read_text())
+    settings['calibration'].update(price_scales=[0.8, 1.0, 1.2], refine_steps=[])
+    coarse_calibration(folder).write_text(yaml.safe_dump(settings))
     out = fleet_command('fleet_synth', '--commuters', '4', '--seed', str(FLEET_SEED), '--initial-soc',
                         str(FLEET_INITIAL_SOC), '--out', str(folder))
     assert '4 of 4 commuters' in out and 'SYNTHETIC' in out
@@ -83,7 +96,7 @@ def test_plans_are_idempotent_record_failures_and_match_the_index(fleet):
     text = infeasible.read_text()
     infeasible.write_text(text.replace(f'initial_soc: {FLEET_INITIAL_SOC}', 'initial_soc: 0.97')
                           .replace('final_soc: 0.3', 'final_soc: 0.96'))
-    out = fleet_command('fleet_plan', '--fleet', str(fleet))
+    out = fleet_command('fleet_plan', '--fleet', str(fleet), '--calibration', str(coarse_calibration(fleet)))
     index = store.read_table(fleet / store.PLAN_INDEX)
     assert len(index) == 8
     failed = [row for row in index if row['status'] != 'ok']
@@ -97,11 +110,12 @@ def test_plans_are_idempotent_record_failures_and_match_the_index(fleet):
             assert row['size_bytes'] == sum(f.stat().st_size for f in (fleet / row['path']).iterdir())
     stamps = {row['path']: (fleet / row['path'] / 'metadata.yaml').stat().st_mtime_ns
               for row in index if row['status'] == 'ok'}
-    again = fleet_command('fleet_plan', '--fleet', str(fleet))
+    again = fleet_command('fleet_plan', '--fleet', str(fleet), '--calibration', str(coarse_calibration(fleet)))
     assert '6 of 8 plans ok (6 already there), 2 failed' in again
     assert {path: (fleet / path / 'metadata.yaml').stat().st_mtime_ns for path in stamps} == stamps   # not rewritten
     # one method asked for: the index keeps the other method's plans (fleet_eval drives them)
-    one = fleet_command('fleet_plan', '--fleet', str(fleet), '--methods', 'dp')
+    one = fleet_command('fleet_plan', '--fleet', str(fleet), '--methods', 'dp', '--calibration',
+                        str(coarse_calibration(fleet)))
     assert '3 of 4 plans ok (3 already there), 1 failed' in one and '(and 4 of other methods, kept)' in one
     after = store.read_table(fleet / store.PLAN_INDEX)
     assert sorted((r['commuter_id'], r['method'], r['status'], r['path']) for r in after) == \
@@ -130,7 +144,8 @@ def test_a_killed_worker_s_task_is_retried(fleet):
     from ament_index_python.packages import get_package_prefix
 
     executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_plan'
-    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2'], text=True,
+    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2', '--calibration',
+                                str(coarse_calibration(fleet))], text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
     # kill a worker that has been in one task for 0.3 s: one of c000000's two plans (a second
@@ -301,7 +316,8 @@ def test_the_preview_controller_s_plan_and_its_strategy(fleet):
     drives the preview strategy with it."""
     if not (fleet / store.PLAN_INDEX).exists():
         pytest.skip('needs the plans of the tests above')
-    out = fleet_command('fleet_plan', '--fleet', str(fleet), '--methods', 'detailed_preview')
+    out = fleet_command('fleet_plan', '--fleet', str(fleet), '--methods', 'detailed_preview', '--calibration',
+                        str(coarse_calibration(fleet)))
     assert '3 of 4 plans ok (0 already there), 1 failed' in out and '(and 8 of other methods, kept)' in out
     index = {(row['commuter_id'], row['method']): row for row in store.read_table(fleet / store.PLAN_INDEX)}
     for commuter in ('c000000', 'c000001', 'c000002'):
@@ -349,6 +365,13 @@ def test_a_rerun_into_another_fleet_or_a_cut_table_is_refused_in_one_line(fleet,
                     str(FLEET_INITIAL_SOC), '--final-soc', '0.25', '--out', str(fleet))
     assert f"initial_soc, final_soc = ({FLEET_INITIAL_SOC}, 0.3): the fleet" in error and '--final-soc 0.25' in error
     assert (fleet / store.MANIFEST).read_bytes() == manifest
+    missing = tmp_path / 'no_such_calibration.yaml'
+    error = failing('fleet_plan', '--fleet', str(fleet), '--calibration', str(missing))
+    assert f"{missing}: file = '{missing}': cannot be read" in error
+    bad = tmp_path / 'bad_calibration.yaml'
+    bad.write_text('calibration:\n  price_scales: [1.0, fast]\n')
+    error = failing('fleet_plan', '--fleet', str(fleet), '--calibration', str(bad))
+    assert f"{bad}: calibration = " in error and 'expected numbers' in error
     cut = tmp_path / 'cut'
     (cut / 'plans').mkdir(parents=True)
     (cut / store.MANIFEST).write_bytes(manifest[:len(manifest) // 2])
@@ -431,7 +454,8 @@ def test_sigterm_stops_a_fleet_command_as_ctrl_c_does_and_leaves_no_ray_process(
     from ament_index_python.packages import get_package_prefix
 
     executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_plan'
-    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2'], text=True,
+    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2', '--calibration',
+                                str(coarse_calibration(fleet))], text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
     deadline, below = time.monotonic() + 120, []

@@ -80,16 +80,15 @@ class CalibrationSettings:
     @classmethod
     def from_config(cls, path=None):
         """config/calibration.yaml of phev_comparison (or ``path``)."""
-        import yaml
-
-        from phev_core.errors import InputError
+        from phev_core.errors import InputError, load_yaml_mapping
 
         if path is None:
             from ament_index_python.packages import get_package_share_directory
 
             path = Path(get_package_share_directory('phev_comparison')) / 'config' / 'calibration.yaml'
-        data = yaml.safe_load(Path(path).read_text()) or {}
-        values = data.get('calibration', {})
+        values = load_yaml_mapping(path, 'calibration settings').get('calibration', {})
+        if not isinstance(values, dict):
+            raise InputError(path, 'calibration', values, 'expected a mapping of calibration settings')
         try:
             settings = cls(kp=float(values.get('kp', cls.kp)),
                            landing_min_m=float(values.get('landing_min_m', cls.landing_min_m)),

@@ -24,6 +24,8 @@ def build_parser():
     parser.add_argument('--methods', default=','.join(DEFAULT_METHODS),
                         help='plan methods, comma-separated (default %(default)s; also simplified, dp_expected, '
                              'and detailed_preview: the detailed plan calibrated for the ECMS with a preview)')
+    parser.add_argument('--calibration', help="calibration settings, a file like phev_comparison's "
+                        "config/calibration.yaml (default: that file); plans already there are kept as they are")
     add_ray_arguments(parser)
     return parser
 
@@ -32,9 +34,10 @@ def bag_size(path):
     return sum(f.stat().st_size for f in Path(path).iterdir() if f.is_file())
 
 
-def calibrated(plan, scenario, controller=''):
+def calibrated(plan, scenario, controller='', settings_path=None):
     """The plan calibrated in closed loop on the commuter's training trips (phev_comparison.calibration)
-    for the ECMS variant ``controller`` (phev_comparison.strategies.CONTROLLERS)."""
+    for the ECMS variant ``controller`` (phev_comparison.strategies.CONTROLLERS), with the
+    calibration settings of ``settings_path`` (None: phev_comparison's config/calibration.yaml)."""
     from phev_comparison.calibration import CalibrationSettings, calibrate_plan
     from phev_comparison.run_spec import ecms_variant_settings
     from phev_core.trip_bag import read_trip_bag
@@ -43,7 +46,7 @@ def calibrated(plan, scenario, controller=''):
     period, preview = ecms_variant_settings(controller)
     trips = [read_trip_bag(bag) for bag in scenario.training]
     plan, _ = calibrate_plan(vehicle_model(), plan, trips, scenario.initial_soc,
-                             CalibrationSettings.from_config().for_controller(controller), jobs=1,
+                             CalibrationSettings.from_config(settings_path).for_controller(controller), jobs=1,
                              decision_period_s=period, preview=preview)
     return plan
 
@@ -56,20 +59,22 @@ def plan_commuter(item):
     row = dict(item['row'])
     plan, computed = stored_or_computed_plan(item['fleet'], row['commuter_id'], item['planner_method'], vehicle_model(),
                                              refine=lambda plan, scenario: calibrated(plan, scenario,
-                                                                                      item['controller']),
+                                                                                      item['controller'],
+                                                                                      item['calibration']),
                                              key=row['method'])
     return dict(row, status='ok', reason='', predicted_cost_eur=plan.predicted_cost_eur,
                 predicted_fuel_kg=plan.predicted_fuel_kg, solve_time_s=plan.solve_time_s,
                 size_bytes=bag_size(Path(item['fleet']) / item['path']), path=item['path'], skipped=not computed)
 
 
-def plan_items(fleet, keys, manifest=None):
+def plan_items(fleet, keys, manifest=None, calibration=None):
     """The task items: one per commuter of the manifest that synthesised ok, and plan key
-    ((key, planner method, ECMS variant), parse_plan_keys), the longest routes first."""
+    ((key, planner method, ECMS variant), parse_plan_keys), the longest routes first;
+    ``calibration`` the calibration settings file (None: the package's)."""
     manifest = store.read_table(Path(fleet) / store.MANIFEST) if manifest is None else manifest
     return longest_first([dict(row={'commuter_id': c['commuter_id'], 'method': key}, scenario=c['scenario'],
                                fleet=str(fleet), distance_km=c['distance_km'], planner_method=method,
-                               controller=controller,
+                               controller=controller, calibration=calibration,
                                path=str(store.plan_dir(fleet, c['commuter_id'], key).relative_to(fleet)))
                           for c in manifest if c['status'] == 'ok' for key, method, controller in keys],
                          lambda item: item['distance_km'])
@@ -89,7 +94,13 @@ def main(argv=None):
         print(f"fleet_plan: error: {fleet / store.MANIFEST}: no fleet manifest (run fleet_synth first)",
               file=sys.stderr)
         return 2
-    items = plan_items(fleet, keys, manifest)
+    calibration = None
+    if args.calibration is not None:
+        from phev_comparison.calibration import CalibrationSettings
+
+        calibration = str(Path(args.calibration).resolve())
+        CalibrationSettings.from_config(calibration)        # a bad file: one line now, not one per task
+    items = plan_items(fleet, keys, manifest, calibration)
     previous = {(row['commuter_id'], row['method']): row for row in store.read_table(fleet / store.PLAN_INDEX)}
     rows = run_on_ray(args, plan_commuter, items, 'fleet_plan')
     for row in rows:     # a plan kept from an earlier run keeps the compute time it cost then
