@@ -248,7 +248,8 @@ def test_a_disturbance_is_read_with_its_default_aux_power():
 def test_a_run_killed_mid_trip_leaves_a_readable_bag(tmp_path):
     out = tmp_path / 'out'
     process = subprocess.Popen([str(COMMUTE), '--scenario', str(SCENARIO), '--out', str(out), '--trips', '1',
-                                '--strategies', 'cdcs', '--jobs', '1', '--engine', 'ros'], stdout=subprocess.PIPE,
+                                '--strategies', 'cdcs', '--jobs', '1', '--engine', 'ros', '--max-duration', '300',
+                                '--no-bound'], stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT,
                                text=True, start_new_session=True)
     bag = out / 'runs' / 'trip_024_cdcs'
