@@ -17,6 +17,7 @@ from phev_comparison.ros_engine import run_one
 from phev_comparison.run_spec import RunSpec, shared_parameters
 from phev_comparison.strategies import RUN_STRATEGIES, TABLE3_STRATEGIES
 from phev_core.bag_reader import BagMessages, topic_rows
+from phev_core.cache import Cache, default_cache_dir
 from phev_core.topics import STATE
 
 # end to end: the executables as separate processes (`make test-fast` leaves them out)
@@ -28,8 +29,11 @@ SECONDS = 30.0
 @pytest.fixture(scope='module')
 def plans(tmp_path_factory):
     root = tmp_path_factory.mktemp('engines')
+    # through the suite's cache (conftest's PHEV_CACHE_DIR): the same plans as the commutes' of
+    # hilly_cd, computed once for whichever test needs them first
     scenario, paths = plan_scenario(BAGS / 'hilly_cd' / 'scenario.yaml', root, log=lambda text: None,
-                                    methods={RUN_STRATEGIES[s].plan_method for s in TABLE3_STRATEGIES})
+                                    methods={RUN_STRATEGIES[s].plan_method for s in TABLE3_STRATEGIES},
+                                    cache=Cache(default_cache_dir()))
     return root, scenario, paths
 
 
