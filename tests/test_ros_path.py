@@ -409,7 +409,9 @@ def test_a_second_plant_on_the_domain_stops_the_trip(inputs, tmp_path):
                   '-p', 'mode:=realtime', '-p', 'initial_soc:=0.40')
     stack = []
     try:
-        time.sleep(2.0)
+        # up and discoverable before the trip's plant looks (a fixed 2 s was too short under load:
+        # the lockstep trip ran through before its plant saw this one)
+        wait_until_started(other, marker=b'replaying ')
         plant = start('phev_plant_sim', 'plant_node', domain, '-p', f'trip_bag:={bag}', '-p', 'mode:=lockstep',
                       '-p', 'initial_soc:=0.40')
         stack = [plant, start('phev_ecms', 'ecms_node', domain, '-p', 'strategy:=soc_reference',
