@@ -36,8 +36,14 @@ ROOT = Path(__file__).resolve().parents[1]
 KNOWN_PARTS = (('speed',), ('grade',), ('speed', 'grade'))
 
 
-def known_name(horizon, known):
-    return f"predicted_{horizon}_known_{'+'.join(known)}"
+def predicted_cases(predicted_horizons, known_horizon):
+    """The rows with a predicted preview, (name, horizon, parts known): one per predicted
+    horizon, then one per KNOWN_PARTS at ``known_horizon`` (None: none)."""
+    cases = [(f'predicted_{horizon}', horizon, ()) for horizon in predicted_horizons]
+    if known_horizon is not None:
+        cases += [(f"predicted_{known_horizon}_known_{'+'.join(known)}", known_horizon, known)
+                  for known in KNOWN_PARTS]
+    return cases
 
 
 def measure_trip(model, route_model, trip, scenario, horizons, predicted_horizons, log, known_horizon=None):
@@ -100,10 +106,7 @@ def measure_trip(model, route_model, trip, scenario, horizons, predicted_horizon
             return simulate(v, trip, ReplayController(v, on, torque, idle), config)
         found = constant_lambda_oracle(run, xf, trip.name)
         record(f'preview_{horizon}', found.fuel_kg, found.final_soc, started)
-    cases = [(f'predicted_{horizon}', horizon, ()) for horizon in predicted_horizons]
-    if known_horizon is not None:
-        cases += [(known_name(known_horizon, known), known_horizon, known) for known in KNOWN_PARTS]
-    for name, horizon, known in cases:
+    for name, horizon, known in predicted_cases(predicted_horizons, known_horizon):
         started = time.monotonic()
         predicted = predicted_stages(model, route_model, trip, x0, xf, horizon, gears,
                                      (config.upshift_speed, config.downshift_speed), known=known)
@@ -148,9 +151,7 @@ def write(out, results, horizons, predicted_horizons, kg_per_soc, seconds, known
     from phev_core.charge_balance import SOC_TARGET_TOLERANCE
 
     order = ['cdcs', 'oracle_2s', 'oracle_1s'] + [f'preview_{h}' for h in horizons] + \
-        [f'predicted_{h}' for h in predicted_horizons] + \
-        ([known_name(known_horizon, known) for known in KNOWN_PARTS] if known_horizon is not None else []) + \
-        ['oracle_preview_ecms'] + \
+        [name for name, _, _ in predicted_cases(predicted_horizons, known_horizon)] + ['oracle_preview_ecms'] + \
         ['model_dp_replay', 'bound_replay', 'bound', 'bound_free_gears']
     from phev_core.provenance import source_version
 
@@ -223,12 +224,17 @@ def main(argv=None):
 
     horizons = whole_seconds(args.horizons, '--horizons', 0)
     predicted_horizons = whole_seconds(args.predicted, '--predicted', 2) if args.predicted.strip() else []
-    known_horizon = whole_seconds(args.known_horizon, '--known-horizon', 2) if args.known_horizon.strip() else [None]
-    if horizons is None or predicted_horizons is None or known_horizon is None or len(known_horizon) != 1:
-        if known_horizon is not None and len(known_horizon) != 1:
-            print(f"decompose: error: --known-horizon {args.known_horizon!r}: expected one horizon", file=sys.stderr)
+    if horizons is None or predicted_horizons is None:
         return 2
-    known_horizon = known_horizon[0]
+    known_horizon = None
+    if args.known_horizon.strip():
+        values = whole_seconds(args.known_horizon, '--known-horizon', 2)
+        if values is None:
+            return 2
+        if len(values) != 1:
+            print(f"decompose: error: --known-horizon {args.known_horizon!r}: expected one horizon", file=sys.stderr)
+            return 2
+        known_horizon = values[0]
     model = fit_quasi_static_model(load_vehicle(default_vehicle_path()))
     began = time.monotonic()
     results = {}
