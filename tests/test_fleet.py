@@ -60,6 +60,11 @@ def coarse_calibration(fleet):
     return fleet.parent / 'coarse_calibration.yaml'
 
 
+def plan_args(fleet):
+    """fleet_plan's arguments for the test fleet: the fleet and its coarse calibration."""
+    return ['--fleet', str(fleet), '--calibration', str(coarse_calibration(fleet))]
+
+
 @pytest.fixture(scope='module')
 def fleet(tmp_path_factory):
     from ament_index_python.packages import get_package_share_directory
@@ -96,7 +101,7 @@ def test_plans_are_idempotent_record_failures_and_match_the_index(fleet):
     text = infeasible.read_text()
     infeasible.write_text(text.replace(f'initial_soc: {FLEET_INITIAL_SOC}', 'initial_soc: 0.97')
                           .replace('final_soc: 0.3', 'final_soc: 0.96'))
-    out = fleet_command('fleet_plan', '--fleet', str(fleet), '--calibration', str(coarse_calibration(fleet)))
+    out = fleet_command('fleet_plan', *plan_args(fleet))
     index = store.read_table(fleet / store.PLAN_INDEX)
     assert len(index) == 8
     failed = [row for row in index if row['status'] != 'ok']
@@ -110,12 +115,11 @@ def test_plans_are_idempotent_record_failures_and_match_the_index(fleet):
             assert row['size_bytes'] == sum(f.stat().st_size for f in (fleet / row['path']).iterdir())
     stamps = {row['path']: (fleet / row['path'] / 'metadata.yaml').stat().st_mtime_ns
               for row in index if row['status'] == 'ok'}
-    again = fleet_command('fleet_plan', '--fleet', str(fleet), '--calibration', str(coarse_calibration(fleet)))
+    again = fleet_command('fleet_plan', *plan_args(fleet))
     assert '6 of 8 plans ok (6 already there), 2 failed' in again
     assert {path: (fleet / path / 'metadata.yaml').stat().st_mtime_ns for path in stamps} == stamps   # not rewritten
     # one method asked for: the index keeps the other method's plans (fleet_eval drives them)
-    one = fleet_command('fleet_plan', '--fleet', str(fleet), '--methods', 'dp', '--calibration',
-                        str(coarse_calibration(fleet)))
+    one = fleet_command('fleet_plan', *plan_args(fleet), '--methods', 'dp')
     assert '3 of 4 plans ok (3 already there), 1 failed' in one and '(and 4 of other methods, kept)' in one
     after = store.read_table(fleet / store.PLAN_INDEX)
     assert sorted((r['commuter_id'], r['method'], r['status'], r['path']) for r in after) == \
@@ -144,8 +148,7 @@ def test_a_killed_worker_s_task_is_retried(fleet):
     from ament_index_python.packages import get_package_prefix
 
     executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_plan'
-    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2', '--calibration',
-                                str(coarse_calibration(fleet))], text=True,
+    process = subprocess.Popen([str(executable), *plan_args(fleet), '--cpus', '2'], text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
     # kill a worker that has been in one task for 0.3 s: one of c000000's two plans (a second
@@ -316,8 +319,7 @@ def test_the_preview_controller_s_plan_and_its_strategy(fleet):
     drives the preview strategy with it."""
     if not (fleet / store.PLAN_INDEX).exists():
         pytest.skip('needs the plans of the tests above')
-    out = fleet_command('fleet_plan', '--fleet', str(fleet), '--methods', 'detailed_preview', '--calibration',
-                        str(coarse_calibration(fleet)))
+    out = fleet_command('fleet_plan', *plan_args(fleet), '--methods', 'detailed_preview')
     assert '3 of 4 plans ok (0 already there), 1 failed' in out and '(and 8 of other methods, kept)' in out
     index = {(row['commuter_id'], row['method']): row for row in store.read_table(fleet / store.PLAN_INDEX)}
     for commuter in ('c000000', 'c000001', 'c000002'):
@@ -454,8 +456,7 @@ def test_sigterm_stops_a_fleet_command_as_ctrl_c_does_and_leaves_no_ray_process(
     from ament_index_python.packages import get_package_prefix
 
     executable = Path(get_package_prefix('phev_fleet')) / 'lib' / 'phev_fleet' / 'fleet_plan'
-    process = subprocess.Popen([str(executable), '--fleet', str(fleet), '--cpus', '2', '--calibration',
-                                str(coarse_calibration(fleet))], text=True,
+    process = subprocess.Popen([str(executable), *plan_args(fleet), '--cpus', '2'], text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env={**os.environ, 'RAY_AUTH_MODE': 'disabled'})
     deadline, below = time.monotonic() + 120, []
